@@ -1,0 +1,153 @@
+"""Request models of the HTTP contract (API.md). Units are SI; frames are the world frame."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from .common import (
+    MAX_CONTACTS, MAX_FINGERS, MAX_JOINTS_PER_FINGER, MAX_MATRIX_COLUMNS, FiniteFloat, Name, NonNegativeFloat,
+    PositiveFloat, StrictModel, Vector3, Wrench,
+)
+
+ContactModelName = Literal["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
+
+
+def _nonzero(v: list[float] | None) -> list[float] | None:
+    if v is not None and all(x == 0.0 for x in v):
+        raise ValueError("must be a non-zero vector")
+    return v
+
+
+class ObjectSpec(StrictModel):
+    origin: Vector3 = Field(default=[0.0, 0.0, 0.0], description="Point [m] about which wrenches are taken.")
+
+
+class JointSpec(StrictModel):
+    name: Name
+    type: Literal["revolute", "prismatic"] = Field(description="One-DOF joint kind.")
+    axis: Vector3 = Field(description="Joint axis (world frame, any non-zero length).")
+    point: Vector3 | None = Field(default=None, description="A point [m] on a revolute joint's axis.")
+
+    _axis_nonzero = field_validator("axis")(_nonzero)
+
+    @model_validator(mode="after")
+    def _revolute_has_point(self) -> "JointSpec":
+        if self.type == "revolute" and self.point is None:
+            raise ValueError("a revolute joint needs 'point' (a point on its axis)")
+        return self
+
+
+class FingerSpec(StrictModel):
+    name: Name
+    joints: list[JointSpec] = Field(default_factory=list, max_length=MAX_JOINTS_PER_FINGER,
+                                    description="Joints from the palm outward, at the current configuration.")
+
+
+class HandSpec(StrictModel):
+    fingers: list[FingerSpec] = Field(default_factory=list, max_length=MAX_FINGERS)
+
+    @field_validator("fingers")
+    @classmethod
+    def _unique_names(cls, fingers: list[FingerSpec]) -> list[FingerSpec]:
+        _require_unique([f.name for f in fingers], "finger")
+        _require_unique([j.name for f in fingers for j in f.joints], "joint")
+        return fingers
+
+
+class ContactSpec(StrictModel):
+    name: Name | None = Field(default=None, description="Unique name; default 'c<index>'.")
+    model: ContactModelName
+    position: Vector3 | None = Field(default=None, description="Contact point p [m] (geometric form).")
+    normal: Vector3 | None = Field(default=None, description="Contact normal n, INTO the object, any non-zero length.")
+    direction: Vector3 | None = Field(default=None, description="Tangent t1 (projected on the tangent plane); "
+                                      "required for line (the line's direction) and plane.")
+    mu: PositiveFloat | None = Field(default=None, description="Coulomb friction coefficient [-].")
+    torsion: PositiveFloat | None = Field(default=None, description="Torsional friction length gamma [m] (soft_finger).")
+    length: PositiveFloat | None = Field(default=None, description="Line contact length L [m].")
+    half_extents: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = Field(
+        default=None, description="Plane contact half extents [a, b] [m] along t1 and t2.")
+    finger: Name | None = Field(default=None, description="Finger name; absent or null = the palm.")
+    link: Annotated[int, Field(ge=1, le=MAX_JOINTS_PER_FINGER)] | None = Field(
+        default=None, description="Link k, moved by the finger's joints 1..k; default the distal link.")
+
+    _normal_nonzero = field_validator("normal", "direction")(_nonzero)
+
+    @model_validator(mode="after")
+    def _parameters(self) -> "ContactSpec":
+        need = {"point_friction": ["mu"], "soft_finger": ["mu", "torsion"], "line": ["mu", "length"],
+                "plane": ["mu", "half_extents"], "point_frictionless": []}[self.model]
+        missing = [name for name in need if getattr(self, name) is None]
+        if missing:
+            raise ValueError(f"a {self.model} contact needs {', '.join(missing)}")
+        return self
+
+
+class MatricesSpec(StrictModel):
+    W: list[list[FiniteFloat]] = Field(min_length=6, max_length=6, description="Grasp matrix, 6 rows of n.")
+    J: list[Annotated[list[FiniteFloat], Field(max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER)]] = Field(
+        max_length=MAX_MATRIX_COLUMNS, description="Hand Jacobian, n rows of m.")
+
+    @model_validator(mode="after")
+    def _rectangular(self) -> "MatricesSpec":
+        n = len(self.W[0])
+        if n == 0 or n > MAX_MATRIX_COLUMNS:
+            raise ValueError(f"W must have between 1 and {MAX_MATRIX_COLUMNS} columns")
+        if any(len(row) != n for row in self.W):
+            raise ValueError("W must be rectangular (every row with n entries)")
+        if len(self.J) != n:
+            raise ValueError(f"J must have n = {n} rows (the columns of W)")
+        m = len(self.J[0]) if self.J else 0
+        if any(len(row) != m for row in self.J):
+            raise ValueError("J must be rectangular (every row with m entries)")
+        return self
+
+
+class Options(StrictModel):
+    objective: Literal["min_torque", "min_force", "max_margin"] = "min_torque"
+    friction_cone: Literal["exact", "pyramid"] = "exact"
+    pyramid_edges: Annotated[int, Field(ge=3, le=64)] = 8
+    min_normal_force: NonNegativeFloat = Field(default=0.0, description="[N]")
+    max_normal_force: PositiveFloat | None = Field(default=None, description="[N]")
+    torque_limits: list[PositiveFloat] | None = Field(default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+                                                      description="|tau_j| bounds, one per joint [N·m] or [N].")
+    uncontrollable_internal: list[FiniteFloat] | None = Field(
+        default=None, max_length=MAX_MATRIX_COLUMNS,
+        description="Coefficients of the nominal fh2 in the returned uncontrollable_internal basis.")
+    rank_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-9
+    solver: Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_.:-]+$")] = "auto"
+    include_bases: bool = True
+
+    @model_validator(mode="after")
+    def _normal_bounds(self) -> "Options":
+        if self.max_normal_force is not None and self.max_normal_force < self.min_normal_force:
+            raise ValueError("max_normal_force must be >= min_normal_force")
+        return self
+
+
+class GraspRequest(StrictModel):
+    """A grasp, in geometric form (hand + contacts with position and normal) or raw form (matrices)."""
+
+    object: ObjectSpec = Field(default_factory=ObjectSpec)
+    hand: HandSpec = Field(default_factory=HandSpec)
+    contacts: list[ContactSpec] = Field(min_length=1, max_length=MAX_CONTACTS)
+    matrices: MatricesSpec | None = None
+    wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin.")
+    contact_forces: list[FiniteFloat] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
+                                                     description="An n-vector to split into the four components.")
+    options: Options = Field(default_factory=Options)
+
+    @field_validator("contacts")
+    @classmethod
+    def _unique_contacts(cls, contacts: list[ContactSpec]) -> list[ContactSpec]:
+        _require_unique([c.name for c in contacts if c.name is not None], "contact")
+        return contacts
+
+
+def _require_unique(names: list[str], what: str) -> None:
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise ValueError(f"{what} names must be unique: {name!r} appears twice")
+        seen.add(name)

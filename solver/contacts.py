@@ -1,0 +1,303 @@
+"""Contact models: contact frames, wrench bases and friction sets.
+
+Every contact constrains ``size`` components of the contact force, ordered normal-first and expressed
+in the contact frame (n, t1, t2): n points INTO the object, t1 is the given ``direction`` projected on the
+tangent plane, t2 = n x t1 (right-handed).
+
+| model              | size | components                 | friction set                                       |
+|--------------------|------|----------------------------|----------------------------------------------------|
+| point_frictionless | 1    | fn                         | fn >= 0                                            |
+| point_friction     | 3    | fn, ft1, ft2               | ||(ft1, ft2)|| <= mu fn                            |
+| soft_finger        | 4    | fn, ft1, ft2, mn           | ||(ft1/mu, ft2/mu, mn/gamma)|| <= fn                |
+| line               | 5    | fn, ft1, ft2, mn, mb       | sum of two hard fingers at p +- (L/2) t1           |
+| plane              | 6    | fn, ft1, ft2, mn, mt1, mt2 | sum of four hard fingers at p +- a t1 +- b t2      |
+
+Each component is either a force along a unit direction d through the contact point p, or a moment about
+a unit axis e. Its column of the grasp matrix (about the object origin o) is [d; (p - o) x d] or [0; e].
+
+Friction sets are written uniformly as ``f_i = L_i g_i`` with ``g_i`` in a product of *elementary cones*
+(one per hard-finger end point or corner, or the soft-finger or frictionless set itself); ``L_i`` is the
+identity except for line and plane contacts, whose lifting is exact by convexity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .errors import InvalidGraspError
+
+#: A direction is "parallel" to the normal below this sine of the angle between them.
+PARALLEL_SINE_TOLERANCE = 1e-9
+
+
+class ContactModel(str, Enum):
+    """Contact model names, as they appear in requests."""
+
+    POINT_FRICTIONLESS = "point_frictionless"
+    POINT_FRICTION = "point_friction"
+    SOFT_FINGER = "soft_finger"
+    LINE = "line"
+    PLANE = "plane"
+
+    @property
+    def size(self) -> int:
+        """Number of constrained components (columns of W, rows of J)."""
+        return _SIZES[self]
+
+    @property
+    def moment_components(self) -> tuple[int, ...]:
+        """Indices (within the contact) of the components that are moments [N·m]."""
+        return tuple(range(3, self.size)) if self.size > 3 else ()
+
+
+_SIZES = {
+    ContactModel.POINT_FRICTIONLESS: 1,
+    ContactModel.POINT_FRICTION: 3,
+    ContactModel.SOFT_FINGER: 4,
+    ContactModel.LINE: 5,
+    ContactModel.PLANE: 6,
+}
+
+
+class ConeKind(str, Enum):
+    """Kinds of elementary friction cones."""
+
+    NONNEGATIVE = "nonnegative"  # g0 >= 0
+    HARD = "hard"  # ||(g1, g2)|| <= mu g0
+    SOFT = "soft"  # ||(g1/mu, g2/mu, g3/gamma)|| <= g0
+
+
+@dataclass(frozen=True)
+class ElementaryCone:
+    """One elementary friction cone acting on ``dim`` consecutive lifted variables.
+
+    kind: NONNEGATIVE (dim 1), HARD (dim 3: gn, gt1, gt2), SOFT (dim 4: gn, gt1, gt2, gm).
+    mu: Coulomb friction coefficient [-]; gamma: torsional friction length [m] (SOFT only).
+    """
+
+    kind: ConeKind
+    mu: float = 0.0
+    gamma: float = 0.0
+
+    @property
+    def dim(self) -> int:
+        return {ConeKind.NONNEGATIVE: 1, ConeKind.HARD: 3, ConeKind.SOFT: 4}[self.kind]
+
+    def soc_scale(self) -> np.ndarray:
+        """Row scaling s such that (s * g) lies in the standard second-order cone {x0 >= ||x[1:]||}.
+
+        HARD: (mu, 1, 1); SOFT: (mu, 1, 1, mu/gamma). Undefined for NONNEGATIVE.
+        """
+        if self.kind is ConeKind.HARD:
+            return np.array([self.mu, 1.0, 1.0])
+        if self.kind is ConeKind.SOFT:
+            return np.array([self.mu, 1.0, 1.0, self.mu / self.gamma])
+        raise ValueError("a nonnegative cone has no second-order scaling")
+
+    def margin_scale(self) -> float:
+        """Factor c in margin = (x0 - ||x[1:]||) / c for the scaled SOC vector x = soc_scale() * g.
+
+        For a hard finger c = sqrt(1 + mu^2), which makes the margin the Euclidean distance [N] from the
+        force to the cone's surface; the soft finger uses the same factor in its scaled coordinates.
+        """
+        if self.kind is ConeKind.NONNEGATIVE:
+            return 1.0
+        return math.sqrt(1.0 + self.mu * self.mu)
+
+    def margin(self, g: np.ndarray) -> float:
+        """Signed friction margin [N] of lifted force ``g``: > 0 inside, 0 on the boundary, < 0 outside."""
+        if self.kind is ConeKind.NONNEGATIVE:
+            return float(g[0])
+        x = self.soc_scale() * g
+        return float((x[0] - np.linalg.norm(x[1:])) / self.margin_scale())
+
+
+@dataclass(frozen=True)
+class FrictionSet:
+    """Friction set of one contact: f_i = lifting @ g, g in the product of ``cones`` (in order).
+
+    lifting: (size, sum of cone dims). Identity for point and soft contacts.
+    """
+
+    lifting: np.ndarray
+    cones: tuple[ElementaryCone, ...]
+
+    @property
+    def lifted_dim(self) -> int:
+        return int(self.lifting.shape[1])
+
+    @property
+    def is_lifted(self) -> bool:
+        """True when the friction set needs extra variables (line and plane contacts)."""
+        return len(self.cones) > 1
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact between the hand (or palm) and the object, in the world frame.
+
+    position: p (3,) [m]; normal: n (3,) unit, into the object; t1, t2: unit tangents (t2 = n x t1).
+    finger: index of the finger whose link touches, or None for the palm; link: k, moved by joints 1..k.
+    mu [-], torsion gamma [m], length L [m] (line), half_extents (a, b) [m] (plane).
+    """
+
+    name: str
+    model: ContactModel
+    position: np.ndarray
+    normal: np.ndarray
+    t1: np.ndarray
+    t2: np.ndarray
+    mu: float = 0.0
+    torsion: float = 0.0
+    length: float = 0.0
+    half_extents: tuple[float, float] = (0.0, 0.0)
+    finger: int | None = None
+    link: int = 0
+    friction: FrictionSet = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "friction", friction_set(self.model, self.mu, self.torsion, self.length, self.half_extents))
+
+    @property
+    def size(self) -> int:
+        return self.model.size
+
+    def frame(self) -> np.ndarray:
+        """Rotation (3, 3) whose columns are n, t1, t2 (world frame)."""
+        return np.column_stack((self.normal, self.t1, self.t2))
+
+    def component_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axes of the components: (force_axes (k, 3), moment_axes (size - k, 3)), world frame.
+
+        Force components come first (fn, ft1, ft2 or just fn); moments follow:
+        soft_finger: mn about n; line: mn about n, mb about t2; plane: mn, mt1, mt2 about n, t1, t2.
+        """
+        n, t1, t2 = self.normal, self.t1, self.t2
+        if self.model is ContactModel.POINT_FRICTIONLESS:
+            return n[None, :], np.zeros((0, 3))
+        forces = np.stack((n, t1, t2))
+        moments = {
+            ContactModel.POINT_FRICTION: np.zeros((0, 3)),
+            ContactModel.SOFT_FINGER: n[None, :],
+            ContactModel.LINE: np.stack((n, t2)),
+            ContactModel.PLANE: np.stack((n, t1, t2)),
+        }[self.model]
+        return forces, moments
+
+
+def normalize(vector: np.ndarray, *, field: str) -> np.ndarray:
+    """Unit vector along ``vector`` (3,); raises InvalidGraspError naming ``field`` if it is ~zero or not finite."""
+    v = np.asarray(vector, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InvalidGraspError("must be a finite 3-vector", field=field)
+    norm = float(np.linalg.norm(v))
+    if norm <= 1e-12 * max(1.0, float(np.max(np.abs(v)))) or norm == 0.0:
+        raise InvalidGraspError("must be a non-zero vector", field=field)
+    return v / norm
+
+
+def tangent_frame(normal: np.ndarray, direction: np.ndarray | None, *, field: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t1, t2) for unit ``normal``: t1 = ``direction`` projected on the tangent plane, t2 = n x t1.
+
+    Without a direction, t1 comes from the world axis least aligned with n (deterministic).
+    """
+    if direction is None:
+        axis = np.zeros(3)
+        axis[int(np.argmin(np.abs(normal)))] = 1.0
+        direction = axis
+        field = field + " (default)"
+    d = normalize(direction, field=field)
+    projected = d - float(d @ normal) * normal
+    sine = float(np.linalg.norm(projected))
+    if sine < PARALLEL_SINE_TOLERANCE:
+        raise InvalidGraspError("must not be parallel to the contact normal", field=field)
+    t1 = projected / sine
+    return t1, np.cross(normal, t1)
+
+
+def friction_set(model: ContactModel, mu: float, torsion: float, length: float, half_extents: tuple[float, float]) -> FrictionSet:
+    """The friction set of a contact model as a lifting matrix and elementary cones.
+
+    Line (length L): hard fingers at p + s t1, s = +-L/2, forces (gn, g1, g2) in (n, t1, t2). Their
+    moment about p is s t1 x (gn n + g1 t1 + g2 t2) = s (g2 n - gn t2), so
+        fn = gn+ + gn-,  ft1 = g1+ + g1-,  ft2 = g2+ + g2-,  mn = s (g2+ - g2-),  mb = -s (gn+ - gn-).
+    Plane (a, b): corners r = sa a t1 + sb b t2; r x F = n (sa a g2 - sb b g1) + t1 (sb b gn) - t2 (sa a gn).
+    """
+    if model is ContactModel.POINT_FRICTIONLESS:
+        return FrictionSet(np.eye(1), (ElementaryCone(ConeKind.NONNEGATIVE),))
+    if model is ContactModel.POINT_FRICTION:
+        return FrictionSet(np.eye(3), (ElementaryCone(ConeKind.HARD, mu=mu),))
+    if model is ContactModel.SOFT_FINGER:
+        return FrictionSet(np.eye(4), (ElementaryCone(ConeKind.SOFT, mu=mu, gamma=torsion),))
+    hard = ElementaryCone(ConeKind.HARD, mu=mu)
+    if model is ContactModel.LINE:
+        s = 0.5 * length
+        blocks = []
+        for sign in (1.0, -1.0):
+            # columns: gn, g1, g2 of one end point; rows: fn, ft1, ft2, mn, mb
+            blocks.append(np.array([
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+                [0.0, 0.0, sign * s],
+                [-sign * s, 0.0, 0.0],
+            ]))
+        return FrictionSet(np.hstack(blocks), (hard, hard))
+    if model is ContactModel.PLANE:
+        a, b = half_extents
+        blocks = []
+        for sa in (1.0, -1.0):
+            for sb in (1.0, -1.0):
+                # rows: fn, ft1, ft2, mn, mt1, mt2
+                blocks.append(np.array([
+                    [1.0, 0.0, 0.0],
+                    [0.0, 1.0, 0.0],
+                    [0.0, 0.0, 1.0],
+                    [0.0, -sb * b, sa * a],
+                    [sb * b, 0.0, 0.0],
+                    [-sa * a, 0.0, 0.0],
+                ]))
+        return FrictionSet(np.hstack(blocks), (hard,) * 4)
+    raise InvalidGraspError(f"unknown contact model {model!r}", field="model")
+
+
+def validate_parameters(model: ContactModel, mu: float | None, torsion: float | None, length: float | None,
+                        half_extents: tuple[float, float] | None, *, field: str) -> tuple[float, float, float, tuple[float, float]]:
+    """Check that ``model`` has the parameters it needs; returns (mu, torsion, length, half_extents)."""
+
+    def positive(value: float | None, name: str) -> float:
+        if value is None:
+            raise InvalidGraspError(f"is required for a {model.value} contact", field=f"{field}.{name}")
+        if not math.isfinite(value) or value <= 0.0:
+            raise InvalidGraspError("must be a finite number > 0", field=f"{field}.{name}")
+        return float(value)
+
+    mu_v = positive(mu, "mu") if model is not ContactModel.POINT_FRICTIONLESS else 0.0
+    torsion_v = positive(torsion, "torsion") if model is ContactModel.SOFT_FINGER else 0.0
+    length_v = positive(length, "length") if model is ContactModel.LINE else 0.0
+    extents: tuple[float, float] = (0.0, 0.0)
+    if model is ContactModel.PLANE:
+        if half_extents is None or len(half_extents) != 2:
+            raise InvalidGraspError("is required for a plane contact: [a, b]", field=f"{field}.half_extents")
+        extents = (positive(half_extents[0], "half_extents[0]"), positive(half_extents[1], "half_extents[1]"))
+    return mu_v, torsion_v, length_v, extents
+
+
+def make_contact(name: str, model: ContactModel | str, position, normal, direction=None, *, mu: float | None = None,
+                 torsion: float | None = None, length: float | None = None, half_extents=None,
+                 finger: int | None = None, link: int = 0, field: str = "contact") -> Contact:
+    """Build a validated :class:`Contact` from raw values (normal of any non-zero length, into the object)."""
+    model = ContactModel(model)
+    p = np.asarray(position, dtype=float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise InvalidGraspError("must be a finite 3-vector", field=f"{field}.position")
+    n = normalize(normal, field=f"{field}.normal")
+    t1, t2 = tangent_frame(n, None if direction is None else np.asarray(direction, dtype=float), field=f"{field}.direction")
+    extents = None if half_extents is None else tuple(float(x) for x in half_extents)
+    mu_v, torsion_v, length_v, extents_v = validate_parameters(model, mu, torsion, length, extents, field=field)
+    return Contact(name=name, model=model, position=p, normal=n, t1=t1, t2=t2, mu=mu_v, torsion=torsion_v,
+                   length=length_v, half_extents=extents_v, finger=finger, link=link)

@@ -1,0 +1,147 @@
+"""A grasp: the contacts, W (6, n), J (n, m), and the metadata every later stage needs.
+
+Two ways to build one: :meth:`Grasp.from_geometry` (object origin, joint chains, contacts on links or on
+the palm, all in the world frame at the current configuration) and :meth:`Grasp.from_matrices` (raw W and J
+with the contacts' models in column order).
+
+Sign convention: f is the force the hand applies on the object; object equilibrium W f + w = 0;
+joint torques tau = J^T f.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contacts import Contact, ContactModel, FrictionSet, friction_set
+from .errors import InvalidGraspError
+from .grasp_matrix import grasp_matrix
+from .hand_jacobian import Finger, JointType, hand_jacobian
+
+
+@dataclass(frozen=True)
+class ContactSlice:
+    """Where one contact's components sit in f: f[start:start + size]."""
+
+    name: str
+    model: ContactModel
+    start: int
+    size: int
+    friction: FrictionSet = field(repr=False, compare=False)
+
+    @property
+    def stop(self) -> int:
+        return self.start + self.size
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """Contacts, grasp matrix and hand Jacobian of one grasp.
+
+    W: (6, n) [-; m]; J: (n, m); contact_slices: one per contact in column order; joint_names: (m,);
+    prismatic: (m,) bool, True for prismatic joints (their columns are [-] where revolute ones are [m]);
+    length_scale: L [m], the characteristic lever arm used to compare forces with moments (see subspaces).
+    contacts: the geometric contacts (empty for a raw-matrix grasp).
+    """
+
+    W: np.ndarray
+    J: np.ndarray
+    contact_slices: tuple[ContactSlice, ...]
+    joint_names: tuple[str, ...]
+    prismatic: np.ndarray
+    length_scale: float
+    contacts: tuple[Contact, ...] = ()
+
+    @property
+    def n(self) -> int:
+        return int(self.W.shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.J.shape[1])
+
+    @property
+    def moment_mask(self) -> np.ndarray:
+        """(n,) bool: True where the component is a moment [N·m] rather than a force [N]."""
+        return _moment_mask(self.contact_slices, self.n)
+
+    @classmethod
+    def from_geometry(cls, contacts: Sequence[Contact], fingers: Sequence[Finger], origin: np.ndarray | None = None) -> "Grasp":
+        """Assemble W and J from world-frame geometry (see grasp_matrix and hand_jacobian)."""
+        origin = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
+        if not contacts:
+            raise InvalidGraspError("a grasp needs at least one contact", field="contacts")
+        for i, c in enumerate(contacts):
+            if c.finger is not None:
+                if not 0 <= c.finger < len(fingers):
+                    raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
+                if not 1 <= c.link <= len(fingers[c.finger].joints):
+                    raise InvalidGraspError(
+                        f"must be between 1 and {len(fingers[c.finger].joints)} (the finger's joints)",
+                        field=f"contacts[{i}].link")
+        W = grasp_matrix(contacts, origin)
+        J = hand_jacobian(contacts, fingers, W, origin)
+        slices = _slices([(c.name, c.model, c.friction) for c in contacts])
+        force_cols = ~_moment_mask(slices, W.shape[1])
+        distances = np.array([np.linalg.norm(c.position - origin) for c in contacts])
+        fallback = float(np.sqrt(np.mean(distances ** 2))) if np.any(distances > 0) else 1.0
+        names = tuple(j.name for f in fingers for j in f.joints)
+        prismatic = np.array([j.type is JointType.PRISMATIC for f in fingers for j in f.joints], dtype=bool)
+        return cls(W=W, J=J, contact_slices=slices, joint_names=names, prismatic=prismatic,
+                   length_scale=characteristic_length(W, force_cols, fallback), contacts=tuple(contacts))
+
+    @classmethod
+    def from_matrices(cls, W: np.ndarray, J: np.ndarray, models: Sequence[tuple[str, ContactModel, float, float, float, tuple[float, float]]],
+                      joint_names: Sequence[str] | None = None) -> "Grasp":
+        """A grasp from raw W (6, n) and J (n, m); ``models``: (name, model, mu, torsion, length, half_extents) in column order.
+
+        Raw joints are treated as revolute when comparing columns (their scale is unknown).
+        """
+        W = np.asarray(W, dtype=float)
+        J = np.asarray(J, dtype=float)
+        if W.ndim != 2 or W.shape[0] != 6:
+            raise InvalidGraspError("must be a 6 x n matrix", field="matrices.W")
+        n = W.shape[1]
+        if J.ndim != 2 or J.shape[0] != n:
+            raise InvalidGraspError(f"must have n = {n} rows (the columns of W)", field="matrices.J")
+        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(J))):
+            raise InvalidGraspError("entries must be finite", field="matrices")
+        slices = _slices([(name, model, friction_set(model, mu, tors, length, ext)) for name, model, mu, tors, length, ext in models])
+        total = slices[-1].stop if slices else 0
+        if total != n:
+            raise InvalidGraspError(f"contact sizes sum to {total} but W has {n} columns", field="contacts")
+        m = J.shape[1]
+        names = tuple(joint_names) if joint_names is not None else tuple(f"q{j}" for j in range(m))
+        return cls(W=W, J=J, contact_slices=slices, joint_names=names, prismatic=np.zeros(m, dtype=bool),
+                   length_scale=characteristic_length(W, ~_moment_mask(slices, n), 1.0))
+
+
+def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: float) -> float:
+    """RMS lever arm [m] of the force columns: sqrt(mean ||W[3:, c]||^2) = RMS of ||(p - o) x d||.
+
+    It scales exactly with the length unit and is invariant under rigid motions of the scene, which is what
+    makes the rank decisions unit-free. ``fallback`` when every force line passes through the origin.
+    """
+    block = W[3:, force_columns]
+    if block.size == 0:
+        return fallback
+    rms = float(np.sqrt(np.mean(np.sum(block * block, axis=0))))
+    return rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
+
+
+def _slices(items: Sequence[tuple[str, ContactModel, FrictionSet]]) -> tuple[ContactSlice, ...]:
+    out, start = [], 0
+    for name, model, fs in items:
+        out.append(ContactSlice(name=name, model=model, start=start, size=model.size, friction=fs))
+        start += model.size
+    return tuple(out)
+
+
+def _moment_mask(slices: Sequence[ContactSlice], n: int) -> np.ndarray:
+    mask = np.zeros(n, dtype=bool)
+    for s in slices:
+        for k in s.model.moment_components:
+            mask[s.start + k] = True
+    return mask

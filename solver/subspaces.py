@@ -1,0 +1,289 @@
+"""The four subspaces of the contact-force space R^n, their dimensions, and the grasp classification.
+
+    Gamma_h2 = N(W) ∩ N(J^T)               uncontrollable internal forces  fh2
+    Gamma_h1 = N(W) ⊖ Gamma_h2             controllable internal forces    fh1
+    Gamma_p2 = N(J^T) ⊖ Gamma_h2           passive forces                  fp2
+    Gamma_p1 = (N(W) + N(J^T))^⊥           active forces                   fp1
+
+Units and the metric
+--------------------
+f mixes forces [N] and moments [N·m]; W and J mix lengths and pure numbers. Rank decisions and orthogonal
+complements are therefore taken on dimensionless matrices, with lengths measured in the grasp's
+characteristic length L (its RMS lever arm, ``Grasp.length_scale``):
+
+    W~ = D_w W D_f^-1,   J~ = D_f^-1 J D_t,   f~ = D_f f,
+    D_w = diag(1, 1, 1, 1/L, 1/L, 1/L),  D_f = diag(1 per force component, 1/L per moment component),
+    D_t = diag(1/L per revolute joint, 1 per prismatic joint).
+
+W~ and J~ are what W and J would be with every length in units of L, so they (and every decision taken on
+them) do not change with the length unit nor under a rigid motion of the whole scene. The subspaces are
+orthogonal complements in the f~ metric; for grasps with point contacts only D_f = I and this is the plain
+Euclidean metric. Returned bases are re-orthonormalised in the Euclidean metric of f (the API promises
+orthonormal bases); the subspaces themselves, and the split of a force, do not depend on that choice.
+
+Rank policy
+-----------
+One threshold per analysis: tol = rank_tolerance * max(sigma_max(W~), sigma_max(J~)). It decides rank W, rank J
+and rank(J~^T Z_W) (Z_W an orthonormal basis of N(W~)), and rank A = rank W + rank(J~^T Z_W) since
+A^T = [W; -J^T]. Every other dimension is derived from these three ranks, so the identities
+p1+p2 = rank W, p1+h1 = rank J, h1+h2 = dim N(W), h2+p2 = dim N(J^T), p1+p2+h1+h2 = n hold exactly.
+
+Computation (three SVDs for a fingertip grasp, at most five):
+    W~ = U S V^T      -> rank W, R(W~^T) = V[:, :rW], N(W~) = Z_W = V[:, rW:]
+    J~ = U_J S_J ...  -> rank J, N(J~^T) = Z_J = U_J[:, rJ:]
+    J~^T Z_W          -> its top h1 right singular vectors span Gamma_h1 (inside N(W)), the rest Gamma_h2
+    W~ Z_J            -> its top p2 right singular vectors span Gamma_p2 (inside N(J^T), orthogonal to Gamma_h2)
+    Gamma_p1 = {f in R(W~^T) : f ⊥ Gamma_p2} from the left null space of V[:, :rW]^T B_p2.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+from functools import cached_property
+
+import numpy as np
+from scipy.linalg import lapack
+
+from .errors import InvalidOptionsError
+from .grasp import Grasp
+
+#: Default relative rank tolerance (times the largest singular value of the scaled W~ and J~).
+DEFAULT_RANK_TOLERANCE = 1e-9
+
+
+class GraspType(str, Enum):
+    DEXTEROUS = "dexterous"  # Nc = 6
+    INTERMEDIATE = "intermediate"  # 0 < Nc < 6
+    POWER = "power"  # Nc = 0
+
+
+SUBSPACE_NAMES = ("active", "passive", "controllable_internal", "uncontrollable_internal")
+
+
+@dataclass(frozen=True)
+class Components:
+    """The unique split f = fp1 + fp2 + fh1 + fh2, each (n,) in the units of f."""
+
+    active: np.ndarray
+    passive: np.ndarray
+    controllable_internal: np.ndarray
+    uncontrollable_internal: np.ndarray
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in SUBSPACE_NAMES}
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Result of :func:`analyze`.
+
+    ranks: rank W, rank J, rank A (A = [W^T -J], n x (6+m)).
+    indeterminacy Ni = 6 - rank W; redundancy Nr = m - rank J; mobility M = m + 6 - rank A (eq. 17);
+    connectivity Nc = M - Nr.
+    bases: name -> (n, dim) orthonormal columns (Euclidean metric of f) for active (Gamma_p1), passive
+    (Gamma_p2), controllable_internal (Gamma_h1), uncontrollable_internal (Gamma_h2).
+    threshold: the absolute singular-value threshold used on the scaled matrices.
+    """
+
+    grasp: Grasp
+    rank_W: int
+    rank_J: int
+    rank_A: int
+    bases: dict[str, np.ndarray]
+    rank_tolerance: float
+    threshold: float
+    analysis_time: float
+    # scaled (f~ metric) orthonormal bases and scalings, for the component split and the optimizer
+    scaled_bases: dict[str, np.ndarray] = field(repr=False)
+    force_scale: np.ndarray = field(repr=False)  # D_f diagonal (n,)
+    wrench_scale: np.ndarray = field(repr=False)  # D_w diagonal (6,)
+    W_scaled: np.ndarray = field(repr=False)
+    range_W_left: np.ndarray = field(repr=False)  # (6, rW) orthonormal basis of R(W~)
+    range_W_right: np.ndarray = field(repr=False)  # (n, rW) orthonormal basis of R(W~^T)
+    singular_W: np.ndarray = field(repr=False)  # (rW,) nonzero singular values of W~
+
+    # --- dimensions and classification -------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self.grasp.n
+
+    @property
+    def m(self) -> int:
+        return self.grasp.m
+
+    @property
+    def indeterminacy(self) -> int:
+        return 6 - self.rank_W
+
+    @property
+    def redundancy(self) -> int:
+        return self.m - self.rank_J
+
+    @property
+    def mobility(self) -> int:
+        return self.m + 6 - self.rank_A
+
+    @property
+    def connectivity(self) -> int:
+        return self.mobility - self.redundancy
+
+    @property
+    def dims(self) -> dict[str, int]:
+        return {name: int(self.bases[name].shape[1]) for name in SUBSPACE_NAMES}
+
+    @property
+    def grasp_type(self) -> GraspType:
+        nc = self.connectivity
+        if nc == 6:
+            return GraspType.DEXTEROUS
+        if nc == 0:
+            return GraspType.POWER
+        return GraspType.INTERMEDIATE
+
+    @property
+    def classes(self) -> dict[str, bool]:
+        """Handbook grasp classes: redundant (Nr > 0), indeterminate (Ni > 0), graspable (dim N(W) > 0),
+        defective (dim N(J^T) > 0)."""
+        return {
+            "redundant": self.redundancy > 0,
+            "indeterminate": self.indeterminacy > 0,
+            "graspable": self.n - self.rank_W > 0,
+            "defective": self.n - self.rank_J > 0,
+        }
+
+    # --- forces ------------------------------------------------------------------------------------
+    @cached_property
+    def _particular_map(self) -> np.ndarray:
+        """(rW, 6) map from the scaled wrench W~ f~ to the coefficients of f~'s particular part in [B~_p1 B~_p2].
+
+        W~ B~_p = U_r S_r (V_r^T B~_p) with V_r^T B~_p (rW x rW) invertible, because W~ is one-to-one on
+        Gamma_p1 ⊕ Gamma_p2.
+        """
+        basis_p = np.hstack((self.scaled_bases["active"], self.scaled_bases["passive"]))
+        coupling = self.range_W_right.T @ basis_p
+        return np.linalg.solve(coupling, self.range_W_left.T / self.singular_W[:, None])
+
+    def particular_force(self, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """fp (n,) in Gamma_p1 ⊕ Gamma_p2 with W fp + w_balanced = 0, for external wrench ``w`` (6,) [N, N·m].
+
+        Returns (fp, unbalanced_wrench (6,), relative size of the unbalanced part), where the unbalanced part
+        is the component of w outside R(W) (measured in the scaled metric, reported in [N, N·m]).
+        """
+        w_scaled = self.wrench_scale * np.asarray(wrench, dtype=float)
+        in_range = self.range_W_left @ (self.range_W_left.T @ w_scaled)
+        outside = w_scaled - in_range
+        norm = float(np.linalg.norm(w_scaled))
+        relative = float(np.linalg.norm(outside)) / norm if norm > 0 else 0.0
+        coeffs = self._particular_map @ (-in_range)
+        basis_p = np.hstack((self.scaled_bases["active"], self.scaled_bases["passive"]))
+        fp_scaled = basis_p @ coeffs
+        return fp_scaled / self.force_scale, outside / self.wrench_scale, relative
+
+    def split(self, f: np.ndarray) -> Components:
+        """The unique split of ``f`` (n,) into its four components (oblique in general).
+
+        fp = fp1 + fp2 is the part of f in Gamma_p1 ⊕ Gamma_p2 that produces the same wrench as f; the rest,
+        fh = f - fp, lies in N(W) = Gamma_h1 ⊕ Gamma_h2, an orthogonal sum in the f~ metric.
+        """
+        f = np.asarray(f, dtype=float)
+        if f.shape != (self.n,):
+            raise InvalidOptionsError(f"must have n = {self.n} entries", field="contact_forces")
+        f_scaled = self.force_scale * f
+        B = self.scaled_bases
+        coeffs = self._particular_map @ (self.W_scaled @ f_scaled)
+        p1 = B["active"].shape[1]
+        fp1 = B["active"] @ coeffs[:p1]
+        fp2 = B["passive"] @ coeffs[p1:]
+        fh = f_scaled - fp1 - fp2
+        fh1 = B["controllable_internal"] @ (B["controllable_internal"].T @ fh)
+        fh2 = fh - fh1
+        inv = 1.0 / self.force_scale
+        return Components(active=fp1 * inv, passive=fp2 * inv, controllable_internal=fh1 * inv,
+                          uncontrollable_internal=fh2 * inv)
+
+
+def _svd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Full SVD through LAPACK gesdd (less call overhead than numpy for small matrices); handles empty shapes."""
+    rows, cols = a.shape
+    if rows == 0 or cols == 0:
+        return np.eye(rows), np.zeros(0), np.eye(cols)
+    u, s, vt, info = lapack.dgesdd(a, compute_uv=1, full_matrices=1)
+    if info != 0:  # gesdd's rare non-convergence: fall back to the slower, more robust driver
+        u, s, vt = np.linalg.svd(a, full_matrices=True)
+    return u, s, vt
+
+
+def _rank(s: np.ndarray, threshold: float) -> int:
+    return int(np.count_nonzero(s > threshold))
+
+
+def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Analysis:
+    """Decompose R^n into the four subspaces of ``grasp`` and classify it (see the module docstring)."""
+    if not (rank_tolerance > 0.0 and rank_tolerance < 1.0):
+        raise InvalidOptionsError("must be a number in (0, 1)", field="options.rank_tolerance")
+    start = time.perf_counter()
+    n, m = grasp.n, grasp.m
+    L = grasp.length_scale
+    moment = grasp.moment_mask
+    has_moments = bool(moment.any())
+    force_scale = np.where(moment, 1.0 / L, 1.0)
+    wrench_scale = np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
+    joint_scale = np.where(grasp.prismatic, 1.0, 1.0 / L)
+    W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
+    J_s = grasp.J * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
+
+    U_w, s_w, Vt_w = _svd(W_s)
+    U_j, s_j, _ = _svd(J_s)
+    scale = max(float(s_w[0]) if s_w.size else 0.0, float(s_j[0]) if s_j.size else 0.0)
+    threshold = rank_tolerance * scale if scale > 0 else rank_tolerance
+    r_w = _rank(s_w, threshold)
+    r_j = _rank(s_j, threshold)
+    V_w = Vt_w.T
+    range_right, null_w = V_w[:, :r_w], V_w[:, r_w:]
+    null_jt = U_j[:, r_j:]
+
+    # Gamma_h1 / Gamma_h2 inside N(W): right singular vectors of J~^T Z_W
+    _, s_k, Vt_k = _svd(J_s.T @ null_w)
+    h1 = _rank(s_k, threshold)
+    # exact arithmetic has max(rW, rJ) <= rank A <= rW + rJ; keep the derived dimensions consistent with it
+    h1 = min(max(h1, r_j - r_w, 0), r_j, n - r_w)
+    r_a = r_w + h1
+    B_h1 = null_w @ Vt_k[:h1].T
+    B_h2 = null_w @ Vt_k[h1:].T
+
+    p2 = r_a - r_j
+    if p2 > 0:
+        _, _, Vt_g = _svd(W_s @ null_jt)
+        B_p2 = null_jt @ Vt_g[:p2].T
+    else:
+        B_p2 = np.zeros((n, 0))
+    p1 = r_w + r_j - r_a
+    if p2 > 0 and p1 > 0:
+        U_m, _, _ = _svd(range_right.T @ B_p2)
+        B_p1 = range_right @ U_m[:, p2:]
+    elif p1 > 0:
+        B_p1 = range_right
+    else:
+        B_p1 = np.zeros((n, 0))
+
+    scaled = {"active": B_p1, "passive": B_p2, "controllable_internal": B_h1, "uncontrollable_internal": B_h2}
+    if has_moments:
+        bases = {name: _orthonormal(B / force_scale[:, None]) for name, B in scaled.items()}
+    else:
+        bases = scaled
+    return Analysis(
+        grasp=grasp, rank_W=r_w, rank_J=r_j, rank_A=r_a, bases=bases, rank_tolerance=rank_tolerance,
+        threshold=threshold, analysis_time=time.perf_counter() - start, scaled_bases=scaled,
+        force_scale=force_scale, wrench_scale=wrench_scale, W_scaled=W_s,
+        range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
+    )
+
+
+def _orthonormal(B: np.ndarray) -> np.ndarray:
+    """Orthonormal basis (Euclidean) of the column span of full-column-rank ``B``."""
+    if B.shape[1] == 0:
+        return B
+    q, _ = np.linalg.qr(B)
+    return q
