@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import lru_cache
 
 import numpy as np
 
@@ -32,6 +33,15 @@ from .errors import InvalidGraspError
 
 #: A direction is "parallel" to the normal below this sine of the angle between them.
 PARALLEL_SINE_TOLERANCE = 1e-9
+#: Normals, directions and axes shorter than this are "zero" (they only set a direction, any unit will do).
+MIN_VECTOR_NORM = 1e-150
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (..., 3); written out because np.cross costs ~10 us per call on small inputs."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
 class ContactModel(str, Enum):
@@ -126,6 +136,9 @@ class FrictionSet:
     lifting: np.ndarray
     cones: tuple[ElementaryCone, ...]
 
+    def __post_init__(self) -> None:
+        self.lifting.setflags(write=False)  # shared through friction_set's cache
+
     @property
     def lifted_dim(self) -> int:
         return int(self.lifting.shape[1])
@@ -192,10 +205,12 @@ class Contact:
 def normalize(vector: np.ndarray, *, field: str) -> np.ndarray:
     """Unit vector along ``vector`` (3,); raises InvalidGraspError naming ``field`` if it is ~zero or not finite."""
     v = np.asarray(vector, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    if v.shape != (3,):
         raise InvalidGraspError("must be a finite 3-vector", field=field)
-    norm = float(np.linalg.norm(v))
-    if norm <= 1e-12 * max(1.0, float(np.max(np.abs(v)))) or norm == 0.0:
+    norm = math.sqrt(float(v @ v))
+    if not math.isfinite(norm):
+        raise InvalidGraspError("must be a finite 3-vector", field=field)
+    if norm < MIN_VECTOR_NORM:
         raise InvalidGraspError("must be a non-zero vector", field=field)
     return v / norm
 
@@ -212,13 +227,14 @@ def tangent_frame(normal: np.ndarray, direction: np.ndarray | None, *, field: st
         field = field + " (default)"
     d = normalize(direction, field=field)
     projected = d - float(d @ normal) * normal
-    sine = float(np.linalg.norm(projected))
+    sine = math.sqrt(float(projected @ projected))
     if sine < PARALLEL_SINE_TOLERANCE:
         raise InvalidGraspError("must not be parallel to the contact normal", field=field)
     t1 = projected / sine
-    return t1, np.cross(normal, t1)
+    return t1, cross3(normal, t1)
 
 
+@lru_cache(maxsize=4096)
 def friction_set(model: ContactModel, mu: float, torsion: float, length: float, half_extents: tuple[float, float]) -> FrictionSet:
     """The friction set of a contact model as a lifting matrix and elementary cones.
 
@@ -293,7 +309,7 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
     """Build a validated :class:`Contact` from raw values (normal of any non-zero length, into the object)."""
     model = ContactModel(model)
     p = np.asarray(position, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
+    if p.shape != (3,) or not math.isfinite(float(p @ p)):
         raise InvalidGraspError("must be a finite 3-vector", field=f"{field}.position")
     n = normalize(normal, field=f"{field}.normal")
     t1, t2 = tangent_frame(n, None if direction is None else np.asarray(direction, dtype=float), field=f"{field}.direction")

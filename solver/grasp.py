@@ -85,8 +85,9 @@ class Grasp:
         J = hand_jacobian(contacts, fingers, W, origin)
         slices = _slices([(c.name, c.model, c.friction) for c in contacts])
         force_cols = ~_moment_mask(slices, W.shape[1])
-        distances = np.array([np.linalg.norm(c.position - origin) for c in contacts])
-        fallback = float(np.sqrt(np.mean(distances ** 2))) if np.any(distances > 0) else 1.0
+        offsets = np.array([c.position for c in contacts]) - origin
+        rms_distance = float(np.sqrt(np.mean(np.sum(offsets * offsets, axis=1))))
+        fallback = rms_distance if rms_distance > 0.0 else 1.0
         names = tuple(j.name for f in fingers for j in f.joints)
         prismatic = np.array([j.type is JointType.PRISMATIC for f in fingers for j in f.joints], dtype=bool)
         return cls(W=W, J=J, contact_slices=slices, joint_names=names, prismatic=prismatic,

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .contacts import Contact
+from .contacts import Contact, cross3
 
 
 def contact_wrench_basis(contact: Contact, origin: np.ndarray) -> np.ndarray:
@@ -21,7 +21,7 @@ def contact_wrench_basis(contact: Contact, origin: np.ndarray) -> np.ndarray:
     block = np.zeros((6, contact.size))
     k = forces.shape[0]
     block[:3, :k] = forces.T
-    block[3:, :k] = np.cross(lever, forces).T
+    block[3:, :k] = cross3(lever, forces).T
     block[3:, k:] = moments.T
     return block
 

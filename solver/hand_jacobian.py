@@ -12,13 +12,14 @@ twist Jacobian of the touching link referred to o, column [a_j x (o - o_j); a_j]
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
-from .contacts import Contact, normalize
+from .contacts import Contact, cross3, normalize
 from .errors import InvalidGraspError
 
 
@@ -50,7 +51,7 @@ def link_twist_jacobian(joints: Sequence[Joint], origin: np.ndarray) -> np.ndarr
     twist = np.zeros((6, len(joints)))
     for j, joint in enumerate(joints):
         if joint.type is JointType.REVOLUTE:
-            twist[:3, j] = np.cross(joint.axis, origin - joint.point)
+            twist[:3, j] = cross3(joint.axis, origin - joint.point)
             twist[3:, j] = joint.axis
         else:
             twist[:3, j] = joint.axis
@@ -88,6 +89,6 @@ def make_joint(name: str, type: JointType | str, axis, point=None, *, field: str
         q = np.zeros(3)
     else:
         q = np.asarray(point, dtype=float)
-        if q.shape != (3,) or not np.all(np.isfinite(q)):
+        if q.shape != (3,) or not math.isfinite(float(q @ q)):
             raise InvalidGraspError("must be a finite 3-vector", field=f"{field}.point")
     return Joint(name=name, type=kind, axis=a, point=q)
