@@ -6,7 +6,6 @@ Run: make bench-analysis  (or: python -m bench.bench_analysis)
 from __future__ import annotations
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from bench.reference_analysis import reference_analysis
 from bench.scenes import benchmark_documents
@@ -32,5 +31,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    threadpool_limits(limits=1)
     main()

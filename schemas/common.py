@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 #: Hard caps that bound the work of any single request before settings-based limits apply.
 MAX_NAME_LENGTH = 64
 MAX_CONTACTS = 1000
-MAX_FINGERS = 32
+MAX_FINGERS = 128
 MAX_JOINTS_PER_FINGER = 32
 MAX_MATRIX_COLUMNS = 3000  # n <= 6 * MAX_CONTACTS / 2: plenty for any hand
 

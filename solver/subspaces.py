@@ -24,15 +24,17 @@ orthonormal bases); the subspaces themselves, and the split of a force, do not d
 Rank policy
 -----------
 One threshold per analysis: tol = rank_tolerance * max(sigma_max(W~), sigma_max(J~)). It decides rank W, rank J
-and rank(J~^T Z_W) (Z_W an orthonormal basis of N(W~)), and rank A = rank W + rank(J~^T Z_W) since
-A^T = [W; -J^T]. Every other dimension is derived from these three ranks, so the identities
+and rank(W~ Z_J) (Z_J an orthonormal basis of N(J~^T)), and rank A = rank J + rank(W~ Z_J) since A^T = [W; -J^T].
+Every other dimension is derived from these three ranks, so the identities
 p1+p2 = rank W, p1+h1 = rank J, h1+h2 = dim N(W), h2+p2 = dim N(J^T), p1+p2+h1+h2 = n hold exactly.
 
-Computation (three SVDs for a fingertip grasp, at most five):
-    W~ = U S V^T      -> rank W, R(W~^T) = V[:, :rW], N(W~) = Z_W = V[:, rW:]
-    J~ = U_J S_J ...  -> rank J, N(J~^T) = Z_J = U_J[:, rJ:]
-    J~^T Z_W          -> its top h1 right singular vectors span Gamma_h1 (inside N(W)), the rest Gamma_h2
-    W~ Z_J            -> its top p2 right singular vectors span Gamma_p2 (inside N(J^T), orthogonal to Gamma_h2)
+Computation (cost ~ n^2 for W's null space, linear in the fingers for J):
+    W~ = U S V^T          -> rank W, R(W~^T) = V[:, :rW], N(W~) = Z_W = V[:, rW:]
+    J~ by finger blocks   -> rank J, Z_J (J~ is block-diagonal once rows and columns are grouped by finger,
+                             so one small SVD per finger replaces an n x m one; palm rows are all null)
+    W~ Z_J = U_g S_g V_g^T -> Gamma_p2 = Z_J V_g[:, :p2] (the part of N(J^T) that W sees, orthogonal to
+                             Gamma_h2), Gamma_h2 = Z_J V_g[:, p2:]
+    Gamma_h1 = N(W) ⊖ Gamma_h2 (= Z_W itself when Gamma_h2 = 0; else a QR complement inside Z_W's coordinates)
     Gamma_p1 = {f in R(W~^T) : f ⊥ Gamma_p2} from the left null space of V[:, :rW]^T B_p2.
 """
 
@@ -219,6 +221,42 @@ def _rank(s: np.ndarray, threshold: float) -> int:
     return int(np.count_nonzero(s > threshold))
 
 
+#: Below this many rows J is decomposed with one SVD; above, finger block by finger block.
+BLOCK_SVD_MIN_ROWS = 48
+
+
+def _jacobian_blocks(J: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(rows, cols) index sets of the diagonal blocks of J: columns linked by a shared non-zero row.
+
+    All-zero rows (palm contacts) belong to no block.
+    """
+    n, m = J.shape
+    nz = J != 0.0
+    parent = list(range(m))
+
+    def find(c: int) -> int:
+        while parent[c] != c:
+            parent[c] = parent[parent[c]]
+            c = parent[c]
+        return c
+
+    row_cols = [np.flatnonzero(r) for r in nz]
+    for cols in row_cols:
+        if cols.size > 1:
+            root = find(int(cols[0]))
+            for c in cols[1:]:
+                other = find(int(c))
+                if other != root:
+                    parent[other] = root
+    groups: dict[int, tuple[list[int], list[int]]] = {}
+    for c in range(m):
+        groups.setdefault(find(c), ([], []))[1].append(c)
+    for r, cols in enumerate(row_cols):
+        if cols.size:
+            groups[find(int(cols[0]))][0].append(r)
+    return [(np.array(rows, dtype=int), np.array(cols, dtype=int)) for rows, cols in groups.values()]
+
+
 def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Analysis:
     """Decompose R^n into the four subspaces of ``grasp`` and classify it (see the module docstring)."""
     if not (rank_tolerance > 0.0 and rank_tolerance < 1.0):
@@ -235,30 +273,50 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
     J_s = grasp.J * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
 
     U_w, s_w, Vt_w = _svd(W_s)
-    U_j, s_j, _ = _svd(J_s)
-    scale = max(float(s_w[0]) if s_w.size else 0.0, float(s_j[0]) if s_j.size else 0.0)
+    # J~: one SVD, or one per finger block for large grasps (same singular values, same null space)
+    if n < BLOCK_SVD_MIN_ROWS or m == 0:
+        U_j, s_j, _ = _svd(J_s)
+        blocks = None
+    else:
+        blocks = [(rows, cols, *_svd(J_s[np.ix_(rows, cols)])[:2]) for rows, cols in _jacobian_blocks(J_s)]
+        s_j = np.concatenate([b[3] for b in blocks]) if blocks else np.zeros(0)
+    sigma_j = float(s_j.max()) if s_j.size else 0.0
+    scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)
     threshold = rank_tolerance * scale if scale > 0 else rank_tolerance
     r_w = _rank(s_w, threshold)
     r_j = _rank(s_j, threshold)
+    if blocks is None:
+        null_jt = U_j[:, r_j:]
+    else:
+        null_jt = np.zeros((n, n - r_j))
+        covered = np.zeros(n, dtype=bool)
+        col = 0
+        for rows, _cols, U_b, s_b in blocks:
+            k = _rank(s_b, threshold)
+            extra = rows.size - k
+            null_jt[rows, col:col + extra] = U_b[:, k:]
+            covered[rows] = True
+            col += extra
+        free = np.flatnonzero(~covered)
+        null_jt[free, col + np.arange(free.size)] = 1.0
     V_w = Vt_w.T
     range_right, null_w = V_w[:, :r_w], V_w[:, r_w:]
-    null_jt = U_j[:, r_j:]
 
-    # Gamma_h1 / Gamma_h2 inside N(W): right singular vectors of J~^T Z_W
-    _, s_k, Vt_k = _svd(J_s.T @ null_w)
-    h1 = _rank(s_k, threshold)
+    # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
+    _, s_g, Vt_g = _svd(W_s @ null_jt)
+    p2 = _rank(s_g, threshold)
     # exact arithmetic has max(rW, rJ) <= rank A <= rW + rJ; keep the derived dimensions consistent with it
-    h1 = min(max(h1, r_j - r_w, 0), r_j, n - r_w)
-    r_a = r_w + h1
-    B_h1 = null_w @ Vt_k[:h1].T
-    B_h2 = null_w @ Vt_k[h1:].T
-
-    p2 = r_a - r_j
-    if p2 > 0:
-        _, _, Vt_g = _svd(W_s @ null_jt)
-        B_p2 = null_jt @ Vt_g[:p2].T
+    p2 = min(max(p2, r_w - r_j, 0), r_w, n - r_j)
+    r_a = r_j + p2
+    B_p2 = null_jt @ Vt_g[:p2].T
+    B_h2 = null_jt @ Vt_g[p2:].T
+    h2 = n - r_a
+    if h2 == 0:
+        B_h1 = null_w
     else:
-        B_p2 = np.zeros((n, 0))
+        coords = null_w.T @ B_h2  # (n - rW, h2), orthonormal columns: Gamma_h2 lies in N(W)
+        q, _ = np.linalg.qr(coords, mode="complete")
+        B_h1 = null_w @ q[:, h2:]
     p1 = r_w + r_j - r_a
     if p2 > 0 and p1 > 0:
         U_m, _, _ = _svd(range_right.T @ B_p2)
@@ -267,7 +325,6 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
         B_p1 = range_right
     else:
         B_p1 = np.zeros((n, 0))
-
     scaled = {"active": B_p1, "passive": B_p2, "controllable_internal": B_h1, "uncontrollable_internal": B_h2}
     if has_moments:
         bases = {name: _orthonormal(B / force_scale[:, None]) for name, B in scaled.items()}

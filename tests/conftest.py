@@ -1,5 +1,10 @@
-"""Test-session setup: single-threaded BLAS (the matrices here are small; threads only add contention)."""
+"""Test-session setup: single-threaded BLAS, set before numpy loads (OpenBLAS reads it once, at load).
 
-from threadpoolctl import threadpool_limits
+The matrices here are small; OpenBLAS threads only add contention on a 2-core machine (a 60 x 60 SVD is
+2x slower with them). The Makefile exports the same variable.
+"""
 
-threadpool_limits(limits=1)
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")

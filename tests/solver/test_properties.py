@@ -111,3 +111,23 @@ def test_rank_tolerance_is_honoured():
     for a in (tight, loose):
         d = a.dims
         assert sum(d.values()) == a.n and d["active"] + d["controllable_internal"] == a.rank_J
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seeds)
+def test_block_jacobian_path_matches_single_svd(seed):
+    """Large grasps decompose J finger block by finger block: same ranks, same subspaces as one SVD."""
+    import solver.subspaces as sub
+
+    doc = random_document(np.random.default_rng(seed), max_contacts=8)
+    grasp = grasp_of(doc)
+    single = analyze(grasp)
+    saved = sub.BLOCK_SVD_MIN_ROWS
+    sub.BLOCK_SVD_MIN_ROWS = 0
+    try:
+        blocked = analyze(grasp)
+    finally:
+        sub.BLOCK_SVD_MIN_ROWS = saved
+    assert (blocked.rank_W, blocked.rank_J, blocked.rank_A) == (single.rank_W, single.rank_J, single.rank_A)
+    for name in single.bases:
+        assert same_span(single.bases[name], blocked.bases[name], tol=1e-6), name

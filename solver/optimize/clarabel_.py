@@ -1,0 +1,75 @@
+"""Clarabel, called directly on the conic standard form (the default for exact friction cones)."""
+
+from __future__ import annotations
+
+import time
+
+import clarabel
+import numpy as np
+
+from ..errors import SolverFailureError
+from .problem import BackendResult, ForceProblem, SolverInfo, Status
+from .standard_form import ConicForm, build_conic_form
+
+_CONES = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}
+_SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
+_INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible}
+
+#: Interior-point tolerances: tighter than Clarabel's defaults so that the verification (1e-7) has room.
+TOL_GAP = 1e-9
+TOL_FEAS = 1e-9
+
+
+def _settings(time_limit: float) -> clarabel.DefaultSettings:
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.time_limit = float(time_limit)
+    settings.tol_gap_abs = TOL_GAP
+    settings.tol_gap_rel = TOL_GAP
+    settings.tol_feas = TOL_FEAS
+    settings.presolve_enable = False  # no redundant rows by construction; presolve only costs time here
+    return settings
+
+
+def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | None, int, float, str]:
+    """Solve a :class:`ConicForm` with Clarabel: (status, x or None, iterations, solve time [s], message)."""
+    cones = [_CONES[kind](dim) for kind, dim in form.cones]
+    settings = _settings(time_limit)
+    try:
+        try:
+            solver = clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
+        except (TypeError, AttributeError):  # a binding that wants real scipy matrices
+            solver = clarabel.DefaultSolver(form.P.to_scipy(), form.q, form.A.to_scipy(), form.b, cones, settings)
+        solution = solver.solve()
+    except BaseException as exc:  # Clarabel raises PanicException (a BaseException) on bad data
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        raise SolverFailureError(f"clarabel failed: {exc}") from exc
+    status = solution.status
+    x = np.asarray(solution.x, dtype=float) if status in _SOLVED else None
+    if status in _SOLVED:
+        kind = "solved"
+    elif status in _INFEASIBLE:
+        kind = "infeasible"
+    else:
+        kind = "error"
+    return kind, x, int(solution.iterations), float(solution.solve_time), str(status)
+
+
+class ClarabelBackend:
+    """Exact friction cones (SOCP) through Clarabel's own API, reduced or full formulation."""
+
+    name = "clarabel"
+    cone_types = ("exact",)
+
+    def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
+        form = build_conic_form(problem, formulation)
+        t0 = time.perf_counter()
+        kind, x, iterations, solve_time, message = solve_conic(form, problem.options.time_limit)
+        info = SolverInfo(name=self.name, iterations=iterations, solve_time=solve_time or time.perf_counter() - t0,
+                          build_time=form.build_time, formulation=form.formulation, message=message)
+        if kind == "solved":
+            return BackendResult(Status.OPTIMAL, form.force_map @ x + form.force_offset, info)
+        if kind == "infeasible":
+            return BackendResult(Status.INFEASIBLE, None, info)
+        return BackendResult(Status.SOLVER_ERROR, None, info)

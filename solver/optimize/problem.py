@@ -1,0 +1,173 @@
+"""The force-optimization problem and its solution (restricted to the controllable components).
+
+    f = fp + fh2_nom + B y,      B = B_h1 (n, h1) spans Gamma_h1, y in R^h1 the decision variable
+
+    minimize    objective(f)
+    subject to  every contact's components in its friction set,
+                fn >= min_normal_force, fn <= max_normal_force (when given),
+                |tau_j| <= tau_max_j (when given),  tau = J^T f.
+
+fp = fp1 + fp2 is fixed by the external wrench (W fp + w = 0), fh2 by its nominal value; joint torques only
+move fh1. Objectives: min_torque (||tau||^2 [N²·m²]), min_force (||f||^2), max_margin (maximize the smallest
+friction margin [N]; it needs max_normal_force or torque_limits, or the margins grow without bound).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from ..errors import InvalidOptionsError
+from ..subspaces import Analysis, Components
+
+#: w is unbalanceable when its part outside R(W) exceeds this fraction of it (scaled metric).
+UNBALANCED_RTOL = 1e-8
+
+
+class Objective(str, Enum):
+    MIN_TORQUE = "min_torque"
+    MIN_FORCE = "min_force"
+    MAX_MARGIN = "max_margin"
+
+
+class FrictionCone(str, Enum):
+    EXACT = "exact"
+    PYRAMID = "pyramid"
+
+
+class Status(str, Enum):
+    OPTIMAL = "optimal"
+    INFEASIBLE = "infeasible"
+    UNBALANCEABLE = "unbalanceable"
+    SOLVER_ERROR = "solver_error"
+
+
+@dataclass(frozen=True)
+class OptimizeOptions:
+    """Options of one optimization; forces [N], torques [N·m] (revolute) or [N] (prismatic), time [s]."""
+
+    objective: Objective = Objective.MIN_TORQUE
+    friction_cone: FrictionCone = FrictionCone.EXACT
+    pyramid_edges: int = 8
+    min_normal_force: float = 0.0
+    max_normal_force: float | None = None
+    torque_limits: tuple[float, ...] | None = None
+    uncontrollable_internal: tuple[float, ...] | None = None
+    solver: str = "auto"
+    time_limit: float = 1.0
+    formulation: str = "auto"  # auto | reduced | full (Clarabel); see standard_form
+
+
+@dataclass(frozen=True)
+class ForceProblem:
+    """The problem of the module docstring, with every array it needs precomputed.
+
+    fixed: fp + fh2_nom (n,) [N, N·m]; B: (n, h1) map from y to fh1 (raw units);
+    torque_offset: J^T fixed (m,); torque_map: J^T B (m, h1).
+    """
+
+    analysis: Analysis
+    wrench: np.ndarray
+    options: OptimizeOptions
+    fp: np.ndarray
+    fh2_nominal: np.ndarray
+    fixed: np.ndarray
+    B: np.ndarray
+    torque_offset: np.ndarray
+    torque_map: np.ndarray
+    unbalanced_wrench: np.ndarray
+    unbalanced_relative: float
+    build_time: float
+
+    @property
+    def balanceable(self) -> bool:
+        return self.unbalanced_relative <= UNBALANCED_RTOL
+
+    @property
+    def n(self) -> int:
+        return self.analysis.n
+
+    @property
+    def m(self) -> int:
+        return self.analysis.m
+
+    @property
+    def h1(self) -> int:
+        return int(self.B.shape[1])
+
+    def force(self, y: np.ndarray) -> np.ndarray:
+        """f (n,) for decision variable ``y`` (h1,)."""
+        return self.fixed + self.B @ y
+
+    @classmethod
+    def build(cls, analysis: Analysis, wrench: np.ndarray, options: OptimizeOptions) -> "ForceProblem":
+        start = time.perf_counter()
+        grasp = analysis.grasp
+        wrench = np.asarray(wrench, dtype=float)
+        if wrench.shape != (6,):
+            raise InvalidOptionsError("must have 6 entries", field="wrench")
+        if options.torque_limits is not None and len(options.torque_limits) != grasp.m:
+            raise InvalidOptionsError(f"must have m = {grasp.m} entries (one per joint)", field="options.torque_limits")
+        h2 = analysis.dims["uncontrollable_internal"]
+        if options.uncontrollable_internal is not None and len(options.uncontrollable_internal) != h2:
+            raise InvalidOptionsError(f"must have dim(Gamma_h2) = {h2} entries", field="options.uncontrollable_internal")
+        if options.objective is Objective.MAX_MARGIN and options.max_normal_force is None and options.torque_limits is None:
+            raise InvalidOptionsError("max_margin needs max_normal_force or torque_limits (margins grow with the forces)",
+                                      field="options.objective")
+        if options.friction_cone is FrictionCone.PYRAMID and not 3 <= options.pyramid_edges <= 64:
+            raise InvalidOptionsError("must be between 3 and 64", field="options.pyramid_edges")
+        fp, unbalanced, relative = analysis.particular_force(wrench)
+        if options.uncontrollable_internal is not None:
+            fh2 = analysis.bases["uncontrollable_internal"] @ np.asarray(options.uncontrollable_internal, dtype=float)
+        else:
+            fh2 = np.zeros(grasp.n)
+        fixed = fp + fh2
+        B = analysis.scaled_bases["controllable_internal"] / analysis.force_scale[:, None]
+        J = grasp.J
+        return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,
+                   torque_offset=J.T @ fixed, torque_map=J.T @ B, unbalanced_wrench=unbalanced,
+                   unbalanced_relative=relative, build_time=time.perf_counter() - start)
+
+
+@dataclass
+class SolverInfo:
+    name: str
+    iterations: int | None = None
+    solve_time: float = 0.0  # [s] reported by the backend (or measured around its call)
+    build_time: float = 0.0  # [s] building the backend's problem data
+    formulation: str = ""
+    message: str = ""
+    attempts: list[str] = field(default_factory=list)
+
+
+@dataclass
+class BackendResult:
+    """What a backend returns: a status and, when solved, f (n,) and the lifted variables per contact."""
+
+    status: Status
+    f: np.ndarray | None
+    info: SolverInfo
+
+
+@dataclass
+class ForceSolution:
+    """Verified result of :func:`optimize`.
+
+    f: (n,) contact forces on the object; tau: (m,) = J^T f; margins: (contacts,) friction margins [N];
+    objective_value: ||tau||^2, ||f||^2 or the smallest margin, computed from the returned f.
+    residuals: equilibrium ||W f + w||, worst friction violation, fh2 deviation (all in [N] or [N·m]).
+    """
+
+    status: Status
+    problem: ForceProblem
+    info: SolverInfo
+    f: np.ndarray | None = None
+    tau: np.ndarray | None = None
+    components: Components | None = None
+    margins: np.ndarray | None = None
+    objective_value: float | None = None
+    residuals: dict[str, float] = field(default_factory=dict)
+    message: str = ""

@@ -1,0 +1,78 @@
+"""Inscribed-pyramid friction cones as a QP, through qpsolvers (OSQP by default, any installed backend by name).
+
+    minimize ½ x^T P x + q^T x   subject to   G x <= h,   A x = b
+
+built from the same standard form as the exact problem with every round cone replaced by its inscribed
+pyramid (see standard_form), so the answer also lies in the exact cone.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import qpsolvers
+from scipy import sparse
+
+from ..errors import SolverFailureError
+from .problem import BackendResult, ForceProblem, SolverInfo, Status
+from .standard_form import build_conic_form
+
+#: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
+QP_TOLERANCE = 1e-9
+
+
+def available() -> list[str]:
+    return sorted(qpsolvers.available_solvers)
+
+
+class QpsolversBackend:
+    """The pyramid QP solved by one named qpsolvers backend."""
+
+    cone_types = ("pyramid",)
+
+    def __init__(self, solver: str = "osqp") -> None:
+        if solver not in qpsolvers.available_solvers:
+            from ..errors import SolverNotFoundError
+
+            raise SolverNotFoundError(solver, available())
+        self.name = solver
+
+    def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
+        form = build_conic_form(problem, formulation or "reduced", pyramid_edges=problem.options.pyramid_edges)
+        A = form.A.to_scipy()
+        zero = sum(dim for kind, dim in form.cones if kind == "zero")
+        A_eq, b_eq = (A[:zero], form.b[:zero]) if zero else (None, None)
+        G, h = (A[zero:], form.b[zero:]) if A.shape[0] > zero else (None, None)
+        P = sparse.csc_matrix(form.P_dense + 1e-12 * np.eye(form.P_dense.shape[0]))  # some backends need P > 0
+        qp = qpsolvers.Problem(P, form.q, G, h, A_eq, b_eq)
+        kwargs: dict[str, object] = {}
+        if self.name == "osqp":
+            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=200000, polish=True,
+                          time_limit=problem.options.time_limit)
+        elif self.name == "scs":
+            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, time_limit_secs=problem.options.time_limit)
+        t0 = time.perf_counter()
+        try:
+            solution = qpsolvers.solve_problem(qp, solver=self.name, **kwargs)
+        except Exception as exc:
+            raise SolverFailureError(f"{self.name} failed: {exc}") from exc
+        elapsed = time.perf_counter() - t0
+        extras = solution.extras or {}
+        iterations = None
+        info_obj = extras.get("info") if isinstance(extras, dict) else None
+        if info_obj is not None and hasattr(info_obj, "iter"):
+            iterations = int(info_obj.iter)
+        info = SolverInfo(name=self.name, iterations=iterations, solve_time=elapsed, build_time=form.build_time,
+                          formulation=f"pyramid-{form.formulation}")
+        if solution.found and solution.x is not None and np.all(np.isfinite(solution.x)):
+            return BackendResult(Status.OPTIMAL, form.force_map @ solution.x + form.force_offset, info)
+        info.message = str(getattr(info_obj, "status", "not found"))
+        # backends report infeasibility in their own words: let Clarabel certify it on the same QP
+        from .clarabel_ import solve_conic
+
+        kind, _, _, _, message = solve_conic(form, problem.options.time_limit)
+        info.attempts.append(f"clarabel certificate: {message}")
+        if kind == "infeasible":
+            return BackendResult(Status.INFEASIBLE, None, info)
+        return BackendResult(Status.SOLVER_ERROR, None, info)

@@ -1,0 +1,141 @@
+"""optimize(): build the problem once, solve it with the named backend, verify, retry, report.
+
+Backends by friction cone:
+    exact   : auto | clarabel (Clarabel direct)  ·  cvxpy (cvxpy's choice)  ·  ecos | scs | clarabel via cvxpy as
+              "cvxpy-<name>" (or "ecos", "scs" directly)
+    pyramid : auto (= osqp) | any installed qpsolvers backend (osqp, clarabel, ecos, highs, scs, ...)
+Every answer passes :func:`verify` before it is returned; a failed verification or a backend error triggers
+one retry (the other Clarabel formulation, or Clarabel on the same pyramid QP); if that fails too the status is
+solver_error with the reason, never a silent wrong answer.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import InvalidOptionsError, SolverNotFoundError
+from ..subspaces import Analysis
+from . import cvxpy_, qpsolvers_
+from .clarabel_ import ClarabelBackend
+from .margins import friction_margins
+from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
+from .standard_form import choose_formulation
+from .verify import verify
+
+QP_ONLY = {"osqp", "highs", "proxqp", "quadprog", "daqp", "piqp", "qpalm", "qpoases", "qpswift", "hpipm", "kvxopt", "cvxopt"}
+
+
+def available_solvers(cone: FrictionCone) -> list[str]:
+    if cone is FrictionCone.PYRAMID:
+        return ["auto"] + qpsolvers_.available()
+    names = cvxpy_.installed()
+    return ["auto", "clarabel", "cvxpy"] + [f"cvxpy-{s}" for s in names] + [s for s in names if s != "clarabel"]
+
+
+def resolve_backend(name: str, cone: FrictionCone):
+    """The backend object for solver ``name`` and cone type; SolverNotFoundError lists the installed ones."""
+    key = name.lower()
+    if cone is FrictionCone.PYRAMID:
+        return qpsolvers_.QpsolversBackend("osqp" if key == "auto" else key)
+    if key in ("auto", "clarabel"):
+        return ClarabelBackend()
+    if key == "cvxpy":
+        return cvxpy_.CvxpyBackend(None)
+    if key.startswith("cvxpy-"):
+        return cvxpy_.CvxpyBackend(key[len("cvxpy-"):])
+    if key in cvxpy_.installed():
+        return cvxpy_.CvxpyBackend(key)
+    if key in QP_ONLY:
+        raise InvalidOptionsError(f"{name} solves QPs only; use friction_cone='pyramid' or an SOCP solver "
+                                  f"({', '.join(available_solvers(cone))})", field="options.solver")
+    raise SolverNotFoundError(name, available_solvers(cone))
+
+
+def _fallback(primary, result: BackendResult, problem: ForceProblem):
+    if isinstance(primary, ClarabelBackend):
+        other = "full" if result.info.formulation == "reduced" else "reduced"
+        return ClarabelBackend(), other
+    if isinstance(primary, qpsolvers_.QpsolversBackend) and primary.name != "clarabel":
+        return qpsolvers_.QpsolversBackend("clarabel"), None
+    return ClarabelBackend(), None  # cvxpy answers get a second opinion from Clarabel direct
+
+
+def objective_value(objective: Objective, f: np.ndarray, tau: np.ndarray, margins: np.ndarray) -> float:
+    if objective is Objective.MIN_TORQUE:
+        return float(tau @ tau)
+    if objective is Objective.MIN_FORCE:
+        return float(f @ f)
+    return float(np.min(margins)) if margins.size else 0.0
+
+
+def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None) -> ForceSolution:
+    """Optimal controllable contact forces for external ``wrench`` (6,) [N, N·m] (see problem.py)."""
+    options = options or OptimizeOptions()
+    problem = ForceProblem.build(analysis, np.asarray(wrench, dtype=float), options)
+    if not problem.balanceable:
+        u = problem.unbalanced_wrench
+        return ForceSolution(Status.UNBALANCEABLE, problem, SolverInfo(name="none"),
+                             message=f"the wrench has a part outside R(W) of size {np.linalg.norm(u):.3g} "
+                                     f"(relative {problem.unbalanced_relative:.2e}): force {np.round(u[:3], 9).tolist()} N, "
+                                     f"moment {np.round(u[3:], 9).tolist()} N·m")
+    backend = resolve_backend(options.solver, options.friction_cone)
+    lifted = any(s.friction.is_lifted for s in analysis.grasp.contact_slices)
+    if problem.h1 == 0 and not lifted:
+        return _fixed_force(problem)
+    start = time.perf_counter()
+    result = backend.solve(problem, None)
+    attempts = [f"{result.info.name}/{result.info.formulation}: {result.status.value}"]
+    solution = _accept(problem, result)
+    if solution is None or solution.status is Status.SOLVER_ERROR:
+        retry_backend, formulation = _fallback(backend, result, problem)
+        retry = retry_backend.solve(problem, formulation)
+        attempts.append(f"{retry.info.name}/{retry.info.formulation}: {retry.status.value}")
+        second = _accept(problem, retry)
+        if second is not None and second.status is not Status.SOLVER_ERROR:
+            solution = second
+        elif solution is None:
+            reason = "" if second is None else second.message
+            solution = ForceSolution(Status.SOLVER_ERROR, problem, result.info,
+                                     message=f"no backend produced a verified answer ({'; '.join(attempts)}) {reason}".strip())
+    solution.info.attempts = attempts
+    solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
+    return solution
+
+
+def _accept(problem: ForceProblem, result: BackendResult) -> ForceSolution | None:
+    """Verify an OPTIMAL result; pass INFEASIBLE through; None for a backend error."""
+    if result.status is Status.INFEASIBLE:
+        return ForceSolution(Status.INFEASIBLE, problem, result.info,
+                             message="no controllable internal force satisfies the friction cones and limits")
+    if result.status is not Status.OPTIMAL or result.f is None:
+        return None
+    return _finish(problem, result.f, result.info)
+
+
+def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:
+    passed, residuals, margins, message = verify(problem, f)
+    if not passed:
+        return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals,
+                             message=f"{info.name} answer failed verification: {message}")
+    analysis = problem.analysis
+    tau = analysis.grasp.J.T @ f
+    return ForceSolution(Status.OPTIMAL, problem, info, f=f, tau=tau, components=analysis.split(f), margins=margins,
+                         objective_value=objective_value(problem.options.objective, f, tau, margins),
+                         residuals=residuals)
+
+
+def _fixed_force(problem: ForceProblem) -> ForceSolution:
+    """No controllable internal force: f = fp + fh2_nom is the only candidate; it holds or it does not."""
+    info = SolverInfo(name="none", iterations=0, formulation="fixed (dim Gamma_h1 = 0)")
+    solution = _finish(problem, problem.fixed.copy(), info)
+    if solution.status is Status.SOLVER_ERROR:
+        margins = friction_margins(problem.analysis.grasp.contact_slices, problem.fixed, problem.options.time_limit)
+        return ForceSolution(Status.INFEASIBLE, problem, info, residuals=solution.residuals, margins=margins,
+                             message="the grasp has no controllable internal force and the wrench-determined force "
+                                     "violates a friction cone or limit: " + solution.message.split(": ", 1)[-1])
+    return solution
+
+
+__all__ = ["optimize", "resolve_backend", "available_solvers", "choose_formulation"]

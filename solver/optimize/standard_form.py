@@ -1,0 +1,218 @@
+"""Conic standard form of a :class:`ForceProblem`: minimize ½ x^T P x + q^T x s.t. A x + s = b, s in K.
+
+K is a product of zero cones (equalities), nonnegative orthants and second-order cones
+{s0 >= ||s[1:]||}, in that order of rows, as Clarabel expects.
+
+Two formulations of the same problem:
+
+- **reduced**: x = [y (h1), g (lifted line/plane corner forces), t (max_margin only)], f = fixed + B y.
+  Fewest variables; dense in y, so best for small grasps.
+- **full**: x = [f (n), g, tau (m, when the objective or limits need it), t] with sparse equalities
+  U_r^T D_w W f = -U_r^T D_w w (rank W independent rows), B~_h2^T D_f f = B~_h2^T D_f fh2_nom (hold fh2) and
+  J^T f - tau = 0. Every cone acts on a few variables, so the KKT system stays sparse and the cost grows about
+  linearly with the number of contacts.
+
+Cones per contact, in the coordinates z = (gn, g1, g2[, (mu/gamma) gm]) of each elementary cone:
+SOC (mu z0 - c t, z1, z2[, z3]) with c = sqrt(1 + mu^2) so that t is the friction margin [N] (t = 0 without
+max_margin); frictionless: z0 - t >= 0. Lifted contacts add the equality L_i g_i = f_i.
+
+Pyramid option: each round cone is replaced by an inscribed polyhedral cone, so every feasible point of the
+QP is also inside the exact cone. Hard finger: the k-edge pyramid, facets a_j . z <= 0 with
+a_j = (-mu cos(pi/k), cos th_j, sin th_j), th_j = (2j + 1) pi / k (apothem mu cos(pi/k) of the inscribed k-gon).
+Soft finger (a 4-D round cone): the inscribed bipyramid over that k-gon with poles on the torsion axis, facets
+a_j± = (-mu cos(pi/k), cos th_j, sin th_j, ±cos(pi/k)). With max_margin each facet row reads
+a . z + ||a|| t <= 0: t is then at most the distance to the pyramid, hence at most the exact margin.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..contacts import ConeKind
+from .csc import CscArrays, dense_to_csc
+from .problem import ForceProblem, Objective
+
+#: Grasps with at most this many force components use the reduced formulation under "auto".
+REDUCED_MAX_COMPONENTS = 36
+
+
+@dataclass
+class ConicForm:
+    P: CscArrays  # upper triangle
+    P_dense: np.ndarray  # full symmetric P, for QP backends
+    q: np.ndarray
+    A: CscArrays
+    b: np.ndarray
+    cones: list[tuple[str, int]]  # ("zero" | "nonneg" | "soc", dim) in row order
+    force_map: np.ndarray  # F: f = F x + force_offset
+    force_offset: np.ndarray
+    formulation: str
+    build_time: float
+
+
+def choose_formulation(problem: ForceProblem) -> str:
+    requested = problem.options.formulation
+    if requested in ("reduced", "full"):
+        return requested
+    return "reduced" if problem.n <= REDUCED_MAX_COMPONENTS else "full"
+
+
+class _Rows:
+    """Accumulates rows of A and b grouped by cone kind."""
+
+    def __init__(self, nx: int) -> None:
+        self.nx = nx
+        self.blocks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"zero": [], "nonneg": []}
+        self.socs: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def add(self, kind: str, A: np.ndarray, b: np.ndarray) -> None:
+        A = np.atleast_2d(A)
+        if kind == "soc":
+            self.socs.append((A, np.atleast_1d(b)))
+        else:
+            self.blocks[kind].append((A, np.atleast_1d(b)))
+
+    def assemble(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]]]:
+        As, bs, cones = [], [], []
+        for kind in ("zero", "nonneg"):
+            if self.blocks[kind]:
+                A = np.vstack([a for a, _ in self.blocks[kind]])
+                As.append(A)
+                bs.append(np.concatenate([b for _, b in self.blocks[kind]]))
+                cones.append((kind, A.shape[0]))
+        for A, b in self.socs:
+            As.append(A)
+            bs.append(b)
+            cones.append(("soc", A.shape[0]))
+        if not As:
+            return np.zeros((0, self.nx)), np.zeros(0), []
+        return np.vstack(As), np.concatenate(bs), cones
+
+
+def pyramid_facets(cone, edges: int) -> np.ndarray:
+    """Facet normals (rows) a of the polyhedral cone inscribed in ``cone``, in z coordinates: a . z <= 0."""
+    theta = (2.0 * np.arange(edges) + 1.0) * np.pi / edges
+    c = np.cos(np.pi / edges)
+    ring = np.column_stack((np.full(edges, -cone.mu * c), np.cos(theta), np.sin(theta)))
+    if cone.kind is ConeKind.HARD:
+        return ring
+    return np.vstack((np.column_stack((ring, np.full(edges, c))), np.column_stack((ring, np.full(edges, -c)))))
+
+
+def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None) -> ConicForm:
+    """Build the standard form (see the module docstring); ``pyramid_edges`` selects inscribed pyramids."""
+    start = time.perf_counter()
+    formulation = formulation or choose_formulation(problem)
+    analysis, options = problem.analysis, problem.options
+    grasp = analysis.grasp
+    n, m = grasp.n, grasp.m
+    J = grasp.J
+    slices = grasp.contact_slices
+    lifted_dim = sum(s.friction.lifted_dim for s in slices if s.friction.is_lifted)
+    margin = options.objective is Objective.MAX_MARGIN
+    need_tau_var = formulation == "full" and (options.objective is Objective.MIN_TORQUE or options.torque_limits is not None)
+
+    # variable layout
+    nf = problem.h1 if formulation == "reduced" else n
+    g0 = nf
+    tau0 = g0 + lifted_dim
+    t0 = tau0 + (m if need_tau_var else 0)
+    nx = t0 + (1 if margin else 0)
+
+    F = np.zeros((n, nx))
+    if formulation == "reduced":
+        F[:, :nf] = problem.B
+        f_offset = problem.fixed.copy()
+    else:
+        F[:, :n] = np.eye(n)
+        f_offset = np.zeros(n)
+    if need_tau_var:
+        T = np.zeros((m, nx))
+        T[:, tau0:t0] = np.eye(m)
+        t_offset = np.zeros(m)
+    else:
+        T = J.T @ F
+        t_offset = J.T @ f_offset
+
+    rows = _Rows(nx)
+    if formulation == "full":
+        Dw, Df = analysis.wrench_scale, analysis.force_scale
+        U = analysis.range_W_left
+        A_eq = np.zeros((U.shape[1], nx))
+        A_eq[:, :n] = U.T @ analysis.W_scaled * Df[None, :]  # = U^T D_w W (W~ = D_w W D_f^-1)
+        rows.add("zero", A_eq, -(U.T @ (Dw * problem.wrench)))
+        Bh2 = analysis.scaled_bases["uncontrollable_internal"]
+        if Bh2.shape[1]:
+            A_h2 = np.zeros((Bh2.shape[1], nx))
+            A_h2[:, :n] = Bh2.T * Df[None, :]
+            rows.add("zero", A_h2, Bh2.T @ (Df * problem.fh2_nominal))
+        if need_tau_var:
+            A_tau = J.T @ F - T
+            rows.add("zero", A_tau, np.zeros(m))
+
+    # friction sets
+    g = g0
+    cone_sources: list[tuple[object, np.ndarray, np.ndarray]] = []  # (cone, G rows, h) with g_e = G x + h
+    for s in slices:
+        fs = s.friction
+        Fi, hi = F[s.start:s.stop], f_offset[s.start:s.stop]
+        if fs.is_lifted:
+            k = fs.lifted_dim
+            sel = np.zeros((k, nx))
+            sel[:, g:g + k] = np.eye(k)
+            rows.add("zero", fs.lifting @ sel - Fi, hi)  # L g - f = 0  ->  (L G - F) x + s = f_offset
+            offset = 0
+            for cone in fs.cones:
+                cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim)))
+                offset += cone.dim
+            g += k
+        else:
+            cone_sources.append((fs.cones[0], Fi, hi))
+    for cone, G, h in cone_sources:
+        if cone.kind is ConeKind.NONNEGATIVE:
+            A = -G[:1].copy()
+            if margin:
+                A[0, t0] += 1.0
+            rows.add("nonneg", A, h[:1])
+        elif pyramid_edges is None:
+            scale = cone.soc_scale()
+            A = -(scale[:, None] * G)
+            if margin:
+                A[0, t0] += cone.margin_scale()
+            rows.add("soc", A, scale * h)
+        else:
+            z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
+            facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]  # a_j Z: acts on g
+            A = facets @ G  # a Z (G x + h) + ||a|| t <= 0  ->  (a Z G) x + ||a|| t <= -a Z h
+            if margin:
+                A[:, t0] += np.linalg.norm(facets / z_scale[None, :], axis=1)
+            rows.add("nonneg", A, -(facets @ h))
+
+    # normal-force bounds and torque limits
+    normal_rows = np.array([s.start for s in slices])
+    if options.min_normal_force > 0.0:
+        rows.add("nonneg", -F[normal_rows], f_offset[normal_rows] - options.min_normal_force)
+    if options.max_normal_force is not None:
+        rows.add("nonneg", F[normal_rows], options.max_normal_force - f_offset[normal_rows])
+    if options.torque_limits is not None and m:
+        limits = np.asarray(options.torque_limits, dtype=float)
+        rows.add("nonneg", T, limits - t_offset)
+        rows.add("nonneg", -T, limits + t_offset)
+
+    A, b, cones = rows.assemble()
+    q = np.zeros(nx)
+    if options.objective is Objective.MIN_TORQUE:
+        P = 2.0 * (T.T @ T)
+        q = 2.0 * (T.T @ t_offset)
+    elif options.objective is Objective.MIN_FORCE:
+        P = 2.0 * (F.T @ F)
+        q = 2.0 * (F.T @ f_offset)
+    else:
+        P = np.zeros((nx, nx))
+        q[t0] = -1.0
+    return ConicForm(P=dense_to_csc(P, upper_triangle=True), P_dense=P, q=q, A=dense_to_csc(A), b=b,
+                     cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
+                     build_time=time.perf_counter() - start)
