@@ -85,3 +85,50 @@ PAPER_GRASPS = {
     "fig3_intermediate": fig3_intermediate,
     "fig4_power": fig4_power,
 }
+
+
+def fingertip_grasp(k: int, *, radius: float = 0.04, mu: float = 0.8, models: list[str] | None = None,
+                    wrench: list[float] | None = None) -> dict[str, Any]:
+    """k fingertips spread over a sphere (Fibonacci lattice, so the grasp is force-closed), one 3R finger each,
+    shaped like the paper's fingers (abduction, then two flexion joints); contact i uses ``models[i]``
+    (default hard fingers). Hard fingertips give n = m = 3k and a dexterous grasp."""
+    fingers, contacts = [], []
+    golden = math.pi * (3.0 - math.sqrt(5.0))
+    for i in range(k):
+        z = 1.0 - 2.0 * (i + 0.5) / k
+        r = math.sqrt(max(0.0, 1.0 - z * z))
+        u = [r * math.cos(golden * i), r * math.sin(golden * i), z]
+        a = _unit(_cross(u, [0.3, 0.5, 0.8]))
+        b = _cross(a, u)
+        p = [radius * x for x in u]
+        base = [p[j] + 0.08 * u[j] - 0.06 * a[j] for j in range(3)]
+        middle = [p[j] + 0.04 * u[j] - 0.02 * a[j] for j in range(3)]
+        fingers.append({"name": f"f{i}", "joints": [
+            {"name": f"f{i}_abd", "type": "revolute", "axis": a, "point": base},
+            {"name": f"f{i}_mcp", "type": "revolute", "axis": b, "point": base},
+            {"name": f"f{i}_pip", "type": "revolute", "axis": b, "point": middle},
+        ]})
+        model = "point_friction" if models is None else models[i]
+        contact: dict[str, Any] = {"name": f"c{i}", "model": model, "position": p, "normal": [-x for x in u],
+                                   "direction": b, "finger": f"f{i}", "link": 3}
+        if model != "point_frictionless":
+            contact["mu"] = mu
+        if model == "soft_finger":
+            contact["torsion"] = 0.005
+        elif model == "line":
+            contact["length"] = 0.02
+        elif model == "plane":
+            contact["half_extents"] = [0.01, 0.006]
+        contacts.append(contact)
+    return {"hand": {"fingers": fingers}, "contacts": contacts,
+            "wrench": wrench if wrench is not None else [0.0, 0.0, -2.0, 0.01, 0.0, 0.0],
+            "options": {"objective": "min_torque"}}
+
+
+def _cross(a: list[float], b: list[float]) -> list[float]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _unit(v: list[float]) -> list[float]:
+    norm = math.sqrt(sum(x * x for x in v))
+    return [x / norm for x in v]

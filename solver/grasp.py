@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -62,10 +63,15 @@ class Grasp:
     def m(self) -> int:
         return int(self.J.shape[1])
 
-    @property
+    @cached_property
     def moment_mask(self) -> np.ndarray:
         """(n,) bool: True where the component is a moment [N·m] rather than a force [N]."""
         return _moment_mask(self.contact_slices, self.n)
+
+    @cached_property
+    def friction(self) -> "FrictionLayout":
+        """Index arrays of every elementary friction cone (built once per grasp)."""
+        return friction_layout(self.contact_slices)
 
     @classmethod
     def from_geometry(cls, contacts: Sequence[Contact], fingers: Sequence[Finger], origin: np.ndarray | None = None) -> "Grasp":
@@ -146,3 +152,52 @@ def _moment_mask(slices: Sequence[ContactSlice], n: int) -> np.ndarray:
         for k in s.model.moment_components:
             mask[s.start + k] = True
     return mask
+
+
+@dataclass(frozen=True)
+class FrictionLayout:
+    """Index arrays over f for every elementary cone of a grasp, computed once per grasp.
+
+    soc_rows: (k,) components of the non-lifted second-order contacts (hard, soft), contact by contact;
+    soc_scale: (k,) their SOC row scaling (mu, 1, 1[, mu/gamma]); soc_starts: (c,) start of each cone within
+    soc_rows; soc_dims; soc_margin_scale: (c,) sqrt(1 + mu^2); frictionless_rows: normal components of the
+    frictionless contacts; lifted: slices of line/plane contacts; normal_rows: every contact's fn.
+    """
+
+    soc_rows: np.ndarray
+    soc_scale: np.ndarray
+    soc_starts: np.ndarray
+    soc_dims: tuple[int, ...]
+    soc_margin_scale: np.ndarray
+    soc_contacts: np.ndarray  # contact index of each SOC cone
+    frictionless_rows: np.ndarray
+    frictionless_contacts: np.ndarray
+    lifted: tuple[int, ...]  # contact indices of line/plane contacts
+    normal_rows: np.ndarray
+
+
+def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
+    rows, scale, starts, dims, margin_scale, soc_contacts = [], [], [], [], [], []
+    frictionless, frictionless_contacts, lifted = [], [], []
+    for index, s in enumerate(slices):
+        fs = s.friction
+        if fs.is_lifted:
+            lifted.append(index)
+            continue
+        cone = fs.cones[0]
+        if cone.dim == 1:
+            frictionless.append(s.start)
+            frictionless_contacts.append(index)
+            continue
+        starts.append(len(rows))
+        rows.extend(range(s.start, s.stop))
+        scale.extend(cone.soc_scale())
+        dims.append(cone.dim)
+        margin_scale.append(cone.margin_scale())
+        soc_contacts.append(index)
+    return FrictionLayout(
+        soc_rows=np.array(rows, dtype=int), soc_scale=np.array(scale, dtype=float),
+        soc_starts=np.array(starts, dtype=int), soc_dims=tuple(dims), soc_margin_scale=np.array(margin_scale),
+        soc_contacts=np.array(soc_contacts, dtype=int), frictionless_rows=np.array(frictionless, dtype=int),
+        frictionless_contacts=np.array(frictionless_contacts, dtype=int), lifted=tuple(lifted),
+        normal_rows=np.array([s.start for s in slices], dtype=int))

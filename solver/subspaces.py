@@ -40,6 +40,7 @@ Computation (cost ~ n^2 for W's null space, linear in the fingers for J):
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
@@ -157,15 +158,27 @@ class Analysis:
 
     # --- forces ------------------------------------------------------------------------------------
     @cached_property
+    def _basis_p(self) -> np.ndarray:
+        """[B~_p1 B~_p2] (n, rW): a basis of Gamma_p1 ⊕ Gamma_p2 in the f~ metric."""
+        if self.scaled_bases["passive"].shape[1] == 0:
+            return self.scaled_bases["active"]
+        return np.hstack((self.scaled_bases["active"], self.scaled_bases["passive"]))
+
+    @cached_property
     def _particular_map(self) -> np.ndarray:
         """(rW, 6) map from the scaled wrench W~ f~ to the coefficients of f~'s particular part in [B~_p1 B~_p2].
 
         W~ B~_p = U_r S_r (V_r^T B~_p) with V_r^T B~_p (rW x rW) invertible, because W~ is one-to-one on
-        Gamma_p1 ⊕ Gamma_p2.
+        Gamma_p1 ⊕ Gamma_p2. Without passive forces B~_p = V_r and the coupling is the identity.
         """
-        basis_p = np.hstack((self.scaled_bases["active"], self.scaled_bases["passive"]))
-        coupling = self.range_W_right.T @ basis_p
-        return np.linalg.solve(coupling, self.range_W_left.T / self.singular_W[:, None])
+        rhs = self.range_W_left.T / self.singular_W[:, None]
+        if self.scaled_bases["passive"].shape[1] == 0:
+            return rhs
+        coupling = self.range_W_right.T @ self._basis_p
+        _, _, solution, info = lapack.dgesv(coupling, rhs)
+        if info != 0:  # pragma: no cover - singular only if the rank policy was violated
+            return np.linalg.lstsq(coupling, rhs, rcond=None)[0]
+        return solution
 
     def particular_force(self, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """fp (n,) in Gamma_p1 ⊕ Gamma_p2 with W fp + w_balanced = 0, for external wrench ``w`` (6,) [N, N·m].
@@ -176,11 +189,9 @@ class Analysis:
         w_scaled = self.wrench_scale * np.asarray(wrench, dtype=float)
         in_range = self.range_W_left @ (self.range_W_left.T @ w_scaled)
         outside = w_scaled - in_range
-        norm = float(np.linalg.norm(w_scaled))
-        relative = float(np.linalg.norm(outside)) / norm if norm > 0 else 0.0
-        coeffs = self._particular_map @ (-in_range)
-        basis_p = np.hstack((self.scaled_bases["active"], self.scaled_bases["passive"]))
-        fp_scaled = basis_p @ coeffs
+        norm = math.sqrt(float(w_scaled @ w_scaled))
+        relative = math.sqrt(float(outside @ outside)) / norm if norm > 0 else 0.0
+        fp_scaled = self._basis_p @ (self._particular_map @ (-in_range))
         return fp_scaled / self.force_scale, outside / self.wrench_scale, relative
 
     def split(self, f: np.ndarray) -> Components:
@@ -266,7 +277,7 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
     L = grasp.length_scale
     moment = grasp.moment_mask
     has_moments = bool(moment.any())
-    force_scale = np.where(moment, 1.0 / L, 1.0)
+    force_scale = np.where(moment, 1.0 / L, 1.0) if has_moments else np.ones(n)
     wrench_scale = np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
     joint_scale = np.where(grasp.prismatic, 1.0, 1.0 / L)
     W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
@@ -303,13 +314,17 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
     range_right, null_w = V_w[:, :r_w], V_w[:, r_w:]
 
     # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
-    _, s_g, Vt_g = _svd(W_s @ null_jt)
-    p2 = _rank(s_g, threshold)
-    # exact arithmetic has max(rW, rJ) <= rank A <= rW + rJ; keep the derived dimensions consistent with it
-    p2 = min(max(p2, r_w - r_j, 0), r_w, n - r_j)
+    if null_jt.shape[1]:
+        _, s_g, Vt_g = _svd(W_s @ null_jt)
+        p2 = _rank(s_g, threshold)
+        # exact arithmetic has max(rW, rJ) <= rank A <= rW + rJ; keep the derived dimensions consistent with it
+        p2 = min(max(p2, r_w - r_j, 0), r_w, n - r_j)
+        B_p2 = null_jt @ Vt_g[:p2].T
+        B_h2 = null_jt @ Vt_g[p2:].T
+    else:  # J~^T one-to-one (a fingertip grasp): no passive and no uncontrollable internal force
+        p2 = 0
+        B_p2 = B_h2 = np.zeros((n, 0))
     r_a = r_j + p2
-    B_p2 = null_jt @ Vt_g[:p2].T
-    B_h2 = null_jt @ Vt_g[p2:].T
     h2 = n - r_a
     if h2 == 0:
         B_h1 = null_w

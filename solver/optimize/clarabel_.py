@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import threading
 import time
+from collections import OrderedDict
+from functools import lru_cache
 
 import clarabel
 import numpy as np
@@ -20,15 +23,44 @@ TOL_GAP = 1e-9
 TOL_FEAS = 1e-9
 
 
+@lru_cache(maxsize=16)
 def _settings(time_limit: float) -> clarabel.DefaultSettings:
+    """Settings per time limit, built once (Clarabel only reads them when a solver is constructed)."""
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.time_limit = float(time_limit)
     settings.tol_gap_abs = TOL_GAP
     settings.tol_gap_rel = TOL_GAP
     settings.tol_feas = TOL_FEAS
-    settings.presolve_enable = False  # no redundant rows by construction; presolve only costs time here
+    settings.presolve_enable = False  # no redundant rows by construction; presolve would also forbid updates
+    settings.input_sparse_dropzeros = False  # keep the dense pattern of reduced forms (see csc.dense_pattern_csc)
     return settings
+
+
+#: Solvers kept per thread for reuse on grasps of the same structure (Clarabel objects are not thread-safe).
+SOLVER_CACHE_SIZE = 32
+_local = threading.local()
+
+
+def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
+    """A Clarabel solver for ``form``: updated in place when this thread has one of the same structure."""
+    key = form.structure_key
+    if key is None:
+        return clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
+    cache = getattr(_local, "solvers", None)
+    if cache is None:
+        cache = _local.solvers = OrderedDict()
+    key = key + (time_limit,)
+    solver = cache.get(key)
+    if solver is not None:
+        solver.update(P=form.P.data, q=form.q, A=form.A.data, b=form.b)
+        cache.move_to_end(key)
+        return solver
+    solver = clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
+    cache[key] = solver
+    if len(cache) > SOLVER_CACHE_SIZE:
+        cache.popitem(last=False)
+    return solver
 
 
 def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | None, int, float, str]:
@@ -37,7 +69,7 @@ def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | N
     settings = _settings(time_limit)
     try:
         try:
-            solver = clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
+            solver = _cached_solver(form, cones, settings, time_limit)
         except (TypeError, AttributeError):  # a binding that wants real scipy matrices
             solver = clarabel.DefaultSolver(form.P.to_scipy(), form.q, form.A.to_scipy(), form.b, cones, settings)
         solution = solver.solve()

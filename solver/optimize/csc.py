@@ -10,6 +10,7 @@ refuses the light object.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy import sparse
@@ -46,3 +47,29 @@ def dense_to_csc(M: np.ndarray, *, upper_triangle: bool = False) -> CscArrays:
     np.cumsum(counts, out=indptr[1:])
     _, row_index = np.nonzero(mask)
     return CscArrays(shape=(rows, cols), indptr=indptr, indices=row_index.astype(np.int64), data=M.T[mask].astype(float))
+
+
+@lru_cache(maxsize=256)
+def _dense_pattern(rows: int, cols: int, upper_triangle: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(indptr, indices, flat positions into M.T.ravel()) of a fully dense (or upper-triangular) pattern."""
+    if upper_triangle:
+        counts = np.minimum(np.arange(1, cols + 1), rows)
+        indices = np.concatenate([np.arange(c) for c in counts]) if cols else np.zeros(0, dtype=np.int64)
+        positions = np.concatenate([j * rows + np.arange(c) for j, c in enumerate(counts)]) if cols else np.zeros(0, dtype=np.int64)
+    else:
+        counts = np.full(cols, rows)
+        indices = np.tile(np.arange(rows), cols)
+        positions = np.arange(rows * cols)
+    indptr = np.zeros(cols + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    for a in (indptr, indices, positions):
+        a.setflags(write=False)
+    return indptr, indices.astype(np.int64), positions.astype(np.int64)
+
+
+def dense_pattern_csc(M: np.ndarray, *, upper_triangle: bool = False) -> CscArrays:
+    """CSC of ``M`` keeping every entry (zeros included): the pattern depends on the shape alone, which lets a
+    solver built for one grasp be updated in place for the next grasp of the same structure."""
+    rows, cols = M.shape
+    indptr, indices, positions = _dense_pattern(rows, cols, upper_triangle)
+    return CscArrays(shape=(rows, cols), indptr=indptr, indices=indices, data=M.T.ravel()[positions])

@@ -45,6 +45,8 @@ def build_cvxpy_problem(problem: ForceProblem):
         M = Bh2.T * analysis.force_scale[None, :]
         constraints.append(M @ f == M @ problem.fh2_nominal)
     t = cp.Variable() if options.objective is Objective.MAX_MARGIN else None
+    if t is not None:
+        constraints.append(t >= 0)  # a negative best margin means infeasible cones
     for s in grasp.contact_slices:
         fs = s.friction
         f_i = f[s.start:s.stop]

@@ -20,17 +20,22 @@ from .csc import dense_to_csc
 from .standard_form import ConicForm
 
 
-def contact_margin(contact: ContactSlice, f_i: np.ndarray, time_limit: float = 1.0) -> float:
-    """Friction margin [N] of contact force ``f_i`` (size,) for the contact's model."""
-    fs = contact.friction
-    if not fs.is_lifted:
-        return fs.cones[0].margin(f_i)
-    return _lifted_margin(contact, f_i, time_limit)
-
-
-def friction_margins(slices, f: np.ndarray, time_limit: float = 1.0) -> np.ndarray:
-    """Margins of every contact of a grasp for contact forces ``f`` (n,)."""
-    return np.array([contact_margin(s, f[s.start:s.stop], time_limit) for s in slices])
+def friction_margins(grasp, f: np.ndarray, time_limit: float = 1.0) -> np.ndarray:
+    """Margins [N] of every contact of ``grasp`` for contact forces ``f`` (n,), vectorized over point contacts."""
+    layout = grasp.friction
+    margins = np.empty(len(grasp.contact_slices))
+    if layout.soc_rows.size:
+        x = layout.soc_scale * f[layout.soc_rows]
+        squares = x * x
+        squares[layout.soc_starts] = 0.0
+        tangential = np.sqrt(np.add.reduceat(squares, layout.soc_starts))
+        margins[layout.soc_contacts] = (x[layout.soc_starts] - tangential) / layout.soc_margin_scale
+    if layout.frictionless_rows.size:
+        margins[layout.frictionless_contacts] = f[layout.frictionless_rows]
+    for index in layout.lifted:
+        s = grasp.contact_slices[index]
+        margins[index] = _lifted_margin(s, f[s.start:s.stop], time_limit)
+    return margins
 
 
 def _lifted_margin(contact: ContactSlice, f_i: np.ndarray, time_limit: float) -> float:

@@ -125,7 +125,9 @@ class ForceProblem:
         else:
             fh2 = np.zeros(grasp.n)
         fixed = fp + fh2
-        B = analysis.scaled_bases["controllable_internal"] / analysis.force_scale[:, None]
+        B = analysis.scaled_bases["controllable_internal"]
+        if grasp.moment_mask.any():  # back from the f~ metric to raw units (moments are L times larger)
+            B = B / analysis.force_scale[:, None]
         J = grasp.J
         return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,
                    torque_offset=J.T @ fixed, torque_map=J.T @ B, unbalanced_wrench=unbalanced,

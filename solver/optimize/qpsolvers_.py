@@ -18,6 +18,13 @@ from ..errors import SolverFailureError
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form
 
+try:  # OSQP 1.x renamed its polishing option
+    import osqp as _osqp
+
+    POLISH_OPTION = "polishing" if int(_osqp.__version__.split(".")[0]) >= 1 else "polish"
+except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
+    POLISH_OPTION = "polish"
+
 #: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
 QP_TOLERANCE = 1e-9
 
@@ -48,7 +55,8 @@ class QpsolversBackend:
         qp = qpsolvers.Problem(P, form.q, G, h, A_eq, b_eq)
         kwargs: dict[str, object] = {}
         if self.name == "osqp":
-            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=200000, polish=True,
+            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=200000, raise_error=False,
+                          **{POLISH_OPTION: True},
                           time_limit=problem.options.time_limit)
         elif self.name == "scs":
             kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, time_limit_secs=problem.options.time_limit)

@@ -115,13 +115,13 @@ def _accept(problem: ForceProblem, result: BackendResult) -> ForceSolution | Non
 
 
 def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:
-    passed, residuals, margins, message = verify(problem, f)
+    passed, residuals, margins, components, message = verify(problem, f)
     if not passed:
         return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals,
                              message=f"{info.name} answer failed verification: {message}")
     analysis = problem.analysis
     tau = analysis.grasp.J.T @ f
-    return ForceSolution(Status.OPTIMAL, problem, info, f=f, tau=tau, components=analysis.split(f), margins=margins,
+    return ForceSolution(Status.OPTIMAL, problem, info, f=f, tau=tau, components=components, margins=margins,
                          objective_value=objective_value(problem.options.objective, f, tau, margins),
                          residuals=residuals)
 
@@ -131,7 +131,7 @@ def _fixed_force(problem: ForceProblem) -> ForceSolution:
     info = SolverInfo(name="none", iterations=0, formulation="fixed (dim Gamma_h1 = 0)")
     solution = _finish(problem, problem.fixed.copy(), info)
     if solution.status is Status.SOLVER_ERROR:
-        margins = friction_margins(problem.analysis.grasp.contact_slices, problem.fixed, problem.options.time_limit)
+        margins = friction_margins(problem.analysis.grasp, problem.fixed, problem.options.time_limit)
         return ForceSolution(Status.INFEASIBLE, problem, info, residuals=solution.residuals, margins=margins,
                              message="the grasp has no controllable internal force and the wrench-determined force "
                                      "violates a friction cone or limit: " + solution.message.split(": ", 1)[-1])

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..contacts import ConeKind
-from .csc import CscArrays, dense_to_csc
+from .csc import CscArrays, dense_pattern_csc, dense_to_csc
 from .problem import ForceProblem, Objective
 
 #: Grasps with at most this many force components use the reduced formulation under "auto".
@@ -52,6 +52,13 @@ class ConicForm:
     formulation: str
     build_time: float
 
+    @property
+    def structure_key(self) -> tuple | None:
+        """Key of the sparsity structure when it depends on shapes only (reduced form), else None."""
+        if self.formulation != "reduced":
+            return None
+        return (self.A.shape, self.P.shape, tuple(self.cones))
+
 
 def choose_formulation(problem: ForceProblem) -> str:
     requested = problem.options.formulation
@@ -66,14 +73,18 @@ class _Rows:
     def __init__(self, nx: int) -> None:
         self.nx = nx
         self.blocks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"zero": [], "nonneg": []}
-        self.socs: list[tuple[np.ndarray, np.ndarray]] = []
+        self.socs: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
 
     def add(self, kind: str, A: np.ndarray, b: np.ndarray) -> None:
-        A = np.atleast_2d(A)
+        """Rows A (k, nx) with right-hand side b (k,) of one cone kind."""
         if kind == "soc":
-            self.socs.append((A, np.atleast_1d(b)))
+            self.socs.append((A, b, (A.shape[0],)))
         else:
-            self.blocks[kind].append((A, np.atleast_1d(b)))
+            self.blocks[kind].append((A, b))
+
+    def add_socs(self, A: np.ndarray, b: np.ndarray, dims: tuple[int, ...]) -> None:
+        """Consecutive second-order cones of the given dims stacked in one block of rows."""
+        self.socs.append((A, b, dims))
 
     def assemble(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]]]:
         As, bs, cones = [], [], []
@@ -83,12 +94,14 @@ class _Rows:
                 As.append(A)
                 bs.append(np.concatenate([b for _, b in self.blocks[kind]]))
                 cones.append((kind, A.shape[0]))
-        for A, b in self.socs:
+        for A, b, dims in self.socs:
             As.append(A)
             bs.append(b)
-            cones.append(("soc", A.shape[0]))
+            cones.extend(("soc", d) for d in dims)
         if not As:
             return np.zeros((0, self.nx)), np.zeros(0), []
+        if len(As) == 1:
+            return As[0], bs[0], cones
         return np.vstack(As), np.concatenate(bs), cones
 
 
@@ -122,20 +135,24 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     t0 = tau0 + (m if need_tau_var else 0)
     nx = t0 + (1 if margin else 0)
 
-    F = np.zeros((n, nx))
-    if formulation == "reduced":
-        F[:, :nf] = problem.B
-        f_offset = problem.fixed.copy()
+    if formulation == "reduced" and nx == nf:  # x = y: the problem's own maps, no padding
+        F, f_offset = problem.B, problem.fixed
+        T, t_offset = problem.torque_map, problem.torque_offset
     else:
-        F[:, :n] = np.eye(n)
-        f_offset = np.zeros(n)
-    if need_tau_var:
-        T = np.zeros((m, nx))
-        T[:, tau0:t0] = np.eye(m)
-        t_offset = np.zeros(m)
-    else:
-        T = J.T @ F
-        t_offset = J.T @ f_offset
+        F = np.zeros((n, nx))
+        if formulation == "reduced":
+            F[:, :nf] = problem.B
+            f_offset = problem.fixed
+        else:
+            F[:, :n] = np.eye(n)
+            f_offset = np.zeros(n)
+        if need_tau_var:
+            T = np.zeros((m, nx))
+            T[:, tau0:t0] = np.eye(m)
+            t_offset = np.zeros(m)
+        else:
+            T = J.T @ F
+            t_offset = J.T @ f_offset
 
     rows = _Rows(nx)
     if formulation == "full":
@@ -153,31 +170,40 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
             A_tau = J.T @ F - T
             rows.add("zero", A_tau, np.zeros(m))
 
-    # friction sets
+    # friction sets: point and soft contacts in one vectorized block, then line/plane corners
+    layout = grasp.friction
+    cone_sources: list[tuple[object, np.ndarray, np.ndarray]] = []  # lifted corners: g_e = G x + h
     g = g0
-    cone_sources: list[tuple[object, np.ndarray, np.ndarray]] = []  # (cone, G rows, h) with g_e = G x + h
-    for s in slices:
+    for index in layout.lifted:
+        s = slices[index]
         fs = s.friction
         Fi, hi = F[s.start:s.stop], f_offset[s.start:s.stop]
-        if fs.is_lifted:
-            k = fs.lifted_dim
-            sel = np.zeros((k, nx))
-            sel[:, g:g + k] = np.eye(k)
-            rows.add("zero", fs.lifting @ sel - Fi, hi)  # L g - f = 0  ->  (L G - F) x + s = f_offset
-            offset = 0
-            for cone in fs.cones:
-                cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim)))
-                offset += cone.dim
-            g += k
-        else:
-            cone_sources.append((fs.cones[0], Fi, hi))
-    for cone, G, h in cone_sources:
-        if cone.kind is ConeKind.NONNEGATIVE:
-            A = -G[:1].copy()
+        k = fs.lifted_dim
+        sel = np.zeros((k, nx))
+        sel[:, g:g + k] = np.eye(k)
+        rows.add("zero", fs.lifting @ sel - Fi, hi)  # L g - f = 0  ->  (L G - F) x + s = f_offset
+        offset = 0
+        for cone in fs.cones:
+            cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim)))
+            offset += cone.dim
+        g += k
+    if layout.frictionless_rows.size:
+        A = -F[layout.frictionless_rows]
+        if margin:
+            A[:, t0] += 1.0
+        rows.add("nonneg", A, f_offset[layout.frictionless_rows])
+    if layout.soc_rows.size:
+        if pyramid_edges is None:
+            A_soc = -(layout.soc_scale[:, None] * F[layout.soc_rows])
             if margin:
-                A[0, t0] += 1.0
-            rows.add("nonneg", A, h[:1])
-        elif pyramid_edges is None:
+                A_soc[layout.soc_starts, t0] += layout.soc_margin_scale
+            rows.add_socs(A_soc, layout.soc_scale * f_offset[layout.soc_rows], layout.soc_dims)
+        else:
+            for index in layout.soc_contacts:
+                s = slices[index]
+                cone_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop]))
+    for cone, G, h in cone_sources:
+        if pyramid_edges is None:
             scale = cone.soc_scale()
             A = -(scale[:, None] * G)
             if margin:
@@ -191,8 +217,12 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
                 A[:, t0] += np.linalg.norm(facets / z_scale[None, :], axis=1)
             rows.add("nonneg", A, -(facets @ h))
 
+    if margin:  # t >= 0: a negative best margin means no force is inside the cones, i.e. infeasible
+        t_row = np.zeros((1, nx))
+        t_row[0, t0] = -1.0
+        rows.add("nonneg", t_row, np.zeros(1))
     # normal-force bounds and torque limits
-    normal_rows = np.array([s.start for s in slices])
+    normal_rows = layout.normal_rows
     if options.min_normal_force > 0.0:
         rows.add("nonneg", -F[normal_rows], f_offset[normal_rows] - options.min_normal_force)
     if options.max_normal_force is not None:
@@ -213,6 +243,8 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     else:
         P = np.zeros((nx, nx))
         q[t0] = -1.0
-    return ConicForm(P=dense_to_csc(P, upper_triangle=True), P_dense=P, q=q, A=dense_to_csc(A), b=b,
+    # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
+    to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
+    return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b,
                      cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start)

@@ -1,0 +1,94 @@
+"""An independent cvxpy statement of the force optimization, written from DESIGN.md for the tests.
+
+It shares nothing with solver/optimize: friction sets are written from the contact-model definitions in the
+world frame (line and plane contacts as sums of end-point / corner forces), and "fh2 held at its nominal value"
+is written as D_f (f - fh2_nom) in R(W~^T) + R(J~) (the orthogonal complement of Gamma_h2 = N([W~; J~^T]) in the
+scaled metric), with free multipliers, so no basis of the analysis is used.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cvxpy as cp
+import numpy as np
+
+from solver.contacts import ContactModel
+
+
+def _cone(F, normal, mu):
+    """Constraints that world-frame force F (cvxpy 3-vector) lies in the Coulomb cone of axis ``normal``."""
+    fn = normal @ F
+    tangential = F - fn * normal
+    return fn, cp.norm(tangential), mu
+
+
+def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
+                    fh2_nominal=None, solver="CLARABEL"):
+    """(status, objective value, f) of the optimization for a geometric ``grasp``."""
+    n, m = grasp.n, grasp.m
+    L = grasp.length_scale
+    moment = grasp.moment_mask
+    D_f = np.where(moment, 1.0 / L, 1.0)
+    D_w = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
+    D_t = np.where(grasp.prismatic, 1.0, 1.0 / L)
+    W_s = D_w[:, None] * grasp.W / D_f[None, :]
+    J_s = grasp.J / D_f[:, None] * D_t[None, :]
+    f = cp.Variable(n)
+    a, b = cp.Variable(6), cp.Variable(m) if m else None
+    nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
+    rhs = W_s.T @ a + (J_s @ b if m else 0)
+    cons = [grasp.W @ f + wrench == 0, cp.multiply(D_f, f - nominal) == rhs]
+    t = cp.Variable()
+    margins = []  # (expression that must be >= t)
+    for c, s in zip(grasp.contacts, grasp.contact_slices):
+        fi = f[s.start:s.stop]
+        n_, t1, t2 = c.normal, c.t1, c.t2
+        if c.model is ContactModel.POINT_FRICTIONLESS:
+            margins.append(fi[0])
+            cons.append(fi[0] >= 0)
+        elif c.model is ContactModel.POINT_FRICTION:
+            cons.append(cp.norm(fi[1:3]) <= c.mu * fi[0])
+            margins.append((c.mu * fi[0] - cp.norm(fi[1:3])) / math.sqrt(1 + c.mu ** 2))
+        elif c.model is ContactModel.SOFT_FINGER:
+            cons.append(cp.norm(cp.hstack([fi[1] / c.mu, fi[2] / c.mu, fi[3] / c.torsion])) <= fi[0])
+            equivalent = cp.hstack([fi[1], fi[2], c.mu / c.torsion * fi[3]])
+            margins.append((c.mu * fi[0] - cp.norm(equivalent)) / math.sqrt(1 + c.mu ** 2))
+        else:
+            if c.model is ContactModel.LINE:
+                offsets = [sgn * 0.5 * c.length * t1 for sgn in (1, -1)]
+                moment_axes = [n_, t2]
+            else:
+                a_, b_ = c.half_extents
+                offsets = [sa * a_ * t1 + sb * b_ * t2 for sa in (1, -1) for sb in (1, -1)]
+                moment_axes = [n_, t1, t2]
+            forces = [cp.Variable(3) for _ in offsets]
+            total = sum(forces)
+            torque = sum(cp.hstack([r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2], r[0] * F[1] - r[1] * F[0]])
+                         for r, F in zip(offsets, forces))
+            cons += [fi[0] == n_ @ total, fi[1] == t1 @ total, fi[2] == t2 @ total]
+            cons += [fi[3 + k] == e @ torque for k, e in enumerate(moment_axes)]
+            for F in forces:
+                fn, tangential, mu = _cone(F, n_, c.mu)
+                cons.append(tangential <= mu * fn)
+                margins.append((mu * fn - tangential) / math.sqrt(1 + mu ** 2))
+        if min_normal > 0:
+            cons.append(fi[0] >= min_normal)
+        if max_normal is not None:
+            cons.append(fi[0] <= max_normal)
+    tau = grasp.J.T @ f
+    if torque_limits is not None:
+        cons.append(cp.abs(tau) <= np.asarray(torque_limits))
+    if objective == "min_torque":
+        goal = cp.Minimize(cp.sum_squares(tau))
+    elif objective == "min_force":
+        goal = cp.Minimize(cp.sum_squares(f))
+    else:
+        cons += [mg >= t for mg in margins] + [t >= 0]
+        goal = cp.Maximize(t)
+    problem = cp.Problem(goal, cons)
+    kwargs = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10} if solver == "CLARABEL" else {}
+    problem.solve(solver=solver, **kwargs)
+    status = {"optimal": "optimal", "optimal_inaccurate": "optimal", "infeasible": "infeasible",
+              "infeasible_inaccurate": "infeasible"}.get(problem.status, problem.status)
+    return status, (None if problem.value is None else float(problem.value)), f.value

@@ -1,0 +1,211 @@
+"""Force optimization against an independent cvxpy formulation, and its statuses."""
+
+import numpy as np
+import pytest
+
+from schemas.examples import PAPER_GRASPS, fingertip_grasp
+from solver import analyze
+from solver.errors import InvalidOptionsError, SolverNotFoundError
+from solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
+from solver.optimize import clarabel_
+from solver.optimize.problem import BackendResult, SolverInfo
+from tests.helpers import grasp_of, random_rotation, transform_document
+from tests.reference_socp import reference_solve
+
+OBJECTIVE_RTOL = 1e-6
+OBJECTIVE_ATOL = 1e-9  # near-zero optima (a power grasp's torque) are compared absolutely
+
+
+def _compare(grasp, wrench, options, **reference_kwargs):
+    ours = optimize(analyze(grasp), wrench, options)
+    status, value, _ = reference_solve(grasp, wrench, objective=options.objective.value,
+                                       min_normal=options.min_normal_force, max_normal=options.max_normal_force,
+                                       torque_limits=options.torque_limits, **reference_kwargs)
+    assert ours.status.value == status, (ours.status, status, ours.message)
+    if status == "optimal":
+        assert abs(ours.objective_value - value) <= OBJECTIVE_RTOL * abs(value) + OBJECTIVE_ATOL, (ours.objective_value, value)
+        _assert_honest(grasp, wrench, ours)
+    return ours
+
+
+def _assert_honest(grasp, wrench, solution):
+    f, tau = solution.f, solution.tau
+    scale = max(1.0, np.abs(f).max())
+    assert np.linalg.norm(grasp.W @ f + wrench) < 1e-7 * scale
+    assert np.array_equal(tau, grasp.J.T @ f)
+    assert solution.margins.min() >= -1e-7 * scale
+    parts = solution.components
+    assert np.allclose(parts.active + parts.passive + parts.controllable_internal + parts.uncontrollable_internal, f, atol=1e-9 * scale)
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_GRASPS))
+@pytest.mark.parametrize("objective", ["min_torque", "min_force", "max_margin"])
+def test_paper_grasps_match_reference(name, objective):
+    doc = PAPER_GRASPS[name]()
+    options = OptimizeOptions(objective=Objective(objective), max_normal_force=8.0 if objective == "max_margin" else None)
+    _compare(grasp_of(doc), np.array(doc["wrench"]), options)
+
+
+MODEL_MIXES = [None, ["soft_finger"] * 4, ["line", "point_friction", "plane", "soft_finger"],
+               ["plane", "line", "line", "point_friction", "soft_finger"]]
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_grasps_match_reference(seed):
+    rng = np.random.default_rng(seed)
+    models = MODEL_MIXES[seed % len(MODEL_MIXES)]
+    k = 4 if models is None or len(models) == 4 else len(models)
+    load = np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3)))
+    doc = fingertip_grasp(k, mu=float(rng.uniform(0.4, 1.0)), models=models, wrench=list(load))
+    doc = transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
+    grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
+    objective = Objective(["min_torque", "min_force", "max_margin"][seed % 3])
+    options = OptimizeOptions(objective=objective, max_normal_force=20.0 if objective is Objective.MAX_MARGIN else None,
+                              min_normal_force=0.1 * (seed % 2))
+    _compare(grasp, wrench, options)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_torque_limits_match_reference(seed):
+    rng = np.random.default_rng(100 + seed)
+    doc = fingertip_grasp(4, mu=0.7, wrench=list(np.concatenate((rng.normal(0, 1, 3), [0, 0, 0]))))
+    grasp = grasp_of(doc)
+    free = optimize(analyze(grasp), np.array(doc["wrench"]))
+    limits = tuple(float(x) for x in 0.8 * np.abs(free.tau).max() * np.ones(grasp.m))
+    for objective in (Objective.MIN_FORCE, Objective.MAX_MARGIN):
+        solution = _compare(grasp, np.array(doc["wrench"]), OptimizeOptions(objective=objective, torque_limits=limits))
+        if solution.status is Status.OPTIMAL:
+            assert np.all(np.abs(solution.tau) <= np.array(limits) * (1 + 1e-7))
+
+
+@pytest.mark.parametrize("formulation", ["reduced", "full"])
+def test_formulations_agree(formulation):
+    doc = fingertip_grasp(6, models=["line", "soft_finger", "plane", "point_friction", "soft_finger", "line"])
+    a = analyze(grasp_of(doc))
+    wrench = np.array(doc["wrench"])
+    ref = optimize(a, wrench, OptimizeOptions(formulation="reduced"))
+    other = optimize(a, wrench, OptimizeOptions(formulation=formulation))
+    assert other.status is Status.OPTIMAL and other.info.formulation == formulation
+    assert abs(other.objective_value - ref.objective_value) <= 1e-6 * ref.objective_value + 1e-12
+
+
+@pytest.mark.parametrize("name", sorted(PAPER_GRASPS))
+def test_pyramid_inside_exact_cone_and_not_better(name):
+    doc = PAPER_GRASPS[name]()
+    a, wrench = analyze(grasp_of(doc)), np.array(doc["wrench"])
+    exact = optimize(a, wrench)
+    for edges in (4, 8):
+        pyramid = optimize(a, wrench, OptimizeOptions(friction_cone=FrictionCone.PYRAMID, pyramid_edges=edges))
+        assert pyramid.status is Status.OPTIMAL
+        assert pyramid.margins.min() >= -1e-7 * np.abs(pyramid.f).max()
+        assert pyramid.objective_value >= exact.objective_value * (1 - 1e-6) - 1e-9
+
+
+def test_pyramid_max_margin_is_below_exact():
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    a, wrench = analyze(grasp_of(doc)), np.array(doc["wrench"])
+    exact = optimize(a, wrench, OptimizeOptions(objective=Objective.MAX_MARGIN, max_normal_force=5.0))
+    pyramid = optimize(a, wrench, OptimizeOptions(objective=Objective.MAX_MARGIN, max_normal_force=5.0,
+                                                  friction_cone=FrictionCone.PYRAMID))
+    assert pyramid.status is Status.OPTIMAL
+    assert pyramid.objective_value <= exact.objective_value * (1 + 1e-6)
+    assert pyramid.objective_value > 0.5 * exact.objective_value  # an 8-edge pyramid loses little
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "cvxpy-clarabel", "ecos", "scs"])
+def test_backends_agree(solver):
+    doc = PAPER_GRASPS["fig3_intermediate"]()
+    a, wrench = analyze(grasp_of(doc)), np.array(doc["wrench"])
+    ref = optimize(a, wrench)
+    other = optimize(a, wrench, OptimizeOptions(solver=solver))
+    assert other.status is Status.OPTIMAL
+    rtol = 1e-4 if solver == "scs" else 1e-6  # SCS is a first-order method
+    assert abs(other.objective_value - ref.objective_value) <= rtol * ref.objective_value
+
+
+def test_power_grasp_needs_no_torque():
+    """Fig. 4: the palm and the passive subspace carry the load; min_torque finds tau ~ 0."""
+    doc = PAPER_GRASPS["fig4_power"]()
+    solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
+    assert solution.status is Status.OPTIMAL
+    assert np.linalg.norm(solution.tau) < 1e-4  # [N·m], against loads of ~5 N at 3 cm
+    assert np.linalg.norm(solution.components.active) < 1e-12  # dim Gamma_p1 = 0
+
+
+def test_friction_too_low_is_infeasible():
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    for c in doc["contacts"]:
+        c["mu"] = 0.05
+    a = analyze(grasp_of(doc))
+    solution = optimize(a, np.array(doc["wrench"]), OptimizeOptions(max_normal_force=1.0))
+    assert solution.status is Status.INFEASIBLE and solution.f is None
+    status, _, _ = reference_solve(a.grasp, np.array(doc["wrench"]), max_normal=1.0)
+    assert status == "infeasible"
+
+
+def test_tight_torque_limits_are_infeasible():
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    a = analyze(grasp_of(doc))
+    solution = optimize(a, np.array(doc["wrench"]), OptimizeOptions(torque_limits=(1e-4,) * 9))
+    assert solution.status is Status.INFEASIBLE
+
+
+def test_two_frictionless_contacts_cannot_hold_a_sideways_load():
+    doc = {"contacts": [{"model": "point_frictionless", "position": [0.03, 0, 0], "normal": [-1, 0, 0]},
+                        {"model": "point_frictionless", "position": [-0.03, 0, 0], "normal": [1, 0, 0]}],
+           "wrench": [0, 1.5, 0, 0, 0, 0]}
+    solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
+    assert solution.status is Status.UNBALANCEABLE
+    assert np.allclose(solution.problem.unbalanced_wrench, [0, 1.5, 0, 0, 0, 0], atol=1e-12)
+    assert "1.5" in solution.message
+
+
+def test_uncontrollable_internal_held_at_nominal():
+    """Palm-only hard fingers: every internal force is uncontrollable; the nominal one is returned as given."""
+    pts = [[0.03, 0.03, 0], [-0.03, 0.03, 0], [0.03, -0.03, 0], [-0.03, -0.03, 0.01]]
+    doc = {"contacts": [{"model": "point_friction", "position": p, "normal": [0, 0, 1], "mu": 0.5} for p in pts],
+           "wrench": [0, 0, -4.0, 0, 0, 0]}
+    a = analyze(grasp_of(doc))
+    h2 = a.dims["uncontrollable_internal"]
+    wrench = np.array(doc["wrench"])
+    # pick a nominal that keeps the forces in their cones: a fraction of the passive (load-carrying) force
+    fp = a.particular_force(wrench)[0]
+    coefficients = tuple(0.01 * a.bases["uncontrollable_internal"].T @ fp) if h2 else None
+    solution = optimize(a, wrench, OptimizeOptions(uncontrollable_internal=coefficients))
+    assert solution.status is Status.OPTIMAL
+    expected = a.bases["uncontrollable_internal"] @ np.array(coefficients)
+    assert np.allclose(solution.components.uncontrollable_internal, expected, atol=1e-9)
+
+
+def test_option_errors_name_their_field():
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    a, wrench = analyze(grasp_of(doc)), np.array(doc["wrench"])
+    with pytest.raises(InvalidOptionsError) as e:
+        optimize(a, wrench, OptimizeOptions(objective=Objective.MAX_MARGIN))
+    assert e.value.field == "options.objective"
+    with pytest.raises(InvalidOptionsError) as e:
+        optimize(a, wrench, OptimizeOptions(torque_limits=(1.0, 2.0)))
+    assert e.value.field == "options.torque_limits"
+    with pytest.raises(InvalidOptionsError) as e:
+        optimize(a, wrench, OptimizeOptions(solver="osqp"))
+    assert "pyramid" in e.value.message
+    with pytest.raises(SolverNotFoundError) as e:
+        optimize(a, wrench, OptimizeOptions(solver="nosuchsolver"))
+    assert "clarabel" in e.value.available and "ecos" in e.value.available
+    with pytest.raises(SolverNotFoundError) as e:
+        optimize(a, wrench, OptimizeOptions(solver="nosuchsolver", friction_cone=FrictionCone.PYRAMID))
+    assert "osqp" in e.value.available
+
+
+def test_wrong_answers_are_never_returned(monkeypatch):
+    """A backend whose answer leaves the friction cone is caught by verification: solver_error, no forces."""
+    def bad_solve(self, problem, formulation=None):
+        f = problem.fixed.copy()
+        f[1] += 100.0  # a large tangential force at the first contact
+        return BackendResult(Status.OPTIMAL, f, SolverInfo(name="clarabel", formulation=formulation or "reduced"))
+
+    monkeypatch.setattr(clarabel_.ClarabelBackend, "solve", bad_solve)
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
+    assert solution.status is Status.SOLVER_ERROR and solution.f is None
+    assert "friction" in solution.message
