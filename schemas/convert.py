@@ -73,3 +73,77 @@ def _grasp_from_matrices(request: GraspRequest, names: list[str]) -> Grasp:
     W = np.asarray(request.matrices.W, dtype=float)
     J = np.asarray(request.matrices.J, dtype=float).reshape(W.shape[1], -1)
     return Grasp.from_matrices(W, J, models)
+
+
+def to_options(request: GraspRequest, time_limit: float):
+    """The solver's OptimizeOptions from a request's options."""
+    from solver.optimize import FrictionCone, Objective, OptimizeOptions
+
+    o = request.options
+    return OptimizeOptions(
+        objective=Objective(o.objective), friction_cone=FrictionCone(o.friction_cone), pyramid_edges=o.pyramid_edges,
+        min_normal_force=o.min_normal_force, max_normal_force=o.max_normal_force,
+        torque_limits=None if o.torque_limits is None else tuple(o.torque_limits),
+        uncontrollable_internal=None if o.uncontrollable_internal is None else tuple(o.uncontrollable_internal),
+        solver=o.solver, time_limit=time_limit)
+
+
+def _rows(B: np.ndarray) -> np.ndarray:
+    """Basis columns as a C-contiguous (dim, n) array: one basis vector per JSON list entry."""
+    return np.ascontiguousarray(B.T)
+
+
+def components_document(components) -> dict[str, np.ndarray]:
+    return {name: np.ascontiguousarray(v) for name, v in components.as_dict().items()}
+
+
+def analysis_document(analysis, *, include_bases: bool, components=None) -> dict:
+    """JSON-ready dict (numpy arrays inside, for orjson) of an Analysis, in API.md's field names."""
+    grasp = analysis.grasp
+    return {
+        "n": analysis.n,
+        "m": analysis.m,
+        "ranks": {"W": analysis.rank_W, "J": analysis.rank_J, "A": analysis.rank_A},
+        "indeterminacy": analysis.indeterminacy,
+        "redundancy": analysis.redundancy,
+        "mobility": analysis.mobility,
+        "connectivity": analysis.connectivity,
+        "grasp_type": analysis.grasp_type.value,
+        "classes": analysis.classes,
+        "subspaces": {name: {"dim": int(B.shape[1]), "basis": _rows(B) if include_bases else None}
+                      for name, B in analysis.bases.items()},
+        "matrices": {"W": np.ascontiguousarray(grasp.W), "J": np.ascontiguousarray(grasp.J)},
+        "joint_names": list(grasp.joint_names),
+        "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size}
+                           for s in grasp.contact_slices],
+        "components": None if components is None else components_document(components),
+        "length_scale": grasp.length_scale,
+        "rank_tolerance": analysis.rank_tolerance,
+        "rank_threshold": analysis.threshold,
+        "timing": {"analysis_ms": analysis.analysis_time * 1e3},
+    }
+
+
+def solution_document(analysis, solution, *, include_bases: bool) -> dict:
+    """JSON-ready dict of an optimization result (the analysis fields plus the forces)."""
+    doc = analysis_document(analysis, include_bases=include_bases, components=solution.components)
+    grasp = analysis.grasp
+    optimal = solution.f is not None
+    info = solution.info
+    doc.update({
+        "status": solution.status.value,
+        "objective": solution.problem.options.objective.value,
+        "objective_value": solution.objective_value,
+        "contact_forces": solution.f if optimal else None,
+        "contacts": [{"name": s.name, "model": s.model.value, "force": solution.f[s.start:s.stop],
+                      "friction_margin": float(solution.margins[i])}
+                     for i, s in enumerate(grasp.contact_slices)] if optimal else None,
+        "joint_torques": solution.tau if optimal else None,
+        "solver": {"name": info.name, "iterations": info.iterations, "solve_time_ms": info.solve_time * 1e3,
+                   "build_time_ms": info.build_time * 1e3, "formulation": info.formulation,
+                   "attempts": list(info.attempts)},
+        "residuals": solution.residuals or None,
+        "unbalanced_wrench": solution.problem.unbalanced_wrench if solution.status.value == "unbalanceable" else None,
+        "message": solution.message,
+    })
+    return doc

@@ -1,0 +1,54 @@
+# graspforce — the two commands a newcomer needs: `make serve` and `make test`.
+# A fresh machine needs only Python 3.11, pip and make: the virtual environment is created here.
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+HOST   ?= 127.0.0.1
+PORT   ?= 8000
+WORKERS ?= 2
+
+# Small dense linear algebra: BLAS threads only add contention; the service scales with worker processes.
+export OPENBLAS_NUM_THREADS := 1
+export OMP_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
+
+.PHONY: install serve test fuzz bench bench-analysis bench-optimize bench-http container-check clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $@
+
+install: $(VENV)/.installed
+
+serve: install
+	$(BIN)/uvicorn app.main:app --host $(HOST) --port $(PORT) --workers $(WORKERS) --no-access-log
+
+# pytest's exit code 5 (no tests collected) is a failure too.
+test: install
+	@$(BIN)/python -m pytest; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "pytest collected no tests"; exit 1; fi; exit $$rc
+
+fuzz: install
+	GRASPFORCE_FUZZ_EXAMPLES=$${GRASPFORCE_FUZZ_EXAMPLES:-20000} $(BIN)/python -m pytest tests/api/test_fuzz.py -q
+
+bench: bench-analysis bench-optimize bench-http
+
+bench-analysis: install
+	$(BIN)/python -m bench.bench_analysis
+
+bench-optimize: install
+	$(BIN)/python -m bench.bench_optimize
+
+bench-http: install
+	$(BIN)/python -m bench.bench_http
+
+container-check: install
+	bash .ci/container-check
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis *.egg-info

@@ -1,0 +1,25 @@
+"""Service settings, read from the environment with the prefix GRASPFORCE_ (e.g. GRASPFORCE_MAX_CONTACTS=100)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GRASPFORCE_", extra="ignore")
+
+    max_body_bytes: int = Field(default=2 * 1024 * 1024, gt=0, description="larger bodies get 413 before parsing")
+    max_contacts: int = Field(default=200, gt=0)
+    max_joints: int = Field(default=256, gt=0)
+    max_components: int = Field(default=1200, gt=0, description="n: the columns of W")
+    max_batch: int = Field(default=64, gt=0, description="items per /v1/batch/optimize request")
+    solver_time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit [s]")
+    workers: int = Field(default=2, gt=0)
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

@@ -1,0 +1,21 @@
+"""Response encoding: orjson with numpy arrays serialized natively (bases are n x n numbers)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import orjson
+from fastapi.responses import Response
+
+_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+
+
+class ORJSONResponse(Response):
+    media_type = "application/json"
+
+    def render(self, content: Any) -> bytes:
+        return orjson.dumps(content, option=_OPTIONS)
+
+
+class ProblemResponse(ORJSONResponse):
+    media_type = "application/problem+json"

@@ -1,0 +1,96 @@
+"""Exception handlers: every error leaves as application/problem+json (RFC 9457) naming the bad fields."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from solver.errors import GraspError, SolverFailureError, SolverNotFoundError
+
+from .encoding import ProblemResponse
+
+log = logging.getLogger("graspforce")
+
+PROBLEM_TYPES = {
+    400: "urn:graspforce:problem:bad-request",
+    404: "urn:graspforce:problem:not-found",
+    405: "urn:graspforce:problem:method-not-allowed",
+    413: "urn:graspforce:problem:payload-too-large",
+    415: "urn:graspforce:problem:unsupported-media-type",
+    422: "urn:graspforce:problem:invalid-request",
+    500: "urn:graspforce:problem:internal-error",
+}
+TITLES = {400: "Bad request", 404: "Not found", 405: "Method not allowed", 413: "Payload too large",
+          415: "Unsupported media type", 422: "Invalid request", 500: "Internal error"}
+
+
+def json_path(loc: tuple[Any, ...] | list[Any]) -> str:
+    """('body', 'contacts', 2, 'normal') -> 'contacts[2].normal'."""
+    path = ""
+    for part in loc:
+        if part == "body" and not path:
+            continue
+        if isinstance(part, int):
+            path += f"[{part}]"
+        else:
+            path += f".{part}" if path else str(part)
+    return path or "$"
+
+
+def problem(status: int, detail: str, *, instance: str | None = None, errors: list[dict] | None = None) -> dict:
+    return {"type": PROBLEM_TYPES.get(status, "about:blank"), "title": TITLES.get(status, "Error"), "status": status,
+            "detail": detail, "instance": instance, "errors": errors}
+
+
+def validation_errors(exc_errors: list[dict], prefix: tuple = ()) -> list[dict]:
+    out = []
+    for e in exc_errors:
+        loc = tuple(prefix) + tuple(e.get("loc", ()))
+        # pydantic puts the union/model name in the location of some errors: drop the non-field parts
+        loc = tuple(p for p in loc if not (isinstance(p, str) and ("[" in p or p.startswith("function-"))))
+        out.append({"field": json_path(loc), "message": str(e.get("msg", "invalid")), "type": str(e.get("type", "value_error"))})
+    return out
+
+
+def grasp_error_problem(exc: GraspError, instance: str | None, prefix: str = "") -> tuple[int, dict]:
+    """Status and problem document for a domain error (solver failures are the server's fault: 500)."""
+    if isinstance(exc, SolverFailureError):
+        return 500, problem(500, exc.message, instance=instance)
+    field = exc.field or "$"
+    if prefix:
+        field = f"{prefix}.{field}" if field != "$" else prefix
+    kind = "solver_not_found" if isinstance(exc, SolverNotFoundError) else type(exc).__name__
+    return 422, problem(422, f"{field}: {exc.message}", instance=instance,
+                        errors=[{"field": field, "message": exc.message, "type": kind}])
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> ProblemResponse:
+        errors = validation_errors(list(exc.errors()))
+        detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors[:5])
+        return ProblemResponse(problem(422, detail or "invalid request", instance=request.url.path, errors=errors),
+                               status_code=422)
+
+    @app.exception_handler(GraspError)
+    async def _grasp(request: Request, exc: GraspError) -> ProblemResponse:
+        status, body = grasp_error_problem(exc, request.url.path)
+        return ProblemResponse(body, status_code=status)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> ProblemResponse:
+        return ProblemResponse(problem(exc.status_code, str(exc.detail), instance=request.url.path),
+                               status_code=exc.status_code, headers=getattr(exc, "headers", None))
+
+    @app.exception_handler(RecursionError)
+    async def _too_deep(request: Request, exc: RecursionError) -> ProblemResponse:
+        return ProblemResponse(problem(400, "JSON body nested too deeply", instance=request.url.path), status_code=400)
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception) -> ProblemResponse:  # pragma: no cover - a bug
+        log.exception("unhandled error on %s", request.url.path)
+        return ProblemResponse(problem(500, "internal error", instance=request.url.path), status_code=500)

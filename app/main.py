@@ -1,0 +1,33 @@
+"""graspforce ASGI application: `uvicorn app.main:app`."""
+
+from fastapi_offline import FastAPIOffline
+
+from app import __version__, errors
+from app.config import get_settings
+from app.middleware import BodySizeLimit
+from app.routes import batch, grasps, health
+
+DESCRIPTION = """Contact-force analysis and optimization for multifingered robot hands.
+
+The contact-force space R^n splits into four subspaces through the null spaces of the grasp matrix W and the hand
+Jacobian J (Zhang & Gruver, IROS 1996): active fp1, passive fp2, controllable internal fh1 and uncontrollable internal
+fh2 forces. The object's connectivity Nc classifies the grasp (dexterous Nc = 6, intermediate, power Nc = 0). A
+friction-cone SOCP then chooses the controllable components and returns the joint torques.
+
+Sign convention: f is the force the hand applies on the object; W f + w = 0; tau = J^T f. Units SI.
+Errors are application/problem+json (RFC 9457) with an `errors` list naming each bad field.
+"""
+
+
+def create_app():
+    settings = get_settings()
+    application = FastAPIOffline(title="graspforce", version=__version__, description=DESCRIPTION)
+    errors.install(application)
+    application.include_router(health.router)
+    application.include_router(grasps.router)
+    application.include_router(batch.router)
+    application.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    return application
+
+
+app = create_app()

@@ -1,0 +1,13 @@
+from fastapi import APIRouter
+
+from app import __version__
+from app.encoding import ORJSONResponse
+from schemas.responses import Health
+
+router = APIRouter(tags=["health"])
+
+
+@router.get("/healthz", response_model=Health, response_class=ORJSONResponse)
+def healthz() -> ORJSONResponse:
+    """Liveness: the process answers."""
+    return ORJSONResponse({"status": "ok", "version": __version__})

@@ -1,0 +1,155 @@
+"""Response models of the HTTP contract (API.md): what /v1/analyze, /v1/optimize and /v1/batch/optimize return.
+
+Handlers build plain dictionaries (numpy arrays included) and encode them with orjson; these models describe the
+same documents in the OpenAPI schema, and the API tests validate real responses against them.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Out(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Ranks(_Out):
+    W: int = Field(description="rank of the grasp matrix W (6 x n)")
+    J: int = Field(description="rank of the hand Jacobian J (n x m)")
+    A: int = Field(description="rank of A = [W^T  -J] (n x (6 + m))")
+
+
+class GraspClasses(_Out):
+    redundant: bool = Field(description="Nr > 0: joint motions that leave the contacts still")
+    indeterminate: bool = Field(description="Ni > 0: object motions the contacts do not constrain")
+    graspable: bool = Field(description="dim N(W) > 0: internal forces exist")
+    defective: bool = Field(description="dim N(J^T) > 0: forces no joint torque produces")
+
+
+class Subspace(_Out):
+    dim: int
+    basis: list[list[float]] | None = Field(description="Orthonormal basis, one n-vector per entry; null when "
+                                            "options.include_bases is false.")
+
+
+class Subspaces(_Out):
+    active: Subspace = Field(description="Gamma_p1 = R(W^T) ∩ R(J): active forces fp1")
+    passive: Subspace = Field(description="Gamma_p2 = N(J^T) ⊖ Gamma_h2: passive forces fp2")
+    controllable_internal: Subspace = Field(description="Gamma_h1 = N(W) ⊖ Gamma_h2: controllable internal forces fh1")
+    uncontrollable_internal: Subspace = Field(description="Gamma_h2 = N(W) ∩ N(J^T): uncontrollable internal forces fh2")
+
+
+class Matrices(_Out):
+    W: list[list[float]] = Field(description="grasp matrix, 6 rows of n")
+    J: list[list[float]] = Field(description="hand Jacobian, n rows of m")
+
+
+class ContactSliceOut(_Out):
+    name: str
+    model: str
+    start: int
+    size: int
+
+
+class ComponentsOut(_Out):
+    active: list[float]
+    passive: list[float]
+    controllable_internal: list[float]
+    uncontrollable_internal: list[float]
+
+
+class AnalysisTiming(_Out):
+    analysis_ms: float
+    total_ms: float | None = None
+    optimization_ms: float | None = None
+
+
+class AnalyzeResponse(_Out):
+    n: int = Field(description="number of contact constraints")
+    m: int = Field(description="number of joints")
+    ranks: Ranks
+    indeterminacy: int = Field(description="Ni = 6 - rank W")
+    redundancy: int = Field(description="Nr = m - rank J")
+    mobility: int = Field(description="M = m + 6 - rank A (eq. 17)")
+    connectivity: int = Field(description="Nc = M - Nr")
+    grasp_type: Literal["dexterous", "intermediate", "power"]
+    classes: GraspClasses
+    subspaces: Subspaces
+    matrices: Matrices
+    joint_names: list[str]
+    contact_slices: list[ContactSliceOut]
+    components: ComponentsOut | None = Field(description="split of the given (analyze) or optimal (optimize) force")
+    length_scale: float = Field(description="characteristic lever arm L [m] used to compare forces and moments")
+    rank_tolerance: float
+    rank_threshold: float = Field(description="absolute singular-value threshold on the length-scaled W and J")
+    timing: AnalysisTiming
+
+
+class ContactForceOut(_Out):
+    name: str
+    model: str
+    force: list[float] = Field(description="the contact's components, normal first, in its contact frame [N, N·m]")
+    friction_margin: float = Field(description="distance from the friction set's boundary [N]")
+
+
+class SolverOut(_Out):
+    name: str
+    iterations: int | None
+    solve_time_ms: float
+    build_time_ms: float
+    formulation: str
+    attempts: list[str]
+
+
+class OptimizeResponse(AnalyzeResponse):
+    status: Literal["optimal", "infeasible", "unbalanceable", "solver_error"]
+    objective: Literal["min_torque", "min_force", "max_margin"]
+    objective_value: float | None
+    contact_forces: list[float] | None = Field(description="f (n,) applied by the hand on the object")
+    contacts: list[ContactForceOut] | None
+    joint_torques: list[float] | None = Field(description="tau = J^T f (m,) [N·m] (revolute) or [N] (prismatic)")
+    solver: SolverOut
+    residuals: dict[str, float] | None = Field(description="relative residuals of the verification")
+    unbalanced_wrench: list[float] | None = Field(description="part of the wrench outside R(W) (unbalanceable)")
+    message: str
+
+
+class FieldError(_Out):
+    field: str = Field(description="JSON path of the bad field, e.g. contacts[2].normal")
+    message: str
+    type: str
+
+
+class Problem(_Out):
+    """RFC 9457 problem details."""
+
+    type: str
+    title: str
+    status: int
+    detail: str
+    instance: str | None = None
+    errors: list[FieldError] | None = None
+
+
+class BatchRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    requests: list[dict[str, Any]] = Field(description="optimize requests (each an /v1/optimize body); each is "
+                                           "validated and solved on its own")
+
+
+class BatchItem(_Out):
+    index: int
+    ok: bool
+    result: OptimizeResponse | None = None
+    error: Problem | None = None
+
+
+class BatchResponse(_Out):
+    results: list[BatchItem]
+
+
+class Health(_Out):
+    status: Literal["ok"]
+    version: str
