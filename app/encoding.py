@@ -5,12 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 import orjson
-from fastapi.responses import Response
+from fastapi.responses import JSONResponse
 
 _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
-class ORJSONResponse(Response):
+class ORJSONResponse(JSONResponse):
+    """JSONResponse (so FastAPI documents the response model) rendered by orjson."""
+
     media_type = "application/json"
 
     def render(self, content: Any) -> bytes:
