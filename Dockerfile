@@ -1,0 +1,38 @@
+# graspforce service image: python:3.11-slim, dependencies in their own layer, non-root, healthcheck on /healthz.
+FROM docker.io/library/python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    OPENBLAS_NUM_THREADS=1 \
+    OMP_NUM_THREADS=1 \
+    MKL_NUM_THREADS=1 \
+    HOST=0.0.0.0 \
+    PORT=8000 \
+    WORKERS=2
+
+WORKDIR /srv/graspforce
+
+# Dependencies first: this layer is rebuilt only when pyproject.toml changes.
+COPY pyproject.toml README.md ./
+RUN python -c "import tomllib; deps = tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']; open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
+ && python -m pip install -r /tmp/requirements.txt \
+ && rm /tmp/requirements.txt
+
+# The application itself.
+COPY app ./app
+COPY solver ./solver
+COPY schemas ./schemas
+RUN python -m pip install --no-deps . \
+ && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin graspforce
+
+USER 10001
+EXPOSE 8000
+
+# No curl in the image: the healthcheck uses Python's standard library.
+HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
+  CMD ["python", "-c", "import os, sys, urllib.request; sys.exit(0 if urllib.request.urlopen(f\"http://127.0.0.1:{os.environ.get('PORT', '8000')}/healthz\", timeout=2).status == 200 else 1)"]
+
+# exec form through sh so PORT/WORKERS expand, and `exec` makes uvicorn PID 1: SIGTERM stops it cleanly.
+CMD ["sh", "-c", "exec uvicorn app.main:app --host \"$HOST\" --port \"$PORT\" --workers \"$WORKERS\" --no-access-log --timeout-graceful-shutdown 10"]
