@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from solver.contacts import ContactModel, make_contact, validate_parameters
+from solver.contacts import ContactModel, validate_parameters
 from solver.errors import InvalidGraspError
 from solver.grasp import Grasp
-from solver.hand_jacobian import Finger, make_joint
 
 from .requests import GraspRequest
 
@@ -23,27 +22,32 @@ def to_grasp(request: GraspRequest) -> Grasp:
         raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
     if request.matrices is not None:
         return _grasp_from_matrices(request, names)
-    fingers: list[Finger] = []
-    for i, f in enumerate(request.hand.fingers):
-        joints = tuple(make_joint(j.name, j.type, j.axis, j.point, field=f"hand.fingers[{i}].joints[{k}]")
-                       for k, j in enumerate(f.joints))
-        fingers.append(Finger(name=f.name, joints=joints))
+    fingers = request.hand.fingers
     finger_index = {f.name: i for i, f in enumerate(fingers)}
-    contacts = []
+    finger_sizes = [len(f.joints) for f in fingers]
+    joints = [j for f in fingers for j in f.joints]
+    k = len(request.contacts)
+    positions, normals, directions = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
+    has_direction = np.zeros(k, dtype=bool)
+    models, parameters, contact_finger, contact_link = [], [], [], []
     for i, c in enumerate(request.contacts):
         field = f"contacts[{i}]"
         if c.position is None or c.normal is None:
             raise InvalidGraspError("a geometric contact needs 'position' and 'normal' (or give 'matrices')", field=field)
-        if c.model in ("line", "plane") and c.direction is None:
+        model = ContactModel(c.model)
+        if model in (ContactModel.LINE, ContactModel.PLANE) and c.direction is None:
             raise InvalidGraspError(f"is required for a {c.model} contact", field=f"{field}.direction")
-        finger = None
-        link = 0
+        positions[i], normals[i] = c.position, c.normal
+        if c.direction is not None:
+            directions[i] = c.direction
+            has_direction[i] = True
+        finger, link = -1, 0
         if c.finger is not None:
             if c.finger not in finger_index:
                 raise InvalidGraspError(f"names no finger of the hand ({', '.join(finger_index) or 'none'})",
                                         field=f"{field}.finger")
             finger = finger_index[c.finger]
-            count = len(fingers[finger].joints)
+            count = finger_sizes[finger]
             if count == 0:
                 raise InvalidGraspError("that finger has no joints: put the contact on the palm (finger null)",
                                         field=f"{field}.finger")
@@ -53,10 +57,20 @@ def to_grasp(request: GraspRequest) -> Grasp:
                                         field=f"{field}.link")
         elif c.link is not None:
             raise InvalidGraspError("a palm contact (no finger) has no link", field=f"{field}.link")
-        contacts.append(make_contact(names[i], c.model, c.position, c.normal, c.direction, mu=c.mu, torsion=c.torsion,
-                                     length=c.length, half_extents=c.half_extents, finger=finger, link=link,
-                                     field=field))
-    return Grasp.from_geometry(contacts, fingers, np.asarray(request.object.origin, dtype=float))
+        models.append(model)
+        parameters.append(validate_parameters(model, c.mu, c.torsion, c.length,
+                                              None if c.half_extents is None else tuple(c.half_extents), field=field))
+        contact_finger.append(finger)
+        contact_link.append(link)
+    return Grasp.from_arrays(
+        origin=np.asarray(request.object.origin, dtype=float), names=names, models=models, positions=positions,
+        normals=normals, directions=directions, has_direction=has_direction, parameters=parameters,
+        contact_finger=contact_finger, contact_link=contact_link,
+        joint_axes=np.array([j.axis for j in joints], dtype=float).reshape(-1, 3),
+        joint_points=np.array([j.point if j.point is not None else (0.0, 0.0, 0.0) for j in joints],
+                              dtype=float).reshape(-1, 3),
+        prismatic=np.array([j.type == "prismatic" for j in joints], dtype=bool),
+        joint_names=[j.name for j in joints], finger_sizes=finger_sizes)
 
 
 def _grasp_from_matrices(request: GraspRequest, names: list[str]) -> Grasp:

@@ -41,7 +41,11 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors (..., 3); written out because np.cross costs ~10 us per call on small inputs."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
 
 class ContactModel(str, Enum):
@@ -317,3 +321,40 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
     mu_v, torsion_v, length_v, extents_v = validate_parameters(model, mu, torsion, length, extents, field=field)
     return Contact(name=name, model=model, position=p, normal=n, t1=t1, t2=t2, mu=mu_v, torsion=torsion_v,
                    length=length_v, half_extents=extents_v, finger=finger, link=link)
+
+
+def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray, *,
+                   field: str = "contacts") -> np.ndarray:
+    """Frames (k, 3, 3), rows n, t1, t2, for all contacts at once.
+
+    normals (k, 3) any non-zero length, into the object; directions (k, 3), used where ``has_direction``;
+    elsewhere t1 comes from the world axis least aligned with n (deterministic). Errors name
+    ``{field}[i].normal`` or ``{field}[i].direction``.
+    """
+    k = normals.shape[0]
+    norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    if not (np.all(norms >= MIN_VECTOR_NORM) and np.all(np.isfinite(norms))):
+        bad = np.flatnonzero(~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms))
+        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{bad[0]}].normal")
+    n = normals / norms[:, None]
+    d = np.array(directions, dtype=float, copy=True)
+    defaults = np.flatnonzero(~has_direction)
+    if defaults.size:
+        d[defaults] = 0.0
+        d[defaults, np.argmin(np.abs(n[defaults]), axis=1)] = 1.0
+    d_norms = np.sqrt(np.einsum("ij,ij->i", d, d))
+    if not (np.all(d_norms >= MIN_VECTOR_NORM) and np.all(np.isfinite(d_norms))):
+        bad = np.flatnonzero(~(d_norms >= MIN_VECTOR_NORM) | ~np.isfinite(d_norms))
+        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{bad[0]}].direction")
+    d = d / d_norms[:, None]
+    projected = d - np.einsum("ij,ij->i", d, n)[:, None] * n
+    sines = np.sqrt(np.einsum("ij,ij->i", projected, projected))
+    if np.any(sines < PARALLEL_SINE_TOLERANCE):
+        bad = np.flatnonzero(sines < PARALLEL_SINE_TOLERANCE)
+        raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{bad[0]}].direction")
+    t1 = projected / sines[:, None]
+    frames = np.empty((k, 3, 3))
+    frames[:, 0] = n
+    frames[:, 1] = t1
+    frames[:, 2] = cross3(n, t1)
+    return frames

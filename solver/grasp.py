@@ -16,10 +16,10 @@ from functools import cached_property
 
 import numpy as np
 
-from .contacts import Contact, ContactModel, FrictionSet, friction_set
+from .contacts import Contact, ContactModel, FrictionSet, contact_frames, friction_set
 from .errors import InvalidGraspError
-from .grasp_matrix import grasp_matrix
-from .hand_jacobian import Finger, JointType, hand_jacobian
+from .grasp_matrix import component_layout, grasp_matrix
+from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
 
 
 @dataclass(frozen=True)
@@ -75,29 +75,72 @@ class Grasp:
 
     @classmethod
     def from_geometry(cls, contacts: Sequence[Contact], fingers: Sequence[Finger], origin: np.ndarray | None = None) -> "Grasp":
-        """Assemble W and J from world-frame geometry (see grasp_matrix and hand_jacobian)."""
+        """Assemble W and J from world-frame geometry: :class:`Contact` and :class:`Finger` objects."""
         origin = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
         if not contacts:
             raise InvalidGraspError("a grasp needs at least one contact", field="contacts")
+        frames = np.array([[c.normal, c.t1, c.t2] for c in contacts])
+        joints = [j for f in fingers for j in f.joints]
+        return cls._assemble(
+            origin=origin, contacts=tuple(contacts), frames=frames,
+            joint_axes=np.array([j.axis for j in joints]).reshape(-1, 3),
+            joint_points=np.array([j.point for j in joints]).reshape(-1, 3),
+            prismatic=np.array([j.type is JointType.PRISMATIC for j in joints], dtype=bool),
+            joint_names=tuple(j.name for j in joints), finger_sizes=[len(f.joints) for f in fingers])
+
+    @classmethod
+    def from_arrays(cls, *, origin: np.ndarray, names: Sequence[str], models: Sequence[ContactModel],
+                    positions: np.ndarray, normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
+                    parameters: Sequence[tuple[float, float, float, tuple[float, float]]], contact_finger: Sequence[int],
+                    contact_link: Sequence[int], joint_axes: np.ndarray, joint_points: np.ndarray, prismatic: np.ndarray,
+                    joint_names: Sequence[str], finger_sizes: Sequence[int]) -> "Grasp":
+        """The vectorized geometric form (what the service uses): k contacts, m joints as arrays.
+
+        positions, normals, directions: (k, 3) world frame; parameters: (mu, torsion, length, half_extents) per
+        contact, already validated for the model; contact_finger: finger index or -1 (palm); contact_link: k of
+        'moved by joints 1..k'; joint_axes (m, 3) any non-zero length, joint_points (m, 3).
+        """
+        frames = contact_frames(normals, directions, has_direction)
+        axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes)) if joint_axes.size else np.zeros(0)
+        bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
+        if bad.size:
+            finger, joint = _finger_joint(finger_sizes, int(bad[0]))
+            raise InvalidGraspError("must be a non-zero finite vector", field=f"hand.fingers[{finger}].joints[{joint}].axis")
+        unit_axes = joint_axes / axis_norms[:, None] if joint_axes.size else joint_axes.reshape(0, 3)
+        contacts = tuple(
+            Contact(name=names[i], model=models[i], position=positions[i], normal=frames[i, 0], t1=frames[i, 1],
+                    t2=frames[i, 2], mu=p[0], torsion=p[1], length=p[2], half_extents=p[3],
+                    finger=None if contact_finger[i] < 0 else int(contact_finger[i]), link=int(contact_link[i]))
+            for i, p in enumerate(parameters))
+        return cls._assemble(origin=origin, contacts=contacts, frames=frames, joint_axes=unit_axes,
+                             joint_points=joint_points, prismatic=prismatic, joint_names=tuple(joint_names),
+                             finger_sizes=list(finger_sizes))
+
+    @classmethod
+    def _assemble(cls, *, origin, contacts, frames, joint_axes, joint_points, prismatic, joint_names, finger_sizes) -> "Grasp":
         for i, c in enumerate(contacts):
             if c.finger is not None:
-                if not 0 <= c.finger < len(fingers):
+                if not 0 <= c.finger < len(finger_sizes):
                     raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
-                if not 1 <= c.link <= len(fingers[c.finger].joints):
-                    raise InvalidGraspError(
-                        f"must be between 1 and {len(fingers[c.finger].joints)} (the finger's joints)",
-                        field=f"contacts[{i}].link")
-        W = grasp_matrix(contacts, origin)
-        J = hand_jacobian(contacts, fingers, W, origin)
+                if not 1 <= c.link <= finger_sizes[c.finger]:
+                    raise InvalidGraspError(f"must be between 1 and {finger_sizes[c.finger]} (the finger's joints)",
+                                            field=f"contacts[{i}].link")
+        models = [c.model for c in contacts]
+        positions = np.array([c.position for c in contacts])
+        layout = component_layout(models)
+        W = grasp_matrix(origin, positions, frames, layout)
+        component_contact = layout[0]
+        contact_finger = np.array([-1 if c.finger is None else c.finger for c in contacts], dtype=int)
+        contact_link = np.array([c.link for c in contacts], dtype=int)
+        J = hand_jacobian(W, component_contact, joint_twists(joint_axes, joint_points, prismatic, origin),
+                          finger_sizes, contact_finger, contact_link)
         slices = _slices([(c.name, c.model, c.friction) for c in contacts])
-        force_cols = ~_moment_mask(slices, W.shape[1])
-        offsets = np.array([c.position for c in contacts]) - origin
+        offsets = positions - origin
         rms_distance = float(np.sqrt(np.mean(np.sum(offsets * offsets, axis=1))))
         fallback = rms_distance if rms_distance > 0.0 else 1.0
-        names = tuple(j.name for f in fingers for j in f.joints)
-        prismatic = np.array([j.type is JointType.PRISMATIC for f in fingers for j in f.joints], dtype=bool)
-        return cls(W=W, J=J, contact_slices=slices, joint_names=names, prismatic=prismatic,
-                   length_scale=characteristic_length(W, force_cols, fallback), contacts=tuple(contacts))
+        force_cols = ~_moment_mask(slices, W.shape[1])
+        return cls(W=W, J=J, contact_slices=slices, joint_names=joint_names, prismatic=np.asarray(prismatic, dtype=bool),
+                   length_scale=characteristic_length(W, force_cols, fallback), contacts=contacts)
 
     @classmethod
     def from_matrices(cls, W: np.ndarray, J: np.ndarray, models: Sequence[tuple[str, ContactModel, float, float, float, tuple[float, float]]],
@@ -136,6 +179,15 @@ def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: fl
         return fallback
     rms = float(np.sqrt(np.mean(np.sum(block * block, axis=0))))
     return rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
+
+
+def _finger_joint(finger_sizes: Sequence[int], index: int) -> tuple[int, int]:
+    """(finger, joint within the finger) of flat joint ``index``."""
+    for finger, size in enumerate(finger_sizes):
+        if index < size:
+            return finger, index
+        index -= size
+    return len(finger_sizes), index
 
 
 def _slices(items: Sequence[tuple[str, ContactModel, FrictionSet]]) -> tuple[ContactSlice, ...]:

@@ -3,11 +3,11 @@
 For a force component along d at contact point p: J[r, j] = d . v_j with v_j = a_j x (p - o_j) for a revolute
 joint (unit axis a_j through point o_j) and v_j = a_j for a prismatic one; for a moment component about e:
 J[r, j] = e . omega_j with omega_j = a_j (revolute) or 0 (prismatic). Only joints 1..k of the touching finger move
-link k; palm contacts have zero rows. Units: [m/rad] or [-] (force rows), [-] or [1/m]·0 (moment rows).
+link k; palm contacts have zero rows. Units: [m/rad] or [-] (force rows), [-] or 0 (moment rows).
 
-Computed as J_i = G_i^T T_i: G_i is the contact's wrench basis about the object origin o and T_i (6, m) the
-twist Jacobian of the touching link referred to o, column [a_j x (o - o_j); a_j] (revolute) or [a_j; 0]
-(prismatic). This is the same as the definition above, since d . (v_o + omega x (p - o)) = [d; (p - o) x d] . [v_o; omega].
+Computed as J = (W^T T) ⊙ moves: T (6, m) holds each joint's twist referred to the object origin o,
+[a_j x (o - o_j); a_j] (revolute) or [a_j; 0] (prismatic), and moves[r, j] says whether joint j moves the link of
+component r's contact. This is the definition above, since d . (v_o + omega x (p - o)) = [d; (p - o) x d] . [v_o; omega].
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from enum import Enum
 
 import numpy as np
 
-from .contacts import Contact, cross3, normalize
+from .contacts import cross3, normalize
 from .errors import InvalidGraspError
 
 
@@ -46,37 +46,33 @@ class Finger:
     joints: tuple[Joint, ...]
 
 
-def link_twist_jacobian(joints: Sequence[Joint], origin: np.ndarray) -> np.ndarray:
-    """T: (6, len(joints)) twists [v_o; omega] of the last link per unit joint rate, referred to ``origin``."""
-    twist = np.zeros((6, len(joints)))
-    for j, joint in enumerate(joints):
-        if joint.type is JointType.REVOLUTE:
-            twist[:3, j] = cross3(joint.axis, origin - joint.point)
-            twist[3:, j] = joint.axis
-        else:
-            twist[:3, j] = joint.axis
-    return twist
+def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """T: (6, m) twists [v_o; omega] per unit joint rate, referred to ``origin``; axes (m, 3) unit, points (m, 3)."""
+    m = axes.shape[0]
+    T = np.zeros((6, m))
+    if m == 0:
+        return T
+    revolute = ~prismatic
+    T[:3, revolute] = cross3(axes[revolute], origin - points[revolute]).T
+    T[3:, revolute] = axes[revolute].T
+    T[:3, prismatic] = axes[prismatic].T
+    return T
 
 
-def hand_jacobian(contacts: Sequence[Contact], fingers: Sequence[Finger], W: np.ndarray, origin: np.ndarray) -> np.ndarray:
+def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, finger_sizes: Sequence[int],
+                  contact_finger: np.ndarray, contact_link: np.ndarray) -> np.ndarray:
     """J: (n, m) rows in contact order, columns finger by finger, each finger's joints in order.
 
-    ``W`` is the grasp matrix of the same contacts (its blocks are the G_i reused here).
+    component_contact: (n,) contact of each component; contact_finger: (k,) finger index or -1 (palm);
+    contact_link: (k,) link k moved by the finger's joints 1..k.
     """
-    offsets = np.cumsum([0] + [len(f.joints) for f in fingers])
-    m = int(offsets[-1])
-    n = W.shape[1]
-    J = np.zeros((n, m))
-    twists = [link_twist_jacobian(f.joints, origin) for f in fingers]
-    row = 0
-    for contact in contacts:
-        size = contact.size
-        if contact.finger is not None:
-            start = int(offsets[contact.finger])
-            k = contact.link
-            J[row:row + size, start:start + k] = W[:, row:row + size].T @ twists[contact.finger][:, :k]
-        row += size
-    return J
+    m = twists.shape[1]
+    offsets = np.concatenate(([0], np.cumsum(finger_sizes))).astype(int)
+    moves = np.zeros((contact_finger.size, m), dtype=bool)
+    for c, (finger, link) in enumerate(zip(contact_finger.tolist(), contact_link.tolist())):
+        if finger >= 0:
+            moves[c, offsets[finger]:offsets[finger] + link] = True
+    return (W.T @ twists) * moves[component_contact]
 
 
 def make_joint(name: str, type: JointType | str, axis, point=None, *, field: str = "joint") -> Joint:

@@ -131,3 +131,26 @@ def test_block_jacobian_path_matches_single_svd(seed):
     assert (blocked.rank_W, blocked.rank_J, blocked.rank_A) == (single.rank_W, single.rank_J, single.rank_A)
     for name in single.bases:
         assert same_span(single.bases[name], blocked.bases[name], tol=1e-6), name
+
+
+@SETTINGS
+@given(seeds)
+def test_object_api_matches_request_path(seed):
+    """Grasp.from_geometry on Contact/Finger objects builds the same W and J as the service's array path."""
+    from solver.contacts import make_contact
+    from solver.grasp import Grasp
+    from solver.hand_jacobian import Finger, make_joint
+
+    doc = random_document(np.random.default_rng(seed))
+    names = [f["name"] for f in doc["hand"]["fingers"]]
+    fingers = [Finger(f["name"], tuple(make_joint(j["name"], j["type"], j["axis"], j.get("point")) for j in f["joints"]))
+               for f in doc["hand"]["fingers"]]
+    contacts = [make_contact(c["name"], c["model"], c["position"], c["normal"], c.get("direction"), mu=c.get("mu"),
+                             torsion=c.get("torsion"), length=c.get("length"), half_extents=c.get("half_extents"),
+                             finger=None if c.get("finger") is None else names.index(c["finger"]), link=c.get("link", 0))
+                for c in doc["contacts"]]
+    direct = Grasp.from_geometry(contacts, fingers, np.asarray(doc["object"]["origin"]))
+    served = grasp_of(doc)
+    np.testing.assert_allclose(direct.W, served.W, atol=1e-14)
+    np.testing.assert_allclose(direct.J, served.J, atol=1e-14)
+    assert abs(direct.length_scale - served.length_scale) <= 1e-12 * served.length_scale
