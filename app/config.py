@@ -23,3 +23,8 @@ class Settings(BaseSettings):
 @lru_cache
 def get_settings() -> Settings:
     return Settings()
+
+
+async def settings_dependency() -> Settings:
+    """FastAPI dependency (async: a sync one would cost a thread-pool hop per request); tests override it."""
+    return get_settings()

@@ -2,7 +2,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Depends
 
-from app.config import Settings, get_settings
+from app.config import Settings, settings_dependency
 from app.encoding import ORJSONResponse
 from app.routes.common import ERROR_RESPONSES, paper_examples
 from app.services import analyze_document, optimize_document
@@ -21,7 +21,7 @@ CONVENTIONS = (
 @router.post("/analyze", response_model=AnalyzeResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
              summary="Four-subspace analysis and classification of a grasp", description=CONVENTIONS)
 def analyze_grasp(request: Annotated[GraspRequest, Body(openapi_examples=paper_examples(objective=False))],
-                  settings: Annotated[Settings, Depends(get_settings)]) -> ORJSONResponse:
+                  settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Build W and J, split R^n into the four subspaces, classify the grasp; optionally split a given force."""
     return ORJSONResponse(analyze_document(request, settings))
 
@@ -30,6 +30,6 @@ def analyze_grasp(request: Annotated[GraspRequest, Body(openapi_examples=paper_e
              summary="Optimal contact forces and joint torques", description=CONVENTIONS +
              " Statuses infeasible, unbalanceable and solver_error are answers about the grasp (HTTP 200).")
 def optimize_grasp(request: Annotated[GraspRequest, Body(openapi_examples=paper_examples(objective=True))],
-                   settings: Annotated[Settings, Depends(get_settings)]) -> ORJSONResponse:
+                   settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Everything /v1/analyze returns, plus the verified optimal force distribution and joint torques."""
     return ORJSONResponse(optimize_document(request, settings))
