@@ -60,6 +60,30 @@ class ConicForm:
         return (self.A.shape, self.P.shape, tuple(self.cones))
 
 
+def force_reference(problem: ForceProblem) -> float:
+    """A force magnitude [N] for the problem: the load (its moment over the lever arm L), or the normal bounds."""
+    L = problem.analysis.grasp.length_scale
+    w = problem.wrench
+    options = problem.options
+    candidates = [float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:])) / L, options.min_normal_force]
+    if options.max_normal_force is not None:
+        candidates.append(options.max_normal_force)
+    reference = max(candidates)
+    return reference if reference > 0.0 else 1.0
+
+
+def objective_scale(problem: ForceProblem) -> float:
+    """Divisor that makes the quadratic objective of order one: (F_ref L)^2 for torques, F_ref^2 for forces.
+
+    Interior-point tolerances are absolute as well as relative; ||tau||^2 in [N²·m²] is ~1e-4 for a typical
+    grasp and ~0 for an unloaded one, where unscaled tolerances would leave forces of ~1e-4 N at the apex.
+    """
+    F_ref = force_reference(problem)
+    if problem.options.objective is Objective.MIN_TORQUE:
+        return (F_ref * problem.analysis.grasp.length_scale) ** 2
+    return F_ref ** 2
+
+
 def choose_formulation(problem: ForceProblem) -> str:
     requested = problem.options.formulation
     if requested in ("reduced", "full"):
@@ -235,11 +259,13 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     A, b, cones = rows.assemble()
     q = np.zeros(nx)
     if options.objective is Objective.MIN_TORQUE:
-        P = 2.0 * (T.T @ T)
-        q = 2.0 * (T.T @ t_offset)
+        scale = objective_scale(problem)
+        P = (2.0 / scale) * (T.T @ T)
+        q = (2.0 / scale) * (T.T @ t_offset)
     elif options.objective is Objective.MIN_FORCE:
-        P = 2.0 * (F.T @ F)
-        q = 2.0 * (F.T @ f_offset)
+        scale = objective_scale(problem)
+        P = (2.0 / scale) * (F.T @ F)
+        q = (2.0 / scale) * (F.T @ f_offset)
     else:
         P = np.zeros((nx, nx))
         q[t0] = -1.0
