@@ -18,6 +18,7 @@ class Settings(BaseSettings):
     max_batch: int = Field(default=64, gt=0, description="items per /v1/batch/optimize request")
     solver_time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit [s]")
     workers: int = Field(default=2, gt=0)
+    threads: int = Field(default=4, gt=0, description="thread-pool size per worker for the CPU-bound handlers")
 
 
 @lru_cache

@@ -1,5 +1,8 @@
 """graspforce ASGI application: `uvicorn app.main:app`."""
 
+from contextlib import asynccontextmanager
+
+import anyio.to_thread
 from fastapi_offline import FastAPIOffline
 
 from app import __version__, errors
@@ -19,9 +22,17 @@ Errors are application/problem+json (RFC 9457) with an `errors` list naming each
 """
 
 
+@asynccontextmanager
+async def lifespan(_app):
+    # The handlers are CPU-bound: a few threads per worker process are enough, and each keeps its own small
+    # cache of Clarabel solvers, so anyio's default of 40 would only cost memory.
+    anyio.to_thread.current_default_thread_limiter().total_tokens = get_settings().threads
+    yield
+
+
 def create_app():
     settings = get_settings()
-    application = FastAPIOffline(title="graspforce", version=__version__, description=DESCRIPTION)
+    application = FastAPIOffline(title="graspforce", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     errors.install(application)
     application.include_router(health.router)
     application.include_router(grasps.router)
