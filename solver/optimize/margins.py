@@ -6,15 +6,18 @@ Every elementary cone is read in the coordinates z = (gn, g1, g2[, (mu/gamma) gm
     frictionless:        margin = fn
     hard / soft finger:  margin = (mu z0 - ||z[1:]||) / sqrt(1 + mu^2)   (Euclidean distance to the cone's surface)
     line / plane:        margin = max over liftings f_i = L g of the smallest corner margin
-                         (a four- or thirteen-variable SOCP, solved with Clarabel)
+                         (line: closed form, see line_margin; plane: a thirteen-variable SOCP with Clarabel)
 
 Positive inside, zero on the boundary, negative outside (then minus the violation).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..contacts import ContactModel
 from ..grasp import ContactSlice
 from .csc import dense_to_csc
 from .standard_form import ConicForm
@@ -34,8 +37,55 @@ def friction_margins(grasp, f: np.ndarray, time_limit: float = 1.0) -> np.ndarra
         margins[layout.frictionless_contacts] = f[layout.frictionless_rows]
     for index in layout.lifted:
         s = grasp.contact_slices[index]
-        margins[index] = _lifted_margin(s, f[s.start:s.stop], time_limit)
+        f_i = f[s.start:s.stop]
+        if s.model is ContactModel.LINE:
+            margins[index] = line_margin(f_i, s.friction.cones[0].mu, _half_length(s))
+        else:
+            margins[index] = _lifted_margin(s, f_i, time_limit)
     return margins
+
+
+def _half_length(contact: ContactSlice) -> float:
+    """L/2 of a line contact, read back from its lifting (row mn of the first end point is +L/2)."""
+    return float(contact.friction.lifting[3, 2])
+
+
+def line_margin(f_i: np.ndarray, mu: float, half_length: float) -> float:
+    """Best-lifting margin [N] of a line contact force (fn, ft1, ft2, mn, mb), exactly, without a solver.
+
+    End points p +- s t1 (s = L/2) carry (gn±, g1±, g2±) with gn± = (fn -+ mb/s)/2, g2± = (ft2 ± mn/s)/2 fixed
+    by f_i and g1± = ft1/2 ± d free. m±(d) = (mu gn± - ||(g1±, g2±)||)/sqrt(1 + mu^2) is concave with its
+    peak at d = -+ft1/2; g(d) = min(m+, m-) is maximal at a peak or where m+ = m-. Squaring that equation twice
+    gives a quadratic in d, so the maximum is the best g over the two peaks and the quadratic's real roots
+    (spurious roots only give lower values of g).
+    """
+    fn, ft1, ft2, mn, mb = (float(x) for x in f_i)
+    s = half_length
+    gp, gm = 0.5 * (fn - mb / s), 0.5 * (fn + mb / s)
+    bp, bm = 0.5 * (ft2 + mn / s), 0.5 * (ft2 - mn / s)
+    h = 0.5 * ft1
+    c = math.sqrt(1.0 + mu * mu)
+
+    def g(d: float) -> float:
+        plus = (mu * gp - math.hypot(h + d, bp)) / c
+        minus = (mu * gm - math.hypot(h - d, bm)) / c
+        return min(plus, minus)
+
+    candidates = [-h, h]
+    # sqrt((h+d)^2 + B1) - sqrt((h-d)^2 + B2) = K  ->  (16h^2 - 4K^2) d^2 + 8h(C + K^2) d + C^2 - 4K^2(h^2 + B2) = 0
+    B1, B2, K = bp * bp, bm * bm, mu * (gp - gm)
+    C = B1 - B2 - K * K
+    qa, qb, qc = 16.0 * h * h - 4.0 * K * K, 8.0 * h * (C + K * K), C * C - 4.0 * K * K * (h * h + B2)
+    scale = max(abs(qa), abs(qb), abs(qc), 1e-300)
+    if abs(qa) > 1e-14 * scale:
+        disc = qb * qb - 4.0 * qa * qc
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            candidates += [(-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)]
+    elif abs(qb) > 1e-14 * scale:
+        candidates.append(-qc / qb)
+    lo, hi = min(-h, h), max(-h, h)
+    return max(g(min(max(d, lo), hi)) for d in candidates)
 
 
 def _lifted_margin(contact: ContactSlice, f_i: np.ndarray, time_limit: float) -> float:

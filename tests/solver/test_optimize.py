@@ -209,3 +209,21 @@ def test_wrong_answers_are_never_returned(monkeypatch):
     solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
     assert solution.status is Status.SOLVER_ERROR and solution.f is None
     assert "friction" in solution.message
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_line_margin_closed_form_matches_socp(seed):
+    """The closed-form best-lifting margin of a line contact equals the small SOCP's."""
+    from solver.contacts import ContactModel, friction_set
+    from solver.grasp import ContactSlice
+    from solver.optimize.margins import _lifted_margin, line_margin
+
+    rng = np.random.default_rng(seed)
+    mu, length = float(rng.uniform(0.1, 1.5)), float(rng.uniform(0.005, 0.1))
+    f = rng.normal(0, 1, 5) * [1, 0.5, 0.5, 0.01, 0.01]
+    f[0] = abs(f[0]) * rng.uniform(0, 3)
+    if seed % 4 == 0:
+        f[1] = 0.0  # no tangential force along the line: both end points share nothing to split
+    contact = ContactSlice("c", ContactModel.LINE, 0, 5, friction_set(ContactModel.LINE, mu, 0.0, length, (0.0, 0.0)))
+    exact = _lifted_margin(contact, f, 1.0)
+    assert line_margin(f, mu, 0.5 * length) == pytest.approx(exact, abs=1e-7 * max(1.0, abs(exact)))
