@@ -14,9 +14,12 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 
 WORKDIR /srv/graspforce
 
-# Dependencies first: this layer is rebuilt only when pyproject.toml changes.
+# Hand models (URDF/MJCF through Pinocchio, ~480 MB) are included unless built with --build-arg WITH_MODELS=0.
+ARG WITH_MODELS=1
+
+# Dependencies first: this layer is rebuilt only when pyproject.toml (or WITH_MODELS) changes.
 COPY pyproject.toml README.md ./
-RUN python -c "import tomllib; deps = tomllib.load(open('pyproject.toml', 'rb'))['project']['dependencies']; open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
+RUN python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; deps = p['dependencies'] + (p['optional-dependencies']['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
  && python -m pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 

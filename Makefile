@@ -13,14 +13,14 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install serve test fuzz bench bench-analysis bench-optimize bench-http container-check clean
+.PHONY: install serve test fuzz bench bench-analysis bench-optimize bench-http bench-models load-test container-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,models]'
 	touch $@
 
 install: $(VENV)/.installed
@@ -36,7 +36,7 @@ test: install
 fuzz: install
 	GRASPFORCE_FUZZ_EXAMPLES=$${GRASPFORCE_FUZZ_EXAMPLES:-1000} $(BIN)/python -m pytest tests/api/test_fuzz.py -q
 
-bench: bench-analysis bench-optimize bench-http
+bench: bench-analysis bench-optimize bench-http bench-models
 
 bench-analysis: install
 	$(BIN)/python -m bench.bench_analysis
@@ -46,6 +46,12 @@ bench-optimize: install
 
 bench-http: install
 	$(BIN)/python -m bench.bench_http
+
+bench-models: install
+	$(BIN)/python -m bench.bench_models
+
+load-test: install
+	$(BIN)/python -m bench.load_test --seconds $${SECONDS_LIMIT:-120}
 
 container-check: install
 	bash .ci/container-check

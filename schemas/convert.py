@@ -22,25 +22,19 @@ def to_grasp(request: GraspRequest) -> Grasp:
         raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
     if request.matrices is not None:
         return _grasp_from_matrices(request, names)
+    if request.hand.urdf is not None or request.hand.mjcf is not None:
+        return _grasp_from_model(request, names)
+    if request.joint_positions is not None or request.base_pose is not None:
+        field = "joint_positions" if request.joint_positions is not None else "base_pose"
+        raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) only", field=field)
     fingers = request.hand.fingers
     finger_index = {f.name: i for i, f in enumerate(fingers)}
     finger_sizes = [len(f.joints) for f in fingers]
     joints = [j for f in fingers for j in f.joints]
-    k = len(request.contacts)
-    positions, normals, directions = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
-    has_direction = np.zeros(k, dtype=bool)
-    models, parameters, contact_finger, contact_link = [], [], [], []
+    positions, normals, directions, has_direction, models, parameters = _contact_geometry(request)
+    contact_finger, contact_link = [], []
     for i, c in enumerate(request.contacts):
         field = f"contacts[{i}]"
-        if c.position is None or c.normal is None:
-            raise InvalidGraspError("a geometric contact needs 'position' and 'normal' (or give 'matrices')", field=field)
-        model = ContactModel(c.model)
-        if model in (ContactModel.LINE, ContactModel.PLANE) and c.direction is None:
-            raise InvalidGraspError(f"is required for a {c.model} contact", field=f"{field}.direction")
-        positions[i], normals[i] = c.position, c.normal
-        if c.direction is not None:
-            directions[i] = c.direction
-            has_direction[i] = True
         finger, link = -1, 0
         if c.finger is not None:
             if c.finger not in finger_index:
@@ -51,15 +45,15 @@ def to_grasp(request: GraspRequest) -> Grasp:
             if count == 0:
                 raise InvalidGraspError("that finger has no joints: put the contact on the palm (finger null)",
                                         field=f"{field}.finger")
+            if isinstance(c.link, str):
+                raise InvalidGraspError("link names apply to model hands; a joint chain's link is a number",
+                                        field=f"{field}.link")
             link = count if c.link is None else c.link
             if link > count:
                 raise InvalidGraspError(f"must be between 1 and {count} (the joints of finger {c.finger!r})",
                                         field=f"{field}.link")
         elif c.link is not None:
             raise InvalidGraspError("a palm contact (no finger) has no link", field=f"{field}.link")
-        models.append(model)
-        parameters.append(validate_parameters(model, c.mu, c.torsion, c.length,
-                                              None if c.half_extents is None else tuple(c.half_extents), field=field))
         contact_finger.append(finger)
         contact_link.append(link)
     return Grasp.from_arrays(
@@ -71,6 +65,61 @@ def to_grasp(request: GraspRequest) -> Grasp:
                               dtype=float).reshape(-1, 3),
         prismatic=np.array([j.type == "prismatic" for j in joints], dtype=bool),
         joint_names=[j.name for j in joints], finger_sizes=finger_sizes)
+
+
+def _contact_geometry(request: GraspRequest):
+    """Positions, normals, directions, has_direction, models and parameters of geometric contacts."""
+    k = len(request.contacts)
+    positions, normals, directions = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
+    has_direction = np.zeros(k, dtype=bool)
+    models, parameters = [], []
+    for i, c in enumerate(request.contacts):
+        field = f"contacts[{i}]"
+        if c.position is None or c.normal is None:
+            raise InvalidGraspError("a geometric contact needs 'position' and 'normal' (or give 'matrices')", field=field)
+        model = ContactModel(c.model)
+        if model in (ContactModel.LINE, ContactModel.PLANE) and c.direction is None:
+            raise InvalidGraspError(f"is required for a {c.model} contact", field=f"{field}.direction")
+        positions[i], normals[i] = c.position, c.normal
+        if c.direction is not None:
+            directions[i] = c.direction
+            has_direction[i] = True
+        models.append(model)
+        parameters.append(validate_parameters(model, c.mu, c.torsion, c.length,
+                                              None if c.half_extents is None else tuple(c.half_extents), field=field))
+    return positions, normals, directions, has_direction, models, parameters
+
+
+def _quaternion_matrix(q: list[float]) -> np.ndarray:
+    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _grasp_from_model(request: GraspRequest, names: list[str]) -> Grasp:
+    from solver.hand_models import load_hand_model
+
+    kind = "urdf" if request.hand.urdf is not None else "mjcf"
+    links = []
+    for i, c in enumerate(request.contacts):
+        if c.finger is not None:
+            raise InvalidGraspError("model hands name the touching link in 'link'; 'finger' is for joint chains",
+                                    field=f"contacts[{i}].finger")
+        if not isinstance(c.link, str):
+            raise InvalidGraspError("must name a link of the hand model", field=f"contacts[{i}].link")
+        links.append(c.link)
+    hand = load_hand_model(kind, request.hand.urdf if kind == "urdf" else request.hand.mjcf)
+    pose = request.base_pose
+    origin = np.asarray(request.object.origin, dtype=float)
+    kin = hand.kinematics(request.joint_positions or {},
+                          np.zeros(3) if pose is None else np.asarray(pose.position, dtype=float),
+                          np.eye(3) if pose is None else _quaternion_matrix(pose.quaternion), links, origin)
+    positions, normals, directions, has_direction, models, parameters = _contact_geometry(request)
+    return Grasp.from_kinematics(origin=origin, names=names, models=models, positions=positions, normals=normals,
+                                 directions=directions, has_direction=has_direction, parameters=parameters,
+                                 twists=kin.twists, moves=kin.moves, prismatic=kin.prismatic,
+                                 joint_names=kin.joint_names)
 
 
 def _grasp_from_matrices(request: GraspRequest, names: list[str]) -> Grasp:

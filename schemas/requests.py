@@ -45,8 +45,25 @@ class FingerSpec(StrictModel):
                                     description="Joints from the palm outward, at the current configuration.")
 
 
+MAX_MODEL_CHARS = 1_000_000
+
+
 class HandSpec(StrictModel):
+    """The hand: joint chains (``fingers``), or a model string (``urdf`` or ``mjcf``, needs graspforce[models])."""
+
     fingers: list[FingerSpec] = Field(default_factory=list, max_length=MAX_FINGERS)
+    urdf: str | None = Field(default=None, min_length=1, max_length=MAX_MODEL_CHARS,
+                             description="URDF of the hand as a string; contacts name its links")
+    mjcf: str | None = Field(default=None, min_length=1, max_length=MAX_MODEL_CHARS,
+                             description="MJCF of the hand as a string; contacts name its bodies")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> "HandSpec":
+        if self.urdf is not None and self.mjcf is not None:
+            raise ValueError("give either urdf or mjcf, not both")
+        if (self.urdf is not None or self.mjcf is not None) and self.fingers:
+            raise ValueError("give either fingers (joint chains) or a model (urdf/mjcf), not both")
+        return self
 
     @field_validator("fingers")
     @classmethod
@@ -69,8 +86,9 @@ class ContactSpec(StrictModel):
     half_extents: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = Field(
         default=None, description="Plane contact half extents [a, b] [m] along t1 and t2.")
     finger: Name | None = Field(default=None, description="Finger name; absent or null = the palm.")
-    link: Annotated[int, Field(ge=1, le=MAX_JOINTS_PER_FINGER)] | None = Field(
-        default=None, description="Link k, moved by the finger's joints 1..k; default the distal link.")
+    link: Annotated[int, Field(ge=1, le=MAX_JOINTS_PER_FINGER)] | Name | None = Field(
+        default=None, description="Joint chains: link k, moved by the finger's joints 1..k (default the distal link). "
+                                  "Model hands (urdf/mjcf): the name of the touching link.")
 
     _normal_nonzero = field_validator("normal", "direction")(_nonzero)
 
@@ -126,6 +144,19 @@ class Options(StrictModel):
         return self
 
 
+class BasePose(StrictModel):
+    position: Vector3 = Field(default=[0.0, 0.0, 0.0], description="model root position in the world [m]")
+    quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = Field(
+        default=[0.0, 0.0, 0.0, 1.0], description="model root orientation [x, y, z, w] (any non-zero length)")
+
+    @field_validator("quaternion")
+    @classmethod
+    def _nonzero_quaternion(cls, q: list[float]) -> list[float]:
+        if all(x == 0.0 for x in q):
+            raise ValueError("must be a non-zero quaternion")
+        return q
+
+
 class GraspRequest(StrictModel):
     """A grasp, in geometric form (hand + contacts with position and normal) or raw form (matrices)."""
 
@@ -133,6 +164,10 @@ class GraspRequest(StrictModel):
     hand: HandSpec = Field(default_factory=HandSpec)
     contacts: list[ContactSpec] = Field(min_length=1, max_length=MAX_CONTACTS)
     matrices: MatricesSpec | None = None
+    joint_positions: dict[Name, FiniteFloat] | None = Field(
+        default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+        description="Model hands: joint name -> position [rad] or [m]; joints not named take the neutral value.")
+    base_pose: BasePose | None = Field(default=None, description="Model hands: the model root's pose in the world.")
     wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin.")
     contact_forces: list[FiniteFloat] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
                                                      description="An n-vector to split into the four components.")

@@ -19,7 +19,7 @@ import numpy as np
 from .contacts import Contact, ContactModel, FrictionSet, contact_frames, friction_set
 from .errors import InvalidGraspError
 from .grasp_matrix import component_layout, grasp_matrix
-from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
+from .hand_jacobian import Finger, JointType, chain_moves, hand_jacobian, joint_twists
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class Grasp:
             raise InvalidGraspError("a grasp needs at least one contact", field="contacts")
         frames = np.array([[c.normal, c.t1, c.t2] for c in contacts])
         joints = [j for f in fingers for j in f.joints]
-        return cls._assemble(
+        return cls._assemble_chains(
             origin=origin, contacts=tuple(contacts), frames=frames,
             joint_axes=np.array([j.axis for j in joints]).reshape(-1, 3),
             joint_points=np.array([j.point for j in joints]).reshape(-1, 3),
@@ -112,12 +112,29 @@ class Grasp:
                     t2=frames[i, 2], mu=p[0], torsion=p[1], length=p[2], half_extents=p[3],
                     finger=None if contact_finger[i] < 0 else int(contact_finger[i]), link=int(contact_link[i]))
             for i, p in enumerate(parameters))
-        return cls._assemble(origin=origin, contacts=contacts, frames=frames, joint_axes=unit_axes,
-                             joint_points=joint_points, prismatic=prismatic, joint_names=tuple(joint_names),
-                             finger_sizes=list(finger_sizes))
+        return cls._assemble_chains(origin=origin, contacts=contacts, frames=frames, joint_axes=unit_axes,
+                                    joint_points=joint_points, prismatic=prismatic, joint_names=tuple(joint_names),
+                                    finger_sizes=list(finger_sizes))
 
     @classmethod
-    def _assemble(cls, *, origin, contacts, frames, joint_axes, joint_points, prismatic, joint_names, finger_sizes) -> "Grasp":
+    def from_kinematics(cls, *, origin: np.ndarray, names: Sequence[str], models: Sequence[ContactModel],
+                        positions: np.ndarray, normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
+                        parameters: Sequence[tuple[float, float, float, tuple[float, float]]], twists: np.ndarray,
+                        moves: np.ndarray, prismatic: np.ndarray, joint_names: Sequence[str]) -> "Grasp":
+        """A grasp whose hand kinematics are given directly: ``twists`` (6, m) of the joints referred to ``origin``
+        (world frame, at the current configuration) and ``moves`` (k, m), which joints move each contact's link.
+        This is the form of a hand model (URDF, MJCF) evaluated by a kinematics library."""
+        frames = contact_frames(normals, directions, has_direction)
+        contacts = tuple(
+            Contact(name=names[i], model=models[i], position=positions[i], normal=frames[i, 0], t1=frames[i, 1],
+                    t2=frames[i, 2], mu=p[0], torsion=p[1], length=p[2], half_extents=p[3])
+            for i, p in enumerate(parameters))
+        return cls._assemble(origin=origin, contacts=contacts, frames=frames, twists=twists, moves=moves,
+                             prismatic=prismatic, joint_names=tuple(joint_names))
+
+    @classmethod
+    def _assemble_chains(cls, *, origin, contacts, frames, joint_axes, joint_points, prismatic, joint_names,
+                         finger_sizes) -> "Grasp":
         for i, c in enumerate(contacts):
             if c.finger is not None:
                 if not 0 <= c.finger < len(finger_sizes):
@@ -125,15 +142,19 @@ class Grasp:
                 if not 1 <= c.link <= finger_sizes[c.finger]:
                     raise InvalidGraspError(f"must be between 1 and {finger_sizes[c.finger]} (the finger's joints)",
                                             field=f"contacts[{i}].link")
+        moves = chain_moves(finger_sizes, [-1 if c.finger is None else c.finger for c in contacts],
+                            [c.link for c in contacts])
+        return cls._assemble(origin=origin, contacts=contacts, frames=frames, moves=moves, prismatic=prismatic,
+                             twists=joint_twists(joint_axes, joint_points, prismatic, origin), joint_names=joint_names)
+
+    @classmethod
+    def _assemble(cls, *, origin, contacts, frames, twists, moves, prismatic, joint_names) -> "Grasp":
+        """W, J and the metadata, for contacts with frames (k, 3, 3) and joint twists/moves (see from_kinematics)."""
         models = [c.model for c in contacts]
         positions = np.array([c.position for c in contacts])
         layout = component_layout(models)
         W = grasp_matrix(origin, positions, frames, layout)
-        component_contact = layout[0]
-        contact_finger = np.array([-1 if c.finger is None else c.finger for c in contacts], dtype=int)
-        contact_link = np.array([c.link for c in contacts], dtype=int)
-        J = hand_jacobian(W, component_contact, joint_twists(joint_axes, joint_points, prismatic, origin),
-                          finger_sizes, contact_finger, contact_link)
+        J = hand_jacobian(W, layout[0], twists, moves)
         slices = _slices([(c.name, c.model, c.friction) for c in contacts])
         offsets = positions - origin
         rms_distance = float(np.sqrt(np.mean(np.sum(offsets * offsets, axis=1))))

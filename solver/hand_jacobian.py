@@ -59,19 +59,22 @@ def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, or
     return T
 
 
-def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, finger_sizes: Sequence[int],
-                  contact_finger: np.ndarray, contact_link: np.ndarray) -> np.ndarray:
-    """J: (n, m) rows in contact order, columns finger by finger, each finger's joints in order.
-
-    component_contact: (n,) contact of each component; contact_finger: (k,) finger index or -1 (palm);
-    contact_link: (k,) link k moved by the finger's joints 1..k.
-    """
-    m = twists.shape[1]
+def chain_moves(finger_sizes: Sequence[int], contact_finger: Sequence[int], contact_link: Sequence[int]) -> np.ndarray:
+    """moves (k, m): contact c's link is moved by joint j (joints 1..link of its finger; none for the palm)."""
+    m = int(sum(finger_sizes))
     offsets = np.concatenate(([0], np.cumsum(finger_sizes))).astype(int)
-    moves = np.zeros((contact_finger.size, m), dtype=bool)
-    for c, (finger, link) in enumerate(zip(contact_finger.tolist(), contact_link.tolist())):
-        if finger >= 0:
+    moves = np.zeros((len(contact_finger), m), dtype=bool)
+    for c, (finger, link) in enumerate(zip(contact_finger, contact_link)):
+        if finger is not None and finger >= 0:
             moves[c, offsets[finger]:offsets[finger] + link] = True
+    return moves
+
+
+def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """J: (n, m) = (W^T T) ⊙ moves[component_contact]; rows in contact order, columns in joint order.
+
+    twists: (6, m) joint twists referred to the object origin; moves: (k, m) which joints move each contact's link.
+    """
     return (W.T @ twists) * moves[component_contact]
 
 

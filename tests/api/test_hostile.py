@@ -116,3 +116,22 @@ def test_rank_deficient_raw_matrices(client):
     assert body["ranks"] == {"W": 1, "J": 0, "A": 1} and body["indeterminacy"] == 5 and body["redundancy"] == 2
     assert body["status"] == "optimal"
     assert np.isclose(sum(body["contact_forces"]), 1.0)
+
+
+def test_model_hand_errors_are_422(client):
+    pytest.importorskip("pinocchio")
+    from pathlib import Path
+
+    urdf = (Path(__file__).parent.parent / "data" / "three_finger.urdf").read_text()
+    base = {"hand": {"urdf": urdf}, "contacts": [{"model": "point_friction", "position": [0, 0.03, 0],
+                                                   "normal": [0, -1, 0], "mu": 0.5, "link": "index_link3"}]}
+    assert client.post("/v1/analyze", json=base).status_code == 200
+    cases = [({"hand": {"urdf": "<robot name='x'><link"}}, "hand.urdf"),
+             ({"hand": {"mjcf": "<mujoco><include file='other.xml'/></mujoco>"}}, "hand.mjcf"),
+             ({"joint_positions": {"no_such_joint": 0.2}}, "joint_positions.no_such_joint"),
+             ({"contacts": [dict(base["contacts"][0], link="no_link")]}, "contacts[0].link"),
+             ({"hand": {"urdf": urdf, "fingers": [{"name": "f"}]}}, "hand")]
+    for change, field in cases:
+        r = client.post("/v1/analyze", json=dict(base, **change))
+        body = _problem(r, 422)
+        assert any(e["field"].startswith(field) for e in body["errors"]), (field, body["errors"])
