@@ -17,6 +17,11 @@ WORKDIR /srv/graspforce
 # Hand models (URDF/MJCF through Pinocchio, ~480 MB) are included unless built with --build-arg WITH_MODELS=0.
 ARG WITH_MODELS=1
 
+# Pinocchio's wheels link against OpenMP's runtime, which the slim image does not ship.
+RUN if [ "$WITH_MODELS" = "1" ]; then \
+      apt-get update && apt-get install -y --no-install-recommends libgomp1 && rm -rf /var/lib/apt/lists/*; \
+    fi
+
 # Dependencies first: this layer is rebuilt only when pyproject.toml (or WITH_MODELS) changes.
 COPY pyproject.toml README.md ./
 RUN python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; deps = p['dependencies'] + (p['optional-dependencies']['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
