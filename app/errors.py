@@ -56,6 +56,12 @@ def validation_errors(exc_errors: list[dict], prefix: tuple = ()) -> list[dict]:
     return out
 
 
+def validation_problem(errors: list[dict], instance: str | None) -> dict:
+    """The 422 problem for a list of field errors (from :func:`validation_errors`)."""
+    detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors[:5])
+    return problem(422, detail or "invalid request", instance=instance, errors=errors)
+
+
 def grasp_error_problem(exc: GraspError, instance: str | None, prefix: str = "") -> tuple[int, dict]:
     """Status and problem document for a domain error (solver failures are the server's fault: 500)."""
     if isinstance(exc, SolverFailureError):
@@ -71,9 +77,7 @@ def grasp_error_problem(exc: GraspError, instance: str | None, prefix: str = "")
 def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> ProblemResponse:
-        errors = validation_errors(list(exc.errors()))
-        detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors[:5])
-        return ProblemResponse(problem(422, detail or "invalid request", instance=request.url.path, errors=errors),
+        return ProblemResponse(validation_problem(validation_errors(list(exc.errors())), request.url.path),
                                status_code=422)
 
     @app.exception_handler(GraspError)

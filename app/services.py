@@ -15,7 +15,7 @@ from solver.errors import GraspError, InvalidGraspError
 from solver.optimize import optimize
 
 from .config import Settings
-from .errors import grasp_error_problem, problem, validation_errors
+from .errors import grasp_error_problem, validation_errors, validation_problem
 
 
 def check_limits(request: GraspRequest, settings: Settings) -> None:
@@ -68,10 +68,8 @@ def batch_documents(items: list[dict[str, Any]], settings: Settings, instance: s
             request = GraspRequest.model_validate(item)
             results.append({"index": index, "ok": True, "result": optimize_document(request, settings), "error": None})
         except ValidationError as exc:
-            errors = validation_errors(exc.errors(include_url=False))
-            detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors[:5])
-            results.append({"index": index, "ok": False, "result": None,
-                            "error": problem(422, detail or "invalid request", instance=f"{instance}#{index}", errors=errors)})
+            error = validation_problem(validation_errors(exc.errors(include_url=False)), f"{instance}#{index}")
+            results.append({"index": index, "ok": False, "result": None, "error": error})
         except GraspError as exc:
             _, body = grasp_error_problem(exc, f"{instance}#{index}")
             results.append({"index": index, "ok": False, "result": None, "error": body})

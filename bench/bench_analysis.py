@@ -5,7 +5,6 @@ Run: make bench-analysis  (or: python -m bench.bench_analysis)
 
 from __future__ import annotations
 
-import numpy as np
 
 from bench.reference_analysis import reference_analysis
 from bench.scenes import benchmark_documents

@@ -22,7 +22,7 @@ def test_jacobian_matches_finite_differences(seed):
     offsets = np.cumsum([0] + [len(f["joints"]) for f in doc["hand"]["fingers"]])
     h = 1e-6
     J_fd = np.zeros_like(grasp.J)
-    for ci, (spec, contact, s) in enumerate(zip(doc["contacts"], grasp.contacts, grasp.contact_slices)):
+    for spec, contact, s in zip(doc["contacts"], grasp.contacts, grasp.contact_slices):
         if spec.get("finger") is None:
             continue
         fi = finger_names.index(spec["finger"])
