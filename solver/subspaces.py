@@ -47,7 +47,9 @@ from enum import Enum
 from functools import cached_property
 
 import numpy as np
+from scipy import sparse
 from scipy.linalg import lapack
+from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
@@ -237,35 +239,43 @@ BLOCK_SVD_MIN_ROWS = 48
 
 
 def _jacobian_blocks(J: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(rows, cols) index sets of the diagonal blocks of J: columns linked by a shared non-zero row.
-
-    All-zero rows (palm contacts) belong to no block.
-    """
+    """(rows, cols) index sets of the diagonal blocks of J: connected components of its non-zero pattern
+    (rows and columns as the two sides of a bipartite graph). All-zero rows (palm contacts) belong to no block."""
     n, m = J.shape
-    nz = J != 0.0
-    parent = list(range(m))
+    rows, cols = np.nonzero(J)
+    graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
+    count, labels = connected_components(graph, directed=False)
+    row_labels, col_labels = labels[:n], labels[n:]
+    used = np.zeros(n, dtype=bool)
+    used[rows] = True
+    col_order = np.argsort(col_labels, kind="stable")
+    col_bounds = np.flatnonzero(np.diff(col_labels[col_order])) + 1
+    block_cols = np.split(col_order, col_bounds)
+    labels_of_blocks = col_labels[col_order[np.concatenate(([0], col_bounds))]] if m else np.zeros(0, dtype=int)
+    used_rows = np.flatnonzero(used)
+    row_order = used_rows[np.argsort(row_labels[used_rows], kind="stable")]
+    sorted_row_labels = row_labels[row_order]
+    starts = np.searchsorted(sorted_row_labels, labels_of_blocks, side="left")
+    stops = np.searchsorted(sorted_row_labels, labels_of_blocks, side="right")
+    return [(row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols)]
 
-    def find(c: int) -> int:
-        while parent[c] != c:
-            parent[c] = parent[parent[c]]
-            c = parent[c]
-        return c
 
-    row_cols = [np.flatnonzero(r) for r in nz]
-    for cols in row_cols:
-        if cols.size > 1:
-            root = find(int(cols[0]))
-            for c in cols[1:]:
-                other = find(int(c))
-                if other != root:
-                    parent[other] = root
-    groups: dict[int, tuple[list[int], list[int]]] = {}
-    for c in range(m):
-        groups.setdefault(find(c), ([], []))[1].append(c)
-    for r, cols in enumerate(row_cols):
-        if cols.size:
-            groups[find(int(cols[0]))][0].append(r)
-    return [(np.array(rows, dtype=int), np.array(cols, dtype=int)) for rows, cols in groups.values()]
+def _block_svds(J_s: np.ndarray, blocks) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(rows, cols, U, s) per block; blocks of one shape (identical fingers) share one batched SVD."""
+    by_shape: dict[tuple[int, int], list[int]] = {}
+    for index, (rows, cols) in enumerate(blocks):
+        by_shape.setdefault((rows.size, cols.size), []).append(index)
+    out: list = [None] * len(blocks)
+    for (r, c), indices in by_shape.items():
+        if r == 0 or c == 0:
+            for i in indices:
+                out[i] = (blocks[i][0], blocks[i][1], np.eye(r), np.zeros(0))
+            continue
+        stack = np.stack([J_s[blocks[i][0][:, None], blocks[i][1]] for i in indices])
+        U, sv, _ = np.linalg.svd(stack, full_matrices=True)
+        for k, i in enumerate(indices):
+            out[i] = (blocks[i][0], blocks[i][1], U[k], sv[k])
+    return out
 
 
 def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Analysis:
@@ -289,7 +299,7 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
         U_j, s_j, _ = _svd(J_s)
         blocks = None
     else:
-        blocks = [(rows, cols, *_svd(J_s[np.ix_(rows, cols)])[:2]) for rows, cols in _jacobian_blocks(J_s)]
+        blocks = _block_svds(J_s, _jacobian_blocks(J_s))
         s_j = np.concatenate([b[3] for b in blocks]) if blocks else np.zeros(0)
     sigma_j = float(s_j.max()) if s_j.size else 0.0
     scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)

@@ -7,9 +7,9 @@ Two formulations of the same problem:
 
 - **reduced**: x = [y (h1), g (lifted line/plane corner forces), t (max_margin only)], f = fixed + B y.
   Fewest variables; dense in y, so best for small grasps.
-- **full**: x = [f (n), g, tau (m, when the objective or limits need it), t] with sparse equalities
-  U_r^T D_w W f = -U_r^T D_w w (rank W independent rows), B~_h2^T D_f f = B~_h2^T D_f fh2_nom (hold fh2) and
-  J^T f - tau = 0. Every cone acts on a few variables, so the KKT system stays sparse and the cost grows about
+- **full**: x = [f (n), g, t] with the equalities U_r^T D_w W f = -U_r^T D_w w (rank W independent rows) and
+  B~_h2^T D_f f = B~_h2^T D_f fh2_nom (hold fh2); min_torque's P = 2 J J^T is block-sparse (J is block-diagonal
+  by finger). Every cone acts on a few variables, so the KKT system stays sparse and the cost grows about
   linearly with the number of contacts.
 
 Cones per contact, in the coordinates z = (gn, g1, g2[, (mu/gamma) gm]) of each elementary cone:
@@ -26,6 +26,7 @@ a . z + ||a|| t <= 0: t is then at most the distance to the pyramid, hence at mo
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -36,7 +37,7 @@ from .csc import CscArrays, dense_pattern_csc, dense_to_csc
 from .problem import ForceProblem, Objective
 
 #: Grasps with at most this many force components use the reduced formulation under "auto".
-REDUCED_MAX_COMPONENTS = 36
+REDUCED_MAX_COMPONENTS = 21  # measured crossover: n = 21 reduced 0.38 ms vs full 0.41; n = 24 0.50 vs 0.46
 
 
 @dataclass
@@ -65,7 +66,8 @@ def force_reference(problem: ForceProblem) -> float:
     L = problem.analysis.grasp.length_scale
     w = problem.wrench
     options = problem.options
-    candidates = [float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:])) / L, options.min_normal_force]
+    force, moment = w[:3], w[3:]
+    candidates = [math.sqrt(float(force @ force)), math.sqrt(float(moment @ moment)) / L, options.min_normal_force]
     if options.max_normal_force is not None:
         candidates.append(options.max_normal_force)
     reference = max(candidates)
@@ -150,13 +152,11 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     slices = grasp.contact_slices
     lifted_dim = sum(s.friction.lifted_dim for s in slices if s.friction.is_lifted)
     margin = options.objective is Objective.MAX_MARGIN
-    need_tau_var = formulation == "full" and (options.objective is Objective.MIN_TORQUE or options.torque_limits is not None)
 
     # variable layout
     nf = problem.h1 if formulation == "reduced" else n
     g0 = nf
-    tau0 = g0 + lifted_dim
-    t0 = tau0 + (m if need_tau_var else 0)
+    t0 = g0 + lifted_dim
     nx = t0 + (1 if margin else 0)
 
     if formulation == "reduced" and nx == nf:  # x = y: the problem's own maps, no padding
@@ -164,19 +164,15 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
         T, t_offset = problem.torque_map, problem.torque_offset
     else:
         F = np.zeros((n, nx))
+        T = np.zeros((m, nx))
         if formulation == "reduced":
             F[:, :nf] = problem.B
-            f_offset = problem.fixed
+            T[:, :nf] = problem.torque_map
+            f_offset, t_offset = problem.fixed, problem.torque_offset
         else:
             F[:, :n] = np.eye(n)
-            f_offset = np.zeros(n)
-        if need_tau_var:
-            T = np.zeros((m, nx))
-            T[:, tau0:t0] = np.eye(m)
-            t_offset = np.zeros(m)
-        else:
-            T = J.T @ F
-            t_offset = J.T @ f_offset
+            T[:, :n] = J.T
+            f_offset, t_offset = np.zeros(n), np.zeros(m)
 
     rows = _Rows(nx)
     if formulation == "full":
@@ -190,9 +186,6 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
             A_h2 = np.zeros((Bh2.shape[1], nx))
             A_h2[:, :n] = Bh2.T * Df[None, :]
             rows.add("zero", A_h2, Bh2.T @ (Df * problem.fh2_nominal))
-        if need_tau_var:
-            A_tau = J.T @ F - T
-            rows.add("zero", A_tau, np.zeros(m))
 
     # friction sets: point and soft contacts in one vectorized block, then line/plane corners
     layout = grasp.friction
@@ -258,17 +251,18 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
 
     A, b, cones = rows.assemble()
     q = np.zeros(nx)
-    if options.objective is Objective.MIN_TORQUE:
-        scale = objective_scale(problem)
-        P = (2.0 / scale) * (T.T @ T)
-        q = (2.0 / scale) * (T.T @ t_offset)
-    elif options.objective is Objective.MIN_FORCE:
-        scale = objective_scale(problem)
-        P = (2.0 / scale) * (F.T @ F)
-        q = (2.0 / scale) * (F.T @ f_offset)
-    else:
+    if options.objective is Objective.MAX_MARGIN:
         P = np.zeros((nx, nx))
         q[t0] = -1.0
+    else:
+        scale = objective_scale(problem)
+        P = np.zeros((nx, nx))
+        if formulation == "full":  # ||tau||^2 = f^T J J^T f (block-sparse) or ||f||^2, on the f variables
+            P[:n, :n] = (2.0 / scale) * (J @ J.T if options.objective is Objective.MIN_TORQUE else np.eye(n))
+        else:
+            M, offset = (T, t_offset) if options.objective is Objective.MIN_TORQUE else (F, f_offset)
+            P = (2.0 / scale) * (M.T @ M)
+            q = (2.0 / scale) * (M.T @ offset)
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b,
