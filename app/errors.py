@@ -7,6 +7,7 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
+from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from solver.errors import GraspError, SolverFailureError, SolverNotFoundError
@@ -74,11 +75,36 @@ def grasp_error_problem(exc: GraspError, instance: str | None, prefix: str = "")
                         errors=[{"field": field, "message": exc.message, "type": kind}])
 
 
+class MissingBody(Exception):
+    """A grasp route was called without a body."""
+
+
+async def json_body(request: Request) -> bytes:
+    """The raw body of a grasp route: 422 when it is missing, 415 when it does not declare JSON."""
+    body = await request.body()
+    if not body:
+        raise MissingBody()
+    media = request.headers.get("content-type", "").split(";", 1)[0].strip().lower()
+    if media != "application/json" and not media.endswith("+json"):
+        raise StarletteHTTPException(415, f"expected an application/json body, got {media or 'no content type'!r}")
+    return body
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> ProblemResponse:
         return ProblemResponse(validation_problem(validation_errors(list(exc.errors())), request.url.path),
                                status_code=422)
+
+    @app.exception_handler(ValidationError)
+    async def _body_validation(request: Request, exc: ValidationError) -> ProblemResponse:
+        return ProblemResponse(validation_problem(validation_errors(exc.errors(include_url=False)), request.url.path),
+                               status_code=422)
+
+    @app.exception_handler(MissingBody)
+    async def _missing_body(request: Request, exc: MissingBody) -> ProblemResponse:
+        errors = [{"field": "$", "message": "a JSON request body is required", "type": "missing"}]
+        return ProblemResponse(validation_problem(errors, request.url.path), status_code=422)
 
     @app.exception_handler(GraspError)
     async def _grasp(request: Request, exc: GraspError) -> ProblemResponse:

@@ -5,10 +5,13 @@ from contextlib import asynccontextmanager
 import anyio.to_thread
 from fastapi_offline import FastAPIOffline
 
+from fastapi.openapi.utils import get_openapi
+
 from app import __version__, errors
 from app.config import get_settings
 from app.middleware import BodySizeLimit
 from app.routes import batch, grasps, health
+from schemas.requests import GraspRequest
 
 DESCRIPTION = """Contact-force analysis and optimization for multifingered robot hands.
 
@@ -38,6 +41,21 @@ def create_app():
     application.include_router(grasps.router)
     application.include_router(batch.router)
     application.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+
+    def openapi() -> dict:
+        """FastAPI's schema plus the request models the grasp routes validate themselves."""
+        if application.openapi_schema is None:
+            schema = get_openapi(title=application.title, version=application.version,
+                                 description=application.description, routes=application.routes)
+            components = schema.setdefault("components", {}).setdefault("schemas", {})
+            request_schema = GraspRequest.model_json_schema(ref_template="#/components/schemas/{model}")
+            for name, definition in request_schema.pop("$defs", {}).items():
+                components.setdefault(name, definition)
+            components["GraspRequest"] = request_schema
+            application.openapi_schema = schema
+        return application.openapi_schema
+
+    application.openapi = openapi
     return application
 
 

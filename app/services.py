@@ -60,13 +60,35 @@ def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, An
     return doc
 
 
+#: Numerical exceptions that only extreme (valid but absurd) input can cause: answered as 422, not 500.
+NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
+
+
+def analyze_json(body: bytes, settings: Settings) -> dict[str, Any]:
+    """Validate a raw JSON body (pydantic's parser: NaN, infinities and bad JSON are 422s) and analyze it."""
+    return _guarded(analyze_document, GraspRequest.model_validate_json(body), settings)
+
+
+def optimize_json(body: bytes, settings: Settings) -> dict[str, Any]:
+    return _guarded(optimize_document, GraspRequest.model_validate_json(body), settings)
+
+
+def _guarded(handler, request: GraspRequest, settings: Settings) -> dict[str, Any]:
+    try:
+        return handler(request, settings)
+    except NUMERICAL_FAILURES as exc:
+        raise InvalidGraspError(f"numerically degenerate input ({type(exc).__name__}: {exc}); check the magnitudes "
+                                "of positions, forces and bounds", field="$") from exc
+
+
 def batch_documents(items: list[dict[str, Any]], settings: Settings, instance: str) -> list[dict[str, Any]]:
     """Each item validated and solved on its own; a bad item gets an error entry, order is kept."""
     results = []
     for index, item in enumerate(items):
         try:
             request = GraspRequest.model_validate(item)
-            results.append({"index": index, "ok": True, "result": optimize_document(request, settings), "error": None})
+            results.append({"index": index, "ok": True, "result": _guarded(optimize_document, request, settings),
+                            "error": None})
         except ValidationError as exc:
             error = validation_problem(validation_errors(exc.errors(include_url=False)), f"{instance}#{index}")
             results.append({"index": index, "ok": False, "result": None, "error": error})

@@ -23,6 +23,7 @@ Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=r"
 
 
 class StrictModel(BaseModel):
-    """Unknown fields are rejected (a typo should not be silently ignored); NaN and infinities too."""
+    """Unknown fields are rejected (a typo should not be silently ignored); NaN and infinities too; strict types
+    (no "1.5" for a number, no 0 for a boolean), so what validates is exactly what the published schema allows."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True, strict=True)

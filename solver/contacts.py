@@ -35,6 +35,10 @@ from .errors import InvalidGraspError
 PARALLEL_SINE_TOLERANCE = 1e-9
 #: Normals, directions and axes shorter than this are "zero" (they only set a direction, any unit will do).
 MIN_VECTOR_NORM = 1e-150
+#: Physically meaningful ranges of contact parameters: mu [-], torsion, length and half extents [m]
+#: (a 5e-324 m line is not a line; such values would only produce overflow downstream).
+MU_RANGE = (1e-9, 1e6)
+LENGTH_RANGE = (1e-9, 1e6)
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -289,14 +293,14 @@ def validate_parameters(model: ContactModel, mu: float | None, torsion: float | 
                         half_extents: tuple[float, float] | None, *, field: str) -> tuple[float, float, float, tuple[float, float]]:
     """Check that ``model`` has the parameters it needs; returns (mu, torsion, length, half_extents)."""
 
-    def positive(value: float | None, name: str) -> float:
+    def positive(value: float | None, name: str, bounds: tuple[float, float] = LENGTH_RANGE) -> float:
         if value is None:
             raise InvalidGraspError(f"is required for a {model.value} contact", field=f"{field}.{name}")
-        if not math.isfinite(value) or value <= 0.0:
-            raise InvalidGraspError("must be a finite number > 0", field=f"{field}.{name}")
+        if not math.isfinite(value) or not bounds[0] <= value <= bounds[1]:
+            raise InvalidGraspError(f"must be a number in [{bounds[0]:g}, {bounds[1]:g}]", field=f"{field}.{name}")
         return float(value)
 
-    mu_v = positive(mu, "mu") if model is not ContactModel.POINT_FRICTIONLESS else 0.0
+    mu_v = positive(mu, "mu", MU_RANGE) if model is not ContactModel.POINT_FRICTIONLESS else 0.0
     torsion_v = positive(torsion, "torsion") if model is ContactModel.SOFT_FINGER else 0.0
     length_v = positive(length, "length") if model is ContactModel.LINE else 0.0
     extents: tuple[float, float] = (0.0, 0.0)

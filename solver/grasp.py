@@ -155,6 +155,9 @@ class Grasp:
         layout = component_layout(models)
         W = grasp_matrix(origin, positions, frames, layout)
         J = hand_jacobian(W, layout[0], twists, moves)
+        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(J))):
+            raise InvalidGraspError("positions or joint points so large that W or J overflow; use a smaller length "
+                                    "unit or move the origin near the object", field="contacts")
         slices = _slices([(c.name, c.model, c.friction) for c in contacts])
         offsets = positions - origin
         rms_distance = float(np.sqrt(np.mean(np.sum(offsets * offsets, axis=1))))

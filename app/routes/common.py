@@ -9,6 +9,7 @@ PROBLEM_CONTENT = {"application/problem+json": {"schema": {"$ref": "#/components
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     400: {"description": "Malformed JSON", "content": PROBLEM_CONTENT},
     413: {"description": "Body over the size limit", "content": PROBLEM_CONTENT},
+    415: {"description": "Body not declared as application/json", "content": PROBLEM_CONTENT},
     422: {"model": Problem, "description": "Invalid or inconsistent request; `errors` names each bad field",
           "content": PROBLEM_CONTENT},
 }

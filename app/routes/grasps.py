@@ -1,12 +1,20 @@
-from typing import Annotated
+"""POST /v1/analyze and /v1/optimize.
 
-from fastapi import APIRouter, Body, Depends
+The body is read once and validated by pydantic's JSON parser together with the computation, in one thread-pool
+hop: FastAPI's own body handling (json.loads, then validation through its model field) cost about three times as
+much. The request schema is still the contract: it is declared below and injected into the OpenAPI components.
+"""
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Request
+from starlette.concurrency import run_in_threadpool
 
 from app.config import Settings, settings_dependency
 from app.encoding import ORJSONResponse
+from app.errors import json_body
 from app.routes.common import ERROR_RESPONSES, paper_examples
-from app.services import analyze_document, optimize_document
-from schemas.requests import GraspRequest
+from app.services import analyze_json, optimize_json
 from schemas.responses import AnalyzeResponse, OptimizeResponse
 
 router = APIRouter(prefix="/v1", tags=["grasps"])
@@ -18,18 +26,23 @@ CONVENTIONS = (
 )
 
 
+def grasp_body(objective: bool) -> dict[str, Any]:
+    return {"requestBody": {"required": True, "content": {"application/json": {
+        "schema": {"$ref": "#/components/schemas/GraspRequest"}, "examples": paper_examples(objective)}}}}
+
+
 @router.post("/analyze", response_model=AnalyzeResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
-             summary="Four-subspace analysis and classification of a grasp", description=CONVENTIONS)
-def analyze_grasp(request: Annotated[GraspRequest, Body(openapi_examples=paper_examples(objective=False))],
-                  settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
+             summary="Four-subspace analysis and classification of a grasp", description=CONVENTIONS,
+             openapi_extra=grasp_body(objective=False))
+async def analyze_grasp(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Build W and J, split R^n into the four subspaces, classify the grasp; optionally split a given force."""
-    return ORJSONResponse(analyze_document(request, settings))
+    return ORJSONResponse(await run_in_threadpool(analyze_json, await json_body(request), settings))
 
 
 @router.post("/optimize", response_model=OptimizeResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
              summary="Optimal contact forces and joint torques", description=CONVENTIONS +
-             " Statuses infeasible, unbalanceable and solver_error are answers about the grasp (HTTP 200).")
-def optimize_grasp(request: Annotated[GraspRequest, Body(openapi_examples=paper_examples(objective=True))],
-                   settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
+             " Statuses infeasible, unbalanceable and solver_error are answers about the grasp (HTTP 200).",
+             openapi_extra=grasp_body(objective=True))
+async def optimize_grasp(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Everything /v1/analyze returns, plus the verified optimal force distribution and joint torques."""
-    return ORJSONResponse(optimize_document(request, settings))
+    return ORJSONResponse(await run_in_threadpool(optimize_json, await json_body(request), settings))

@@ -61,6 +61,10 @@ class ConicForm:
         return (self.A.shape, self.P.shape, tuple(self.cones))
 
 
+#: Bounds of the objective divisor (see objective_scale).
+OBJECTIVE_SCALE_RANGE = (1e-12, 1e12)
+
+
 def force_reference(problem: ForceProblem) -> float:
     """A force magnitude [N] for the problem: the load (its moment over the lever arm L), or the normal bounds."""
     L = problem.analysis.grasp.length_scale
@@ -82,8 +86,11 @@ def objective_scale(problem: ForceProblem) -> float:
     """
     F_ref = force_reference(problem)
     if problem.options.objective is Objective.MIN_TORQUE:
-        return (F_ref * problem.analysis.grasp.length_scale) ** 2
-    return F_ref ** 2
+        scale = (F_ref * problem.analysis.grasp.length_scale) ** 2
+    else:
+        scale = F_ref ** 2
+    # only conditioning depends on it: keep it a normal float whatever the (valid but extreme) bounds
+    return min(max(scale, OBJECTIVE_SCALE_RANGE[0]), OBJECTIVE_SCALE_RANGE[1])
 
 
 def choose_formulation(problem: ForceProblem) -> str:
