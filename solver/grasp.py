@@ -69,6 +69,16 @@ class Grasp:
         return _moment_mask(self.contact_slices, self.n)
 
     @cached_property
+    def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(D_f (n,), D_w (6,), D_t (m,)): the length-unit scalings of f, wrenches and joint columns (subspaces.py)."""
+        L = self.length_scale
+        moment = self.moment_mask
+        force_scale = np.where(moment, 1.0 / L, 1.0)
+        wrench_scale = np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
+        joint_scale = np.where(self.prismatic, 1.0, 1.0 / L)
+        return force_scale, wrench_scale, joint_scale
+
+    @cached_property
     def friction(self) -> "FrictionLayout":
         """Index arrays of every elementary friction cone (built once per grasp)."""
         return friction_layout(self.contact_slices)
@@ -250,6 +260,7 @@ class FrictionLayout:
     frictionless_contacts: np.ndarray
     lifted: tuple[int, ...]  # contact indices of line/plane contacts
     normal_rows: np.ndarray
+    has_moments: bool  # some component is a moment (soft, line, plane contacts)
 
 
 def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
@@ -276,4 +287,5 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
         soc_starts=np.array(starts, dtype=int), soc_dims=tuple(dims), soc_margin_scale=np.array(margin_scale),
         soc_contacts=np.array(soc_contacts, dtype=int), frictionless_rows=np.array(frictionless, dtype=int),
         frictionless_contacts=np.array(frictionless_contacts, dtype=int), lifted=tuple(lifted),
-        normal_rows=np.array([s.start for s in slices], dtype=int))
+        normal_rows=np.array([s.start for s in slices], dtype=int),
+        has_moments=any(s.model.moment_components for s in slices))

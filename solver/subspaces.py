@@ -284,12 +284,8 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
         raise InvalidOptionsError("must be a number in (0, 1)", field="options.rank_tolerance")
     start = time.perf_counter()
     n, m = grasp.n, grasp.m
-    L = grasp.length_scale
-    moment = grasp.moment_mask
-    has_moments = bool(moment.any())
-    force_scale = np.where(moment, 1.0 / L, 1.0) if has_moments else np.ones(n)
-    wrench_scale = np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
-    joint_scale = np.where(grasp.prismatic, 1.0, 1.0 / L)
+    force_scale, wrench_scale, joint_scale = grasp.scalings
+    has_moments = grasp.friction.has_moments
     W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
     J_s = grasp.J * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
 

@@ -24,9 +24,14 @@ TOL_FEAS = 1e-9
 
 
 @lru_cache(maxsize=16)
-def _settings(time_limit: float) -> clarabel.DefaultSettings:
-    """Settings per time limit, built once (Clarabel only reads them when a solver is constructed)."""
+def _settings(time_limit: float, equilibrate: bool = True) -> clarabel.DefaultSettings:
+    """Settings per time limit, built once (Clarabel only reads them when a solver is constructed).
+
+    Equilibration is skipped for forms that are of order one by construction (ConicForm.well_scaled): it costs
+    a third of the solve time there (Fig. 2: 42 -> 30 us, 9 -> 6 iterations) and changes nothing else.
+    """
     settings = clarabel.DefaultSettings()
+    settings.equilibrate_enable = equilibrate
     settings.verbose = False
     settings.time_limit = float(time_limit)
     settings.tol_gap_abs = TOL_GAP
@@ -50,7 +55,7 @@ def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
     cache = getattr(_local, "solvers", None)
     if cache is None:
         cache = _local.solvers = OrderedDict()
-    key = key + (time_limit,)
+    key = key + (time_limit, form.well_scaled)
     solver = cache.get(key)
     if solver is not None:
         solver.update(P=form.P.data, q=form.q, A=form.A.data, b=form.b)
@@ -66,7 +71,7 @@ def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
 def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | None, int, float, str]:
     """Solve a :class:`ConicForm` with Clarabel: (status, x or None, iterations, solve time [s], message)."""
     cones = [_CONES[kind](dim) for kind, dim in form.cones]
-    settings = _settings(time_limit)
+    settings = _settings(time_limit, not form.well_scaled)
     try:
         try:
             solver = _cached_solver(form, cones, settings, time_limit)

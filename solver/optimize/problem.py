@@ -111,7 +111,7 @@ class ForceProblem:
             raise InvalidOptionsError("must have 6 entries", field="wrench")
         if options.torque_limits is not None and len(options.torque_limits) != grasp.m:
             raise InvalidOptionsError(f"must have m = {grasp.m} entries (one per joint)", field="options.torque_limits")
-        h2 = analysis.dims["uncontrollable_internal"]
+        h2 = analysis.bases["uncontrollable_internal"].shape[1]
         if options.uncontrollable_internal is not None and len(options.uncontrollable_internal) != h2:
             raise InvalidOptionsError(f"must have dim(Gamma_h2) = {h2} entries", field="options.uncontrollable_internal")
         if options.objective is Objective.MAX_MARGIN and options.max_normal_force is None and options.torque_limits is None:
@@ -126,7 +126,7 @@ class ForceProblem:
             fh2 = np.zeros(grasp.n)
         fixed = fp + fh2
         B = analysis.scaled_bases["controllable_internal"]
-        if grasp.moment_mask.any():  # back from the f~ metric to raw units (moments are L times larger)
+        if grasp.friction.has_moments:  # back from the f~ metric to raw units (moments are L times larger)
             B = B / analysis.force_scale[:, None]
         J = grasp.J
         return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,

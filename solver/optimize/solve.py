@@ -81,8 +81,7 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
                                      f"(relative {problem.unbalanced_relative:.2e}): force {np.round(u[:3], 9).tolist()} N, "
                                      f"moment {np.round(u[3:], 9).tolist()} N·m")
     backend = resolve_backend(options.solver, options.friction_cone)
-    lifted = any(s.friction.is_lifted for s in analysis.grasp.contact_slices)
-    if problem.h1 == 0 and not lifted:
+    if problem.h1 == 0 and not analysis.grasp.friction.lifted:
         return _fixed_force(problem)
     start = time.perf_counter()
     result = backend.solve(problem, None)
