@@ -50,7 +50,7 @@ def workload() -> list[tuple[str, bytes, dict]]:
     items.append(("/v1/optimize", json.dumps(bad).encode(), {"code": 422}))
     items.append(("/v1/optimize", b'{"contacts": [{"model": "point_friction", "position": [0, 0, NaN]}]}', {"code": 422}))
     items.append(("/v1/optimize", b"{not json", {"code": 422}))
-    items.append(("/v1/analyze", b'{"contacts": ' + b"[" * 5000 + b"]" * 5000 + b"}", {"code": 400}))
+    items.append(("/v1/analyze", b'{"contacts": ' + b"[" * 5000 + b"]" * 5000 + b"}", {"code": 422}))
     items.append(("/v1/batch/optimize", json.dumps({"requests": [docs[0], {"contacts": []}, docs[1]]}).encode(), {"code": 200}))
     return items
 
