@@ -126,13 +126,6 @@ class ElementaryCone:
             return 1.0
         return math.sqrt(1.0 + self.mu * self.mu)
 
-    def margin(self, g: np.ndarray) -> float:
-        """Signed friction margin [N] of lifted force ``g``: > 0 inside, 0 on the boundary, < 0 outside."""
-        if self.kind is ConeKind.NONNEGATIVE:
-            return float(g[0])
-        x = self.soc_scale() * g
-        return float((x[0] - np.linalg.norm(x[1:])) / self.margin_scale())
-
 
 @dataclass(frozen=True)
 class FrictionSet:
@@ -187,10 +180,6 @@ class Contact:
     def size(self) -> int:
         return self.model.size
 
-    def frame(self) -> np.ndarray:
-        """Rotation (3, 3) whose columns are n, t1, t2 (world frame)."""
-        return np.column_stack((self.normal, self.t1, self.t2))
-
     def component_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """Axes of the components: (force_axes (k, 3), moment_axes (size - k, 3)), world frame.
 
@@ -221,25 +210,6 @@ def normalize(vector: np.ndarray, *, field: str) -> np.ndarray:
     if norm < MIN_VECTOR_NORM:
         raise InvalidGraspError("must be a non-zero vector", field=field)
     return v / norm
-
-
-def tangent_frame(normal: np.ndarray, direction: np.ndarray | None, *, field: str) -> tuple[np.ndarray, np.ndarray]:
-    """(t1, t2) for unit ``normal``: t1 = ``direction`` projected on the tangent plane, t2 = n x t1.
-
-    Without a direction, t1 comes from the world axis least aligned with n (deterministic).
-    """
-    if direction is None:
-        axis = np.zeros(3)
-        axis[int(np.argmin(np.abs(normal)))] = 1.0
-        direction = axis
-        field = field + " (default)"
-    d = normalize(direction, field=field)
-    projected = d - float(d @ normal) * normal
-    sine = math.sqrt(float(projected @ projected))
-    if sine < PARALLEL_SINE_TOLERANCE:
-        raise InvalidGraspError("must not be parallel to the contact normal", field=field)
-    t1 = projected / sine
-    return t1, cross3(normal, t1)
 
 
 @lru_cache(maxsize=4096)
@@ -320,7 +290,13 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
     if p.shape != (3,) or not math.isfinite(float(p @ p)):
         raise InvalidGraspError("must be a finite 3-vector", field=f"{field}.position")
     n = normalize(normal, field=f"{field}.normal")
-    t1, t2 = tangent_frame(n, None if direction is None else np.asarray(direction, dtype=float), field=f"{field}.direction")
+    has_direction = direction is not None
+    d = normalize(direction, field=f"{field}.direction") if has_direction else np.zeros(3)
+    try:
+        frame = contact_frames(n[None, :], d[None, :], np.array([has_direction]))[0]
+    except InvalidGraspError as exc:  # name the contact's own field, not "contacts[0]"
+        raise InvalidGraspError(exc.message, field=f"{field}.direction") from exc
+    t1, t2 = frame[1], frame[2]
     extents = None if half_extents is None else tuple(float(x) for x in half_extents)
     mu_v, torsion_v, length_v, extents_v = validate_parameters(model, mu, torsion, length, extents, field=field)
     return Contact(name=name, model=model, position=p, normal=n, t1=t1, t2=t2, mu=mu_v, torsion=torsion_v,

@@ -32,9 +32,6 @@ class CscArrays:
     def to_scipy(self) -> sparse.csc_matrix:
         return sparse.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
 
-    def toarray(self) -> np.ndarray:
-        return self.to_scipy().toarray()
-
 
 def dense_to_csc(M: np.ndarray, *, upper_triangle: bool = False) -> CscArrays:
     """CSC arrays of the non-zeros of dense ``M`` (optionally only its upper triangle, as Clarabel wants P)."""

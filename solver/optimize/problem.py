@@ -98,10 +98,6 @@ class ForceProblem:
     def h1(self) -> int:
         return int(self.B.shape[1])
 
-    def force(self, y: np.ndarray) -> np.ndarray:
-        """f (n,) for decision variable ``y`` (h1,)."""
-        return self.fixed + self.B @ y
-
     @classmethod
     def build(cls, analysis: Analysis, wrench: np.ndarray, options: OptimizeOptions) -> "ForceProblem":
         start = time.perf_counter()
