@@ -7,6 +7,8 @@ import numpy as np
 from solver.contacts import ContactModel, validate_parameters
 from solver.errors import InvalidGraspError
 from solver.grasp import Grasp
+from solver.hand_models import load_hand_model
+from solver.optimize import FrictionCone, Objective, OptimizeOptions
 
 from .requests import GraspRequest
 
@@ -98,8 +100,6 @@ def _quaternion_matrix(q: list[float]) -> np.ndarray:
 
 
 def _grasp_from_model(request: GraspRequest, names: list[str]) -> Grasp:
-    from solver.hand_models import load_hand_model
-
     kind = "urdf" if request.hand.urdf is not None else "mjcf"
     links = []
     for i, c in enumerate(request.contacts):
@@ -140,8 +140,6 @@ def _grasp_from_matrices(request: GraspRequest, names: list[str]) -> Grasp:
 
 def to_options(request: GraspRequest, time_limit: float):
     """The solver's OptimizeOptions from a request's options."""
-    from solver.optimize import FrictionCone, Objective, OptimizeOptions
-
     o = request.options
     return OptimizeOptions(
         objective=Objective(o.objective), friction_cone=FrictionCone(o.friction_cone), pyramid_edges=o.pyramid_edges,

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..contacts import ContactModel
 from ..grasp import ContactSlice
+from .clarabel_ import solve_conic
 from .csc import dense_to_csc
 from .standard_form import ConicForm
 
@@ -90,8 +91,6 @@ def line_margin(f_i: np.ndarray, mu: float, half_length: float) -> float:
 
 def _lifted_margin(contact: ContactSlice, f_i: np.ndarray, time_limit: float) -> float:
     """max t s.t. L g = f_i, (mu gn_k - c t, g1_k, g2_k) in SOC for every corner k.  x = [g, t]."""
-    from .clarabel_ import solve_conic  # imported here: clarabel_ builds on this module's neighbours
-
     fs = contact.friction
     k = fs.lifted_dim
     nx = k + 1

@@ -14,7 +14,8 @@ import numpy as np
 import qpsolvers
 from scipy import sparse
 
-from ..errors import SolverFailureError
+from ..errors import SolverFailureError, SolverNotFoundError
+from .clarabel_ import solve_conic
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form
 
@@ -40,8 +41,6 @@ class QpsolversBackend:
 
     def __init__(self, solver: str = "osqp") -> None:
         if solver not in qpsolvers.available_solvers:
-            from ..errors import SolverNotFoundError
-
             raise SolverNotFoundError(solver, available())
         self.name = solver
 
@@ -77,8 +76,6 @@ class QpsolversBackend:
             return BackendResult(Status.OPTIMAL, form.force_map @ solution.x + form.force_offset, info)
         info.message = str(getattr(info_obj, "status", "not found"))
         # backends report infeasibility in their own words: let Clarabel certify it on the same QP
-        from .clarabel_ import solve_conic
-
         kind, _, _, _, message = solve_conic(form, problem.options.time_limit)
         info.attempts.append(f"clarabel certificate: {message}")
         if kind == "infeasible":

@@ -19,7 +19,6 @@ from ..errors import InvalidOptionsError, SolverNotFoundError
 from ..subspaces import Analysis
 from . import cvxpy_, qpsolvers_
 from .clarabel_ import ClarabelBackend
-from .margins import friction_margins
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
 from .standard_form import choose_formulation
 from .verify import verify
@@ -116,7 +115,7 @@ def _accept(problem: ForceProblem, result: BackendResult) -> ForceSolution | Non
 def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:
     passed, residuals, margins, components, message = verify(problem, f)
     if not passed:
-        return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals,
+        return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals, margins=margins,
                              message=f"{info.name} answer failed verification: {message}")
     analysis = problem.analysis
     tau = analysis.grasp.J.T @ f
@@ -130,8 +129,7 @@ def _fixed_force(problem: ForceProblem) -> ForceSolution:
     info = SolverInfo(name="none", iterations=0, formulation="fixed (dim Gamma_h1 = 0)")
     solution = _finish(problem, problem.fixed.copy(), info)
     if solution.status is Status.SOLVER_ERROR:
-        margins = friction_margins(problem.analysis.grasp, problem.fixed, problem.options.time_limit)
-        return ForceSolution(Status.INFEASIBLE, problem, info, residuals=solution.residuals, margins=margins,
+        return ForceSolution(Status.INFEASIBLE, problem, info, residuals=solution.residuals, margins=solution.margins,
                              message="the grasp has no controllable internal force and the wrench-determined force "
                                      "violates a friction cone or limit: " + solution.message.split(": ", 1)[-1])
     return solution
