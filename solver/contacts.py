@@ -313,7 +313,7 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
     """
     k = normals.shape[0]
     norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-    if not (np.all(norms >= MIN_VECTOR_NORM) and np.all(np.isfinite(norms))):
+    if not (norms.min() >= MIN_VECTOR_NORM and math.isfinite(float(norms.max()))):  # NaN fails the first test
         bad = np.flatnonzero(~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms))
         raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{bad[0]}].normal")
     n = normals / norms[:, None]
@@ -323,13 +323,13 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
         d[defaults] = 0.0
         d[defaults, np.argmin(np.abs(n[defaults]), axis=1)] = 1.0
     d_norms = np.sqrt(np.einsum("ij,ij->i", d, d))
-    if not (np.all(d_norms >= MIN_VECTOR_NORM) and np.all(np.isfinite(d_norms))):
+    if not (d_norms.min() >= MIN_VECTOR_NORM and math.isfinite(float(d_norms.max()))):
         bad = np.flatnonzero(~(d_norms >= MIN_VECTOR_NORM) | ~np.isfinite(d_norms))
         raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{bad[0]}].direction")
     d = d / d_norms[:, None]
     projected = d - np.einsum("ij,ij->i", d, n)[:, None] * n
     sines = np.sqrt(np.einsum("ij,ij->i", projected, projected))
-    if np.any(sines < PARALLEL_SINE_TOLERANCE):
+    if not sines.min() >= PARALLEL_SINE_TOLERANCE:
         bad = np.flatnonzero(sines < PARALLEL_SINE_TOLERANCE)
         raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{bad[0]}].direction")
     t1 = projected / sines[:, None]

@@ -10,6 +10,7 @@ joint torques tau = J^T f.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -112,8 +113,8 @@ class Grasp:
         """
         frames = contact_frames(normals, directions, has_direction)
         axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes)) if joint_axes.size else np.zeros(0)
-        bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
-        if bad.size:
+        if axis_norms.size and not (axis_norms.min() > 0 and math.isfinite(float(axis_norms.max()))):
+            bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
             finger, joint = _finger_joint(finger_sizes, int(bad[0]))
             raise InvalidGraspError("must be a non-zero finite vector", field=f"hand.fingers[{finger}].joints[{joint}].axis")
         unit_axes = joint_axes / axis_norms[:, None] if joint_axes.size else joint_axes.reshape(0, 3)
@@ -165,12 +166,12 @@ class Grasp:
         layout = component_layout(models)
         W = grasp_matrix(origin, positions, frames, layout)
         J = hand_jacobian(W, layout[0], twists, moves)
-        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(J))):
+        if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
             raise InvalidGraspError("positions or joint points so large that W or J overflow; use a smaller length "
                                     "unit or move the origin near the object", field="contacts")
         slices = _slices([(c.name, c.model, c.friction) for c in contacts])
         offsets = positions - origin
-        rms_distance = float(np.sqrt(np.mean(np.sum(offsets * offsets, axis=1))))
+        rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets, offsets)) / len(contacts))
         fallback = rms_distance if rms_distance > 0.0 else 1.0
         force_cols = ~_moment_mask(slices, W.shape[1])
         return cls(W=W, J=J, contact_slices=slices, joint_names=joint_names, prismatic=np.asarray(prismatic, dtype=bool),
@@ -190,7 +191,7 @@ class Grasp:
         n = W.shape[1]
         if J.ndim != 2 or J.shape[0] != n:
             raise InvalidGraspError(f"must have n = {n} rows (the columns of W)", field="matrices.J")
-        if not (np.all(np.isfinite(W)) and np.all(np.isfinite(J))):
+        if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
             raise InvalidGraspError("entries must be finite", field="matrices")
         slices = _slices([(name, model, friction_set(model, mu, tors, length, ext)) for name, model, mu, tors, length, ext in models])
         total = slices[-1].stop if slices else 0

@@ -8,6 +8,6 @@ router = APIRouter(tags=["health"])
 
 
 @router.get("/healthz", response_model=Health, response_class=ORJSONResponse)
-def healthz() -> ORJSONResponse:
-    """Liveness: the process answers."""
+async def healthz() -> ORJSONResponse:
+    """Liveness: the process answers (async: no CPU work, no thread-pool hop)."""
     return ORJSONResponse({"status": "ok", "version": __version__})
