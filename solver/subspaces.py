@@ -194,7 +194,8 @@ class Analysis:
         norm = math.sqrt(float(w_scaled @ w_scaled))
         relative = math.sqrt(float(outside @ outside)) / norm if norm > 0 else 0.0
         fp_scaled = self._basis_p @ (self._particular_map @ (-in_range))
-        return fp_scaled / self.force_scale, outside / self.wrench_scale, relative
+        fp = fp_scaled / self.force_scale if self.grasp.friction.has_moments else fp_scaled
+        return fp, outside / self.wrench_scale, relative
 
     def split(self, f: np.ndarray) -> Components:
         """The unique split of ``f`` (n,) into its four components (oblique in general).
@@ -205,7 +206,8 @@ class Analysis:
         f = np.asarray(f, dtype=float)
         if f.shape != (self.n,):
             raise InvalidOptionsError(f"must have n = {self.n} entries", field="contact_forces")
-        f_scaled = self.force_scale * f
+        scaled = self.grasp.friction.has_moments  # D_f = I for point contacts: no rescaling needed
+        f_scaled = self.force_scale * f if scaled else f
         B = self.scaled_bases
         coeffs = self._particular_map @ (self.W_scaled @ f_scaled)
         p1 = B["active"].shape[1]
@@ -214,6 +216,8 @@ class Analysis:
         fh = f_scaled - fp1 - fp2
         fh1 = B["controllable_internal"] @ (B["controllable_internal"].T @ fh)
         fh2 = fh - fh1
+        if not scaled:
+            return Components(active=fp1, passive=fp2, controllable_internal=fh1, uncontrollable_internal=fh2)
         inv = 1.0 / self.force_scale
         return Components(active=fp1 * inv, passive=fp2 * inv, controllable_internal=fh1 * inv,
                           uncontrollable_internal=fh2 * inv)

@@ -158,7 +158,8 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     n, m = grasp.n, grasp.m
     J = grasp.J
     slices = grasp.contact_slices
-    lifted_dim = sum(s.friction.lifted_dim for s in slices if s.friction.is_lifted)
+    lifted = grasp.friction.lifted
+    lifted_dim = sum(slices[i].friction.lifted_dim for i in lifted) if lifted else 0
     margin = options.objective is Objective.MAX_MARGIN
 
     # variable layout
