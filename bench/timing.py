@@ -7,9 +7,14 @@ import time
 from collections.abc import Callable
 
 
-def median_seconds(fn: Callable[[], object], *, min_time: float = 0.3, min_runs: int = 20, max_runs: int = 20000) -> float:
-    """Median wall time of ``fn()`` over repeated runs (at least ``min_runs``, about ``min_time`` seconds)."""
-    fn()  # warm caches and imports
+def median_seconds(fn: Callable[[], object], *, min_time: float = 0.3, min_runs: int = 20, max_runs: int = 20000,
+                   warmup: float = 0.2) -> float:
+    """Median wall time of ``fn()`` over repeated runs (at least ``min_runs``, about ``min_time`` seconds), after
+    ``warmup`` seconds of calls (caches, imports, and this VM's CPU, which takes a moment to leave its idle state)."""
+    fn()
+    end = time.perf_counter() + warmup
+    while time.perf_counter() < end:
+        fn()
     samples: list[float] = []
     deadline = time.perf_counter() + min_time
     while len(samples) < min_runs or (time.perf_counter() < deadline and len(samples) < max_runs):

@@ -27,9 +27,9 @@ def verify(problem: ForceProblem, f: np.ndarray) -> tuple[bool, dict[str, float]
     grasp = analysis.grasp
     tau = grasp.J.T @ f
     force_scale = max(float(np.abs(f).max()) if f.size else 0.0, float(np.abs(problem.fp).max()) if f.size else 0.0, 1e-12)
-    residual = analysis.wrench_scale * (grasp.W @ f + problem.wrench)
     w_scaled = analysis.wrench_scale * problem.wrench
-    produced = analysis.W_scaled @ (analysis.force_scale * f)
+    produced = analysis.W_scaled @ (analysis.force_scale * f)  # = D_w W f
+    residual = produced + w_scaled  # = D_w (W f + w)
     wrench_ref = max(math.sqrt(float(w_scaled @ w_scaled)), math.sqrt(float(produced @ produced)), 1e-12)
     equilibrium = math.sqrt(float(residual @ residual)) / wrench_ref
     components = analysis.split(f)
