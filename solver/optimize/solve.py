@@ -52,7 +52,8 @@ def resolve_backend(name: str, cone: FrictionCone):
     raise SolverNotFoundError(name, available_solvers(cone))
 
 
-def _fallback(primary, result: BackendResult, problem: ForceProblem):
+def _fallback(primary, result: BackendResult):
+    """The second opinion after a failed answer: the other Clarabel formulation, or Clarabel itself."""
     if isinstance(primary, ClarabelBackend):
         other = "full" if result.info.formulation == "reduced" else "reduced"
         return ClarabelBackend(), other
@@ -87,7 +88,7 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
     attempts = [f"{result.info.name}/{result.info.formulation}: {result.status.value}"]
     solution = _accept(problem, result)
     if solution is None or solution.status is Status.SOLVER_ERROR:
-        retry_backend, formulation = _fallback(backend, result, problem)
+        retry_backend, formulation = _fallback(backend, result)
         retry = retry_backend.solve(problem, formulation)
         attempts.append(f"{retry.info.name}/{retry.info.formulation}: {retry.status.value}")
         second = _accept(problem, retry)
@@ -113,12 +114,11 @@ def _accept(problem: ForceProblem, result: BackendResult) -> ForceSolution | Non
 
 
 def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:
-    passed, residuals, margins, components, message = verify(problem, f)
+    tau = problem.analysis.grasp.J.T @ f  # the returned torques are J^T f by construction
+    passed, residuals, margins, components, message = verify(problem, f, tau)
     if not passed:
         return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals, margins=margins,
                              message=f"{info.name} answer failed verification: {message}")
-    analysis = problem.analysis
-    tau = analysis.grasp.J.T @ f
     return ForceSolution(Status.OPTIMAL, problem, info, f=f, tau=tau, components=components, margins=margins,
                          objective_value=objective_value(problem.options.objective, f, tau, margins),
                          residuals=residuals)

@@ -21,11 +21,11 @@ BOUND_RTOL = 1e-7
 NOMINAL_RTOL = 1e-7
 
 
-def verify(problem: ForceProblem, f: np.ndarray) -> tuple[bool, dict[str, float], np.ndarray, Components, str]:
-    """(passed, residuals, margins, components of f, message) for candidate contact forces ``f`` (n,)."""
+def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool, dict[str, float], np.ndarray, Components, str]:
+    """(passed, residuals, margins, components of f, message) for candidate contact forces ``f`` (n,) and the
+    torques ``tau`` = J^T f (m,) that would be returned with them."""
     analysis, options = problem.analysis, problem.options
     grasp = analysis.grasp
-    tau = grasp.J.T @ f
     force_scale = max(float(np.abs(f).max()) if f.size else 0.0, float(np.abs(problem.fp).max()) if f.size else 0.0, 1e-12)
     w_scaled = analysis.wrench_scale * problem.wrench
     produced = analysis.W_scaled @ (analysis.force_scale * f)  # = D_w W f
