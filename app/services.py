@@ -34,10 +34,19 @@ def check_limits(request: GraspRequest, settings: Settings) -> None:
                                 field="matrices.J" if request.matrices is not None else "hand.fingers")
 
 
+def _analysis(request: GraspRequest, settings: Settings):
+    """The request's grasp, within the limits (a model hand's joints are counted once it is parsed), analyzed."""
+    check_limits(request, settings)
+    grasp = to_grasp(request)
+    if grasp.m > settings.max_joints:
+        raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {settings.max_joints} per request "
+                                "(GRASPFORCE_MAX_JOINTS)", field="hand")
+    return analyze(grasp, rank_tolerance=request.options.rank_tolerance)
+
+
 def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
-    check_limits(request, settings)
-    analysis = analyze(to_grasp(request), rank_tolerance=request.options.rank_tolerance)
+    analysis = _analysis(request, settings)
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
@@ -48,10 +57,9 @@ def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any
 
 def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
-    check_limits(request, settings)
     if request.contact_forces is not None:
         raise InvalidGraspError("is an /v1/analyze field; /v1/optimize computes the forces", field="contact_forces")
-    analysis = analyze(to_grasp(request), rank_tolerance=request.options.rank_tolerance)
+    analysis = _analysis(request, settings)
     t_opt = time.perf_counter()
     solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, settings.solver_time_limit))
     doc = solution_document(analysis, solution, include_bases=request.options.include_bases)

@@ -131,3 +131,25 @@ def test_model_hand_errors_are_422(client):
         r = client.post("/v1/analyze", json=dict(base, **change))
         body = _problem(r, 422)
         assert any(e["field"].startswith(field) for e in body["errors"]), (field, body["errors"])
+
+
+def test_model_hand_joint_limit(client):
+    pytest.importorskip("pinocchio")
+    from pathlib import Path
+
+    from app.config import Settings, settings_dependency
+    from app.main import app
+
+    urdf = (Path(__file__).parent.parent / "data" / "three_finger.urdf").read_text()
+
+    async def few_joints() -> Settings:
+        return Settings(max_joints=4)
+
+    app.dependency_overrides[settings_dependency] = few_joints
+    try:
+        r = client.post("/v1/analyze", json={"hand": {"urdf": urdf}, "contacts": [
+            {"model": "point_friction", "position": [0, 0.03, 0], "normal": [0, -1, 0], "mu": 0.5, "link": "index_link3"}]})
+        body = _problem(r, 422)
+        assert body["errors"][0]["field"] == "hand" and "9 joints" in body["detail"]
+    finally:
+        app.dependency_overrides.clear()
