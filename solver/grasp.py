@@ -70,6 +70,11 @@ class Grasp:
         return _moment_mask(self.contact_slices, self.n)
 
     @cached_property
+    def has_moments(self) -> bool:
+        """True when some component is a moment (soft, line or plane contacts): then D_f is not the identity."""
+        return bool(self.moment_mask.any())
+
+    @cached_property
     def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(D_f (n,), D_w (6,), D_t (m,)): the length-unit scalings of f, wrenches and joint columns (subspaces.py)."""
         L = self.length_scale
@@ -261,7 +266,6 @@ class FrictionLayout:
     frictionless_contacts: np.ndarray
     lifted: tuple[int, ...]  # contact indices of line/plane contacts
     normal_rows: np.ndarray
-    has_moments: bool  # some component is a moment (soft, line, plane contacts)
 
 
 def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
@@ -288,5 +292,4 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
         soc_starts=np.array(starts, dtype=int), soc_dims=tuple(dims), soc_margin_scale=np.array(margin_scale),
         soc_contacts=np.array(soc_contacts, dtype=int), frictionless_rows=np.array(frictionless, dtype=int),
         frictionless_contacts=np.array(frictionless_contacts, dtype=int), lifted=tuple(lifted),
-        normal_rows=np.array([s.start for s in slices], dtype=int),
-        has_moments=any(s.model.moment_components for s in slices))
+        normal_rows=np.array([s.start for s in slices], dtype=int))

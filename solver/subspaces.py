@@ -102,12 +102,20 @@ class Analysis:
     analysis_time: float
     # scaled (f~ metric) orthonormal bases and scalings, for the component split and the optimizer
     scaled_bases: dict[str, np.ndarray] = field(repr=False)
-    force_scale: np.ndarray = field(repr=False)  # D_f diagonal (n,)
-    wrench_scale: np.ndarray = field(repr=False)  # D_w diagonal (6,)
     W_scaled: np.ndarray = field(repr=False)
     range_W_left: np.ndarray = field(repr=False)  # (6, rW) orthonormal basis of R(W~)
     range_W_right: np.ndarray = field(repr=False)  # (n, rW) orthonormal basis of R(W~^T)
     singular_W: np.ndarray = field(repr=False)  # (rW,) nonzero singular values of W~
+
+    @property
+    def force_scale(self) -> np.ndarray:
+        """D_f diagonal (n,): 1 per force component, 1/L per moment component."""
+        return self.grasp.scalings[0]
+
+    @property
+    def wrench_scale(self) -> np.ndarray:
+        """D_w diagonal (6,): (1, 1, 1, 1/L, 1/L, 1/L)."""
+        return self.grasp.scalings[1]
 
     # --- dimensions and classification -------------------------------------------------------------
     @property
@@ -194,7 +202,7 @@ class Analysis:
         norm = math.sqrt(float(w_scaled @ w_scaled))
         relative = math.sqrt(float(outside @ outside)) / norm if norm > 0 else 0.0
         fp_scaled = self._basis_p @ (self._particular_map @ (-in_range))
-        fp = fp_scaled / self.force_scale if self.grasp.friction.has_moments else fp_scaled
+        fp = fp_scaled / self.force_scale if self.grasp.has_moments else fp_scaled
         return fp, outside / self.wrench_scale, relative
 
     def split(self, f: np.ndarray) -> Components:
@@ -206,7 +214,7 @@ class Analysis:
         f = np.asarray(f, dtype=float)
         if f.shape != (self.n,):
             raise InvalidOptionsError(f"must have n = {self.n} entries", field="contact_forces")
-        scaled = self.grasp.friction.has_moments  # D_f = I for point contacts: no rescaling needed
+        scaled = self.grasp.has_moments  # D_f = I for point contacts: no rescaling needed
         f_scaled = self.force_scale * f if scaled else f
         B = self.scaled_bases
         coeffs = self._particular_map @ (self.W_scaled @ f_scaled)
@@ -248,7 +256,7 @@ def _jacobian_blocks(J: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     n, m = J.shape
     rows, cols = np.nonzero(J)
     graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
-    count, labels = connected_components(graph, directed=False)
+    _, labels = connected_components(graph, directed=False)
     row_labels, col_labels = labels[:n], labels[n:]
     used = np.zeros(n, dtype=bool)
     used[rows] = True
@@ -289,7 +297,6 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
     start = time.perf_counter()
     n, m = grasp.n, grasp.m
     force_scale, wrench_scale, joint_scale = grasp.scalings
-    has_moments = grasp.friction.has_moments
     W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
     J_s = grasp.J * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
 
@@ -351,14 +358,14 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
     else:
         B_p1 = np.zeros((n, 0))
     scaled = {"active": B_p1, "passive": B_p2, "controllable_internal": B_h1, "uncontrollable_internal": B_h2}
-    if has_moments:
+    if grasp.has_moments:
         bases = {name: _orthonormal(B / force_scale[:, None]) for name, B in scaled.items()}
     else:
         bases = scaled
     return Analysis(
         grasp=grasp, rank_W=r_w, rank_J=r_j, rank_A=r_a, bases=bases, rank_tolerance=rank_tolerance,
         threshold=threshold, analysis_time=time.perf_counter() - start, scaled_bases=scaled,
-        force_scale=force_scale, wrench_scale=wrench_scale, W_scaled=W_s,
+        W_scaled=W_s,
         range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
     )
 

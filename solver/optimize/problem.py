@@ -122,7 +122,7 @@ class ForceProblem:
             fh2 = np.zeros(grasp.n)
         fixed = fp + fh2
         B = analysis.scaled_bases["controllable_internal"]
-        if grasp.friction.has_moments:  # back from the f~ metric to raw units (moments are L times larger)
+        if grasp.has_moments:  # back from the f~ metric to raw units (moments are L times larger)
             B = B / analysis.force_scale[:, None]
         J = grasp.J
         return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,

@@ -275,7 +275,7 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
     # reduced form, point contacts only: A = -S B with B orthonormal, mu-scaled rows and an O(1) objective
-    well_scaled = formulation == "reduced" and not layout.has_moments and pyramid_edges is None
+    well_scaled = formulation == "reduced" and not grasp.has_moments and pyramid_edges is None
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
                      cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start)
