@@ -21,6 +21,11 @@ fh2 forces. The object's connectivity Nc classifies the grasp (dexterous Nc = 6,
 friction-cone SOCP then chooses the controllable components and returns the joint torques.
 
 Sign convention: f is the force the hand applies on the object; W f + w = 0; tau = J^T f. Units SI.
+
+The metric: orthogonal complements, the split of a force and "fh2 held at its nominal value" use the plain dot product
+of the SI components of f (the paper's definition; independent of object.origin), or, when every contact gives
+`stiffness`, the compliance metric <f, g> = f^T K^-1 g. Answers say which in `metric` and then carry `compliance`
+(grasp stiffness, object displacement and contact-force response under the request's wrench).
 Errors are application/problem+json (RFC 9457) with an `errors` list naming each bad field.
 """
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from schemas.convert import analysis_document, solution_document, to_grasp, to_options
+from schemas.convert import analysis_document, compliance_of, solution_document, to_grasp, to_metric, to_options
 from schemas.requests import GraspRequest
 from solver import analyze
 from solver.errors import GraspError, InvalidGraspError
@@ -41,7 +41,7 @@ def _analysis(request: GraspRequest, settings: Settings):
     if grasp.m > settings.max_joints:
         raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {settings.max_joints} per request "
                                 "(GRASPFORCE_MAX_JOINTS)", field="hand")
-    return analyze(grasp, rank_tolerance=request.options.rank_tolerance)
+    return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=to_metric(request))
 
 
 def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
@@ -50,7 +50,8 @@ def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
-    doc = analysis_document(analysis, include_bases=request.options.include_bases, components=components)
+    doc = analysis_document(analysis, include_bases=request.options.include_bases, components=components,
+                            compliance=compliance_of(request, analysis))
     doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
     return doc
 
@@ -62,7 +63,8 @@ def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, An
     analysis = _analysis(request, settings)
     t_opt = time.perf_counter()
     solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, settings.solver_time_limit))
-    doc = solution_document(analysis, solution, include_bases=request.options.include_bases)
+    doc = solution_document(analysis, solution, include_bases=request.options.include_bases,
+                            compliance=compliance_of(request, analysis))
     now = time.perf_counter()
     doc["timing"].update(optimization_ms=(now - t_opt) * 1e3, total_ms=(now - start) * 1e3)
     return doc

@@ -6,8 +6,10 @@ import numpy as np
 
 from solver.contacts import ContactModel, validate_parameters
 from solver.errors import InvalidGraspError
+from solver.compliance import ComplianceSolution, solve_compliance
 from solver.grasp import Grasp
 from solver.hand_models import load_hand_model
+from solver.metric import Metric
 from solver.optimize import FrictionCone, Objective, OptimizeOptions
 
 from .requests import GraspRequest
@@ -138,6 +140,69 @@ def _grasp_from_matrices(request: GraspRequest, names: list[str]) -> Grasp:
     return Grasp.from_matrices(W, J, models)
 
 
+_COMPONENTS = {"point_frictionless": "fn", "point_friction": "fn, ft1, ft2", "soft_finger": "fn, ft1, ft2, mn",
+               "line": "fn, ft1, ft2, mn, mb", "plane": "fn, ft1, ft2, mn, mt1, mt2"}
+
+
+def to_metric(request: GraspRequest) -> Metric:
+    """The metric of the complements: Euclidean, or C = K^-1 from every contact's ``stiffness``."""
+    given = [i for i, c in enumerate(request.contacts) if c.stiffness is not None]
+    if not given:
+        if request.joint_stiffness is not None:
+            raise InvalidGraspError("the compliance model needs contacts[].stiffness on every contact as well",
+                                    field="joint_stiffness")
+        return Metric.euclidean()
+    values = []
+    for i, c in enumerate(request.contacts):
+        field = f"contacts[{i}].stiffness"
+        if c.stiffness is None:
+            raise InvalidGraspError(f"is required on every contact once one contact has it (contacts[{given[0]}] "
+                                    "does): the compliance metric needs all of K", field=field)
+        size = ContactModel(c.model).size
+        if len(c.stiffness) != size:
+            raise InvalidGraspError(f"a {c.model} contact has {size} component{'s' if size > 1 else ''} "
+                                    f"({_COMPONENTS[c.model]}): give {size} value{'s' if size > 1 else ''}, "
+                                    f"not {len(c.stiffness)}", field=field)
+        values.extend(c.stiffness)
+    return Metric.from_stiffness(np.asarray(values, dtype=float))
+
+
+def to_joint_compliance(request: GraspRequest, grasp: Grasp) -> np.ndarray | None:
+    """Kq^-1 as its diagonal (m,) [rad/(N·m) or m/N]; rigid (0) for joints ``joint_stiffness`` does not name."""
+    if request.joint_stiffness is None:
+        return None
+    index = {name: j for j, name in enumerate(grasp.joint_names)}
+    compliance = np.zeros(grasp.m)
+    for name, k in request.joint_stiffness.items():
+        if name not in index:
+            shown = ", ".join(grasp.joint_names[:12]) + (", ..." if grasp.m > 12 else "")
+            raise InvalidGraspError(f"names no joint of the hand (joints: {shown or 'none'})",
+                                    field=f"joint_stiffness.{name}")
+        compliance[index[name]] = 1.0 / k
+    return compliance
+
+
+def compliance_of(request: GraspRequest, analysis) -> ComplianceSolution | None:
+    """The compliance model for the request's wrench, when the request carries stiffness."""
+    if analysis.metric.is_euclidean:
+        return None
+    return solve_compliance(analysis, np.asarray(request.wrench, dtype=float),
+                            to_joint_compliance(request, analysis.grasp))
+
+
+def compliance_document(solution: ComplianceSolution | None) -> dict | None:
+    if solution is None:
+        return None
+    return {
+        "grasp_stiffness": solution.grasp_stiffness,
+        "object_displacement": solution.object_displacement,
+        "load_response": solution.load_response,
+        "load_response_components": None if solution.load_response_components is None
+        else components_document(solution.load_response_components),
+        "message": solution.message or None,
+    }
+
+
 def to_options(request: GraspRequest, time_limit: float):
     """The solver's OptimizeOptions from a request's options."""
     o = request.options
@@ -158,7 +223,7 @@ def components_document(components) -> dict[str, np.ndarray]:
     return {name: np.ascontiguousarray(v) for name, v in components.as_dict().items()}
 
 
-def analysis_document(analysis, *, include_bases: bool, components=None) -> dict:
+def analysis_document(analysis, *, include_bases: bool, components=None, compliance=None) -> dict:
     """JSON-ready dict (numpy arrays inside, for orjson) of an Analysis, in API.md's field names."""
     grasp = analysis.grasp
     return {
@@ -178,6 +243,8 @@ def analysis_document(analysis, *, include_bases: bool, components=None) -> dict
         "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size}
                            for s in grasp.contact_slices],
         "components": None if components is None else components_document(components),
+        "metric": analysis.metric.kind,
+        "compliance": compliance_document(compliance),
         "length_scale": grasp.length_scale,
         "rank_tolerance": analysis.rank_tolerance,
         "rank_threshold": analysis.threshold,
@@ -185,9 +252,10 @@ def analysis_document(analysis, *, include_bases: bool, components=None) -> dict
     }
 
 
-def solution_document(analysis, solution, *, include_bases: bool) -> dict:
+def solution_document(analysis, solution, *, include_bases: bool, compliance=None) -> dict:
     """JSON-ready dict of an optimization result (the analysis fields plus the forces)."""
-    doc = analysis_document(analysis, include_bases=include_bases, components=solution.components)
+    doc = analysis_document(analysis, include_bases=include_bases, components=solution.components,
+                            compliance=compliance)
     grasp = analysis.grasp
     optimal = solution.f is not None
     info = solution.info

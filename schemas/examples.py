@@ -87,6 +87,19 @@ PAPER_GRASPS = {
 }
 
 
+def fig2_compliant() -> dict[str, Any]:
+    """Fig. 2 with a compliance model: fingertip pads 2 kN/m normal, 1 kN/m tangential; compliant abduction joints."""
+    doc = fig2_dexterous()
+    for contact in doc["contacts"]:
+        contact["stiffness"] = [2000.0, 1000.0, 1000.0]
+    doc["joint_stiffness"] = {"index_abd": 5.0, "middle_abd": 5.0, "thumb_abd": 8.0}
+    return doc
+
+
+#: Named request examples of /openapi.json: the paper's grasps and one with stiffness.
+REQUEST_EXAMPLES = {**PAPER_GRASPS, "fig2_compliant": fig2_compliant}
+
+
 def fingertip_grasp(k: int, *, radius: float = 0.04, mu: float = 0.8, models: list[str] | None = None,
                     wrench: list[float] | None = None) -> dict[str, Any]:
     """k fingertips spread over a sphere (Fibonacci lattice, so the grasp is force-closed), one 3R finger each,

@@ -85,6 +85,11 @@ class ContactSpec(StrictModel):
     length: PositiveFloat | None = Field(default=None, description="Line contact length L [m].")
     half_extents: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = Field(
         default=None, description="Plane contact half extents [a, b] [m] along t1 and t2.")
+    stiffness: Annotated[list[PositiveFloat], Field(min_length=1, max_length=6)] | None = Field(
+        default=None, description="Contact stiffness, one value > 0 per component of the contact, normal first "
+                                  "[N/m for forces, N·m/rad for moments] (point_frictionless 1, point_friction 3, "
+                                  "soft_finger 4, line 5, plane 6). Give it on every contact or on none: with it the "
+                                  "complements use the compliance metric C = K^-1 and the answer carries `compliance`.")
     finger: Name | None = Field(default=None, description="Finger name; absent or null = the palm.")
     link: Annotated[int, Field(ge=1, le=MAX_JOINTS_PER_FINGER)] | Name | None = Field(
         default=None, description="Joint chains: link k, moved by the finger's joints 1..k (default the distal link). "
@@ -168,6 +173,11 @@ class GraspRequest(StrictModel):
         default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
         description="Model hands: joint name -> position [rad] or [m]; joints not named take the neutral value.")
     base_pose: BasePose | None = Field(default=None, description="Model hands: the model root's pose in the world.")
+    joint_stiffness: dict[Name, PositiveFloat] | None = Field(
+        default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+        description="Joint name -> stiffness > 0 [N·m/rad revolute, N/m prismatic] for the compliance model; joints "
+                    "not named are rigid. Names as in the answer's joint_names (raw matrices: j0, j1, ...). Needs "
+                    "contacts[].stiffness.")
     wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin.")
     contact_forces: list[FiniteFloat] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
                                                      description="An n-vector to split into the four components.")

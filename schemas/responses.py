@@ -60,6 +60,17 @@ class ComponentsOut(_Out):
     uncontrollable_internal: list[float]
 
 
+class ComplianceOut(_Out):
+    grasp_stiffness: list[list[float]] = Field(description="Kg = W Keq W^T (6 x 6), Keq = (C + J Kq^-1 J^T)^-1: "
+                                               "object twist [m, rad] -> wrench [N, N·m]")
+    object_displacement: list[float] | None = Field(description="du = Kg^-1 w [m, rad] about object.origin; null "
+                                                    "when rank W < 6")
+    load_response: list[float] | None = Field(description="df = -Keq W^T du (n,) [N, N·m]: the contact-force change "
+                                              "the load causes; null when rank W < 6")
+    load_response_components: ComponentsOut | None = Field(description="the split of load_response")
+    message: str | None = Field(description="why a field is null")
+
+
 class AnalysisTiming(_Out):
     analysis_ms: float
     total_ms: float | None = None
@@ -81,9 +92,14 @@ class AnalyzeResponse(_Out):
     joint_names: list[str]
     contact_slices: list[ContactSliceOut]
     components: ComponentsOut | None = Field(description="split of the given (analyze) or optimal (optimize) force")
-    length_scale: float = Field(description="characteristic lever arm L [m] used to compare forces and moments")
+    metric: Literal["euclidean", "compliance"] = Field(
+        description="inner product of the complements, the split and the fh2 condition: euclidean (C = I on the SI "
+                    "components, the default) or compliance (C = K^-1 from contacts[].stiffness)")
+    compliance: ComplianceOut | None = Field(description="the compliance model (when stiffness is given), else null")
+    length_scale: float = Field(description="rank decisions only: the lever arm L [m] in which W and J are made "
+                                "dimensionless before ranks are counted; no subspace depends on it")
     rank_tolerance: float
-    rank_threshold: float = Field(description="absolute singular-value threshold on the length-scaled W and J")
+    rank_threshold: float = Field(description="absolute singular-value threshold on the dimensionless W and J")
     timing: AnalysisTiming
 
 

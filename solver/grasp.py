@@ -203,7 +203,7 @@ class Grasp:
         if total != n:
             raise InvalidGraspError(f"contact sizes sum to {total} but W has {n} columns", field="contacts")
         m = J.shape[1]
-        names = tuple(joint_names) if joint_names is not None else tuple(f"q{j}" for j in range(m))
+        names = tuple(joint_names) if joint_names is not None else tuple(f"j{j}" for j in range(m))
         return cls(W=W, J=J, contact_slices=slices, joint_names=names, prismatic=np.zeros(m, dtype=bool),
                    length_scale=characteristic_length(W, ~_moment_mask(slices, n), 1.0))
 

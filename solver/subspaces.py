@@ -5,21 +5,27 @@
     Gamma_p2 = N(J^T) ⊖ Gamma_h2           passive forces                  fp2
     Gamma_p1 = (N(W) + N(J^T))^⊥           active forces                   fp1
 
-Units and the metric
---------------------
-f mixes forces [N] and moments [N·m]; W and J mix lengths and pure numbers. Rank decisions and orthogonal
-complements are therefore taken on dimensionless matrices, with lengths measured in the grasp's
-characteristic length L (its RMS lever arm, ``Grasp.length_scale``):
+Metrics: rank decisions versus complements
+-------------------------------------------
+Two separate concerns.
+
+*Rank decisions* are taken on dimensionless matrices, with lengths measured in the grasp's characteristic length
+L (its RMS lever arm, ``Grasp.length_scale``):
 
     W~ = D_w W D_f^-1,   J~ = D_f^-1 J D_t,   f~ = D_f f,
     D_w = diag(1, 1, 1, 1/L, 1/L, 1/L),  D_f = diag(1 per force component, 1/L per moment component),
     D_t = diag(1/L per revolute joint, 1 per prismatic joint).
 
-W~ and J~ are what W and J would be with every length in units of L, so they (and every decision taken on
-them) do not change with the length unit nor under a rigid motion of the whole scene. The subspaces are
-orthogonal complements in the f~ metric; for grasps with point contacts only D_f = I and this is the plain
-Euclidean metric. Returned bases are re-orthonormalised in the Euclidean metric of f (the API promises
-orthonormal bases); the subspaces themselves, and the split of a force, do not depend on that choice.
+W~ and J~ are W and J with every length in units of L, so the ranks do not change with the length unit nor under
+a rigid motion. The null spaces N(W) = D_f^-1 N(W~), N(J^T) = D_f^-1 N(J~^T) and Gamma_h2 are the same whatever
+the scaling; only round-off depends on it.
+
+*Complements* (⊖, ⊥), the split of a force and "fh2 at its nominal value" are taken in the grasp's metric
+<f, g> = f^T C g (``solver.metric``; C = I by default, the paper's definition, or the contact compliance). With
+R = C^(1/2) they are Euclidean complements in the coordinates f' = R f = T f~, T = R D_f^-1 (diagonal); the
+``metric_bases`` below are orthonormal there. When T = I (point contacts, Euclidean metric) the scaled bases are
+used as they are. Returned ``bases`` are orthonormal in the plain Euclidean sense of f (the API promises that);
+the subspaces they span are those of the metric.
 
 Rank policy
 -----------
@@ -53,6 +59,9 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
+from .metric import Metric
+
+EUCLIDEAN = Metric.euclidean()
 
 #: Default relative rank tolerance (times the largest singular value of the scaled W~ and J~).
 DEFAULT_RANK_TOLERANCE = 1e-9
@@ -87,12 +96,13 @@ class Analysis:
     ranks: rank W, rank J, rank A (A = [W^T -J], n x (6+m)).
     indeterminacy Ni = 6 - rank W; redundancy Nr = m - rank J; mobility M = m + 6 - rank A (eq. 17);
     connectivity Nc = M - Nr.
-    bases: name -> (n, dim) orthonormal columns (Euclidean metric of f) for active (Gamma_p1), passive
-    (Gamma_p2), controllable_internal (Gamma_h1), uncontrollable_internal (Gamma_h2).
-    threshold: the absolute singular-value threshold used on the scaled matrices.
+    bases: name -> (n, dim) orthonormal columns (Euclidean sense of f) spanning active (Gamma_p1), passive
+    (Gamma_p2), controllable_internal (Gamma_h1), uncontrollable_internal (Gamma_h2) of the analysis' metric.
+    threshold: the absolute singular-value threshold used on the rank-decision matrices W~, J~.
     """
 
     grasp: Grasp
+    metric: Metric
     rank_W: int
     rank_J: int
     rank_A: int
@@ -100,22 +110,34 @@ class Analysis:
     rank_tolerance: float
     threshold: float
     analysis_time: float
-    # scaled (f~ metric) orthonormal bases and scalings, for the component split and the optimizer
-    scaled_bases: dict[str, np.ndarray] = field(repr=False)
-    W_scaled: np.ndarray = field(repr=False)
+    # bases orthonormal in the metric coordinates f' = R f (R = C^(1/2)), for the split and the optimizer
+    metric_bases: dict[str, np.ndarray] = field(repr=False)
+    metric_sqrt: np.ndarray = field(repr=False)  # R (n,)
+    to_metric: np.ndarray = field(repr=False)  # T = R D_f^-1 (n,): f' = T f~
+    W_scaled: np.ndarray = field(repr=False)  # W~ (6, n), the rank-decision grasp matrix
     range_W_left: np.ndarray = field(repr=False)  # (6, rW) orthonormal basis of R(W~)
     range_W_right: np.ndarray = field(repr=False)  # (n, rW) orthonormal basis of R(W~^T)
     singular_W: np.ndarray = field(repr=False)  # (rW,) nonzero singular values of W~
 
     @property
     def force_scale(self) -> np.ndarray:
-        """D_f diagonal (n,): 1 per force component, 1/L per moment component."""
+        """D_f diagonal (n,): 1 per force component, 1/L per moment component (rank decisions only)."""
         return self.grasp.scalings[0]
 
     @property
     def wrench_scale(self) -> np.ndarray:
-        """D_w diagonal (6,): (1, 1, 1, 1/L, 1/L, 1/L)."""
+        """D_w diagonal (6,): (1, 1, 1, 1/L, 1/L, 1/L) (rank decisions only)."""
         return self.grasp.scalings[1]
+
+    @cached_property
+    def metric_is_identity(self) -> bool:
+        """True when f' = f~ = f (point contacts, Euclidean metric): no coordinate change anywhere."""
+        return self.metric.is_euclidean and not self.grasp.has_moments
+
+    @cached_property
+    def equilibrium_rows(self) -> np.ndarray:
+        """E = U_r^T D_w W (rW, n): rank W independent rows of the equilibrium W f + w = 0 (E f = -U_r^T D_w w)."""
+        return self.range_W_left.T @ (self.wrench_scale[:, None] * self.grasp.W)
 
     # --- dimensions and classification -------------------------------------------------------------
     @property
@@ -169,22 +191,27 @@ class Analysis:
     # --- forces ------------------------------------------------------------------------------------
     @cached_property
     def _basis_p(self) -> np.ndarray:
-        """[B~_p1 B~_p2] (n, rW): a basis of Gamma_p1 ⊕ Gamma_p2 in the f~ metric."""
-        if self.scaled_bases["passive"].shape[1] == 0:
-            return self.scaled_bases["active"]
-        return np.hstack((self.scaled_bases["active"], self.scaled_bases["passive"]))
+        """[Q_p1 Q_p2] (n, rW): a basis of Gamma_p1 ⊕ Gamma_p2 in metric coordinates f'."""
+        B = self.metric_bases
+        if B["passive"].shape[1] == 0:
+            return B["active"]
+        return np.hstack((B["active"], B["passive"]))
 
     @cached_property
     def _particular_map(self) -> np.ndarray:
-        """(rW, 6) map from the scaled wrench W~ f~ to the coefficients of f~'s particular part in [B~_p1 B~_p2].
+        """(rW, 6) map from the scaled wrench D_w W f to the coefficients of f's particular part in [Q_p1 Q_p2].
 
-        W~ B~_p = U_r S_r (V_r^T B~_p) with V_r^T B~_p (rW x rW) invertible, because W~ is one-to-one on
-        Gamma_p1 ⊕ Gamma_p2. Without passive forces B~_p = V_r and the coupling is the identity.
+        With f~ = T^-1 Q_p c: W~ f~ = U_r S_r (V_r^T T^-1 Q_p) c, and V_r^T T^-1 Q_p (rW x rW) is invertible
+        because W is one-to-one on Gamma_p1 ⊕ Gamma_p2. Without passive forces and with T = I, Q_p = V_r and the
+        coupling is the identity.
         """
         rhs = self.range_W_left.T / self.singular_W[:, None]
-        if self.scaled_bases["passive"].shape[1] == 0:
+        if rhs.shape[0] == 0:
             return rhs
-        coupling = self.range_W_right.T @ self._basis_p
+        if self.metric_is_identity and self.metric_bases["passive"].shape[1] == 0:
+            return rhs
+        basis = self._basis_p if self.metric_is_identity else self._basis_p / self.to_metric[:, None]
+        coupling = self.range_W_right.T @ basis
         _, _, solution, info = lapack.dgesv(coupling, rhs)
         if info != 0:  # pragma: no cover - singular only if the rank policy was violated
             return np.linalg.lstsq(coupling, rhs, rcond=None)[0]
@@ -201,32 +228,32 @@ class Analysis:
         outside = w_scaled - in_range
         norm = math.sqrt(float(w_scaled @ w_scaled))
         relative = math.sqrt(float(outside @ outside)) / norm if norm > 0 else 0.0
-        fp_scaled = self._basis_p @ (self._particular_map @ (-in_range))
-        fp = fp_scaled / self.force_scale if self.grasp.has_moments else fp_scaled
+        fp_metric = self._basis_p @ (self._particular_map @ (-in_range))
+        fp = fp_metric if self.metric_is_identity else fp_metric / self.metric_sqrt
         return fp, outside / self.wrench_scale, relative
 
     def split(self, f: np.ndarray) -> Components:
         """The unique split of ``f`` (n,) into its four components (oblique in general).
 
         fp = fp1 + fp2 is the part of f in Gamma_p1 ⊕ Gamma_p2 that produces the same wrench as f; the rest,
-        fh = f - fp, lies in N(W) = Gamma_h1 ⊕ Gamma_h2, an orthogonal sum in the f~ metric.
+        fh = f - fp, lies in N(W) = Gamma_h1 ⊕ Gamma_h2, an orthogonal sum in the grasp's metric, so fh1 is the
+        metric projection of fh on Gamma_h1.
         """
         f = np.asarray(f, dtype=float)
         if f.shape != (self.n,):
             raise InvalidOptionsError(f"must have n = {self.n} entries", field="contact_forces")
-        scaled = self.grasp.has_moments  # D_f = I for point contacts: no rescaling needed
-        f_scaled = self.force_scale * f if scaled else f
-        B = self.scaled_bases
-        coeffs = self._particular_map @ (self.W_scaled @ f_scaled)
+        B = self.metric_bases
+        coeffs = self._particular_map @ (self.wrench_scale * (self.grasp.W @ f))
         p1 = B["active"].shape[1]
         fp1 = B["active"] @ coeffs[:p1]
         fp2 = B["passive"] @ coeffs[p1:]
-        fh = f_scaled - fp1 - fp2
+        identity = self.metric_is_identity
+        fh = (f if identity else self.metric_sqrt * f) - fp1 - fp2
         fh1 = B["controllable_internal"] @ (B["controllable_internal"].T @ fh)
         fh2 = fh - fh1
-        if not scaled:
+        if identity:
             return Components(active=fp1, passive=fp2, controllable_internal=fh1, uncontrollable_internal=fh2)
-        inv = 1.0 / self.force_scale
+        inv = 1.0 / self.metric_sqrt
         return Components(active=fp1 * inv, passive=fp2 * inv, controllable_internal=fh1 * inv,
                           uncontrollable_internal=fh2 * inv)
 
@@ -290,8 +317,12 @@ def _block_svds(J_s: np.ndarray, blocks) -> list[tuple[np.ndarray, np.ndarray, n
     return out
 
 
-def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Analysis:
-    """Decompose R^n into the four subspaces of ``grasp`` and classify it (see the module docstring)."""
+def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric: Metric | None = None) -> Analysis:
+    """Decompose R^n into the four subspaces of ``grasp`` and classify it (see the module docstring).
+
+    ``metric``: the inner product of the complements (default Euclidean, the paper's definition).
+    """
+    metric = metric or EUCLIDEAN
     if not (rank_tolerance > 0.0 and rank_tolerance < 1.0):
         raise InvalidOptionsError("must be a number in (0, 1)", field="options.rank_tolerance")
     start = time.perf_counter()
@@ -343,31 +374,56 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE) -> Ana
         B_p2 = B_h2 = np.zeros((n, 0))
     r_a = r_j + p2
     h2 = n - r_a
-    if h2 == 0:
-        B_h1 = null_w
-    else:
-        coords = null_w.T @ B_h2  # (n - rW, h2), orthonormal columns: Gamma_h2 lies in N(W)
-        q, _ = np.linalg.qr(coords, mode="complete")
-        B_h1 = null_w @ q[:, h2:]
     p1 = r_w + r_j - r_a
-    if p2 > 0 and p1 > 0:
+    R = metric.sqrt(n)
+    T = R / force_scale  # f' = T f~
+    identity = metric.is_euclidean and not grasp.has_moments
+    if identity:  # f' = f~: the scaled decomposition is the metric one
+        bases_m = _complements(null_w, B_p2, B_h2, range_right, p1, p2)
+    else:
+        Q_h2 = _orthonormal(T[:, None] * B_h2)
+        Q_J = _orthonormal(T[:, None] * null_jt) if p2 else None
+        Q_p2 = None if Q_J is None else _complement_within(Q_J, Q_h2)
+        bases_m = _complements(_orthonormal(T[:, None] * null_w), Q_p2, Q_h2,
+                               _orthonormal(range_right / T[:, None]) if p1 else None, p1, p2)
+    if identity:
+        bases = bases_m
+    else:  # Euclidean-orthonormal bases of f for the answer
+        bases = {name: _orthonormal(B / R[:, None]) for name, B in bases_m.items()}
+    return Analysis(
+        grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, bases=bases, rank_tolerance=rank_tolerance,
+        threshold=threshold, analysis_time=time.perf_counter() - start, metric_bases=bases_m, metric_sqrt=R,
+        to_metric=T, W_scaled=W_s, range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
+    )
+
+
+def _complements(null_w: np.ndarray, B_p2: np.ndarray | None, B_h2: np.ndarray, range_right: np.ndarray | None, p1: int, p2: int) -> dict[str, np.ndarray]:
+    """The four bases, orthonormal in one set of coordinates, from orthonormal N(W), Gamma_p2, Gamma_h2, R(W^T).
+
+    Gamma_h1 = N(W) ⊖ Gamma_h2; Gamma_p1 = {x in R(W^T) : x ⊥ Gamma_p2} (R(W^T) = N(W)^⊥ is already ⊥ Gamma_h2).
+    """
+    n = null_w.shape[0]
+    B_h1 = _complement_within(null_w, B_h2)
+    if p2 == 0 or B_p2 is None:
+        B_p2 = np.zeros((n, 0))
+    if p1 == 0:
+        B_p1 = np.zeros((n, 0))
+    elif p2 > 0:
         U_m, _, _ = _svd(range_right.T @ B_p2)
         B_p1 = range_right @ U_m[:, p2:]
-    elif p1 > 0:
+    else:
         B_p1 = range_right
-    else:
-        B_p1 = np.zeros((n, 0))
-    scaled = {"active": B_p1, "passive": B_p2, "controllable_internal": B_h1, "uncontrollable_internal": B_h2}
-    if grasp.has_moments:
-        bases = {name: _orthonormal(B / force_scale[:, None]) for name, B in scaled.items()}
-    else:
-        bases = scaled
-    return Analysis(
-        grasp=grasp, rank_W=r_w, rank_J=r_j, rank_A=r_a, bases=bases, rank_tolerance=rank_tolerance,
-        threshold=threshold, analysis_time=time.perf_counter() - start, scaled_bases=scaled,
-        W_scaled=W_s,
-        range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
-    )
+    return {"active": B_p1, "passive": B_p2, "controllable_internal": B_h1, "uncontrollable_internal": B_h2}
+
+
+def _complement_within(Q_big: np.ndarray, Q_small: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of span(Q_big) ⊖ span(Q_small), both orthonormal and span(Q_small) ⊂ span(Q_big)."""
+    s = Q_small.shape[1]
+    if s == 0:
+        return Q_big
+    coords = Q_big.T @ Q_small  # (k, s) orthonormal columns up to round-off
+    q, _ = np.linalg.qr(coords, mode="complete")
+    return Q_big @ q[:, s:]
 
 
 def _orthonormal(B: np.ndarray) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 It shares nothing with solver/optimize: friction sets are written from the contact-model definitions in the
 world frame (line and plane contacts as sums of end-point / corner forces), and "fh2 held at its nominal value"
-is written as D_f (f - fh2_nom) in R(W~^T) + R(J~) (the orthogonal complement of Gamma_h2 = N([W~; J~^T]) in the
-scaled metric), with free multipliers, so no basis of the analysis is used.
+is written as C (f - fh2_nom) in R(W^T) + R(J) (f - fh2_nom C-orthogonal to Gamma_h2 = N([W; J^T]), C the
+metric: I by default, the contact compliance otherwise), with free multipliers, so no basis of the analysis is used.
 """
 
 from __future__ import annotations
@@ -24,21 +24,18 @@ def _cone(F, normal, mu):
 
 
 def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
-                    fh2_nominal=None, solver="CLARABEL"):
-    """(status, objective value, f) of the optimization for a geometric ``grasp``."""
+                    fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True):
+    """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
+    diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force)."""
     n, m = grasp.n, grasp.m
-    L = grasp.length_scale
-    moment = grasp.moment_mask
-    D_f = np.where(moment, 1.0 / L, 1.0)
-    D_w = np.array([1, 1, 1, 1 / L, 1 / L, 1 / L])
-    D_t = np.where(grasp.prismatic, 1.0, 1.0 / L)
-    W_s = D_w[:, None] * grasp.W / D_f[None, :]
-    J_s = grasp.J / D_f[:, None] * D_t[None, :]
+    C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
     f = cp.Variable(n)
     a, b = cp.Variable(6), cp.Variable(m) if m else None
     nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
-    rhs = W_s.T @ a + (J_s @ b if m else 0)
-    cons = [grasp.W @ f + wrench == 0, cp.multiply(D_f, f - nominal) == rhs]
+    rhs = grasp.W.T @ a + (grasp.J @ b if m else 0)
+    cons = [grasp.W @ f + wrench == 0]
+    if hold_fh2:
+        cons.append(cp.multiply(C, f - nominal) == rhs)
     t = cp.Variable()
     margins = []  # (expression that must be >= t)
     for c, s in zip(grasp.contacts, grasp.contact_slices):

@@ -2,7 +2,7 @@
 
 from typing import Any
 
-from schemas.examples import PAPER_GRASPS
+from schemas.examples import REQUEST_EXAMPLES
 from schemas.responses import Problem
 
 PROBLEM_CONTENT = {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
@@ -17,7 +17,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 
 def paper_examples(objective: bool) -> dict[str, dict[str, Any]]:
     examples = {}
-    for name, make in PAPER_GRASPS.items():
+    for name, make in REQUEST_EXAMPLES.items():
         value = make()
         if not objective:
             value.pop("options", None)

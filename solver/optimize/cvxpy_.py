@@ -2,7 +2,7 @@
 
     minimize    objective(f)
     subject to  W f + w = 0                       (rank W independent rows)
-                B~_h2^T D_f (f - fh2_nom) = 0      (fh2 held: Gamma_h2 ⊥ the other three subspaces in the f~ metric)
+                Q_h2^T R (f - fh2_nom) = 0         (fh2 held: Gamma_h2 ⊥ the other three subspaces in the metric C = R^2)
                 f_i = L_i g_i, g in its cones      (cp.SOC per elementary cone)
                 normal-force bounds, |J^T f| <= limits
 
@@ -40,9 +40,9 @@ def build_cvxpy_problem(problem: ForceProblem):
     if U.shape[1]:
         W_rows = U.T @ (analysis.wrench_scale[:, None] * grasp.W)
         constraints.append(W_rows @ f == -(U.T @ (analysis.wrench_scale * problem.wrench)))
-    Bh2 = analysis.scaled_bases["uncontrollable_internal"]
-    if Bh2.shape[1]:
-        M = Bh2.T * analysis.force_scale[None, :]
+    Q_h2 = analysis.metric_bases["uncontrollable_internal"]
+    if Q_h2.shape[1]:
+        M = Q_h2.T * analysis.metric_sqrt[None, :]
         constraints.append(M @ f == M @ problem.fh2_nominal)
     t = cp.Variable() if options.objective is Objective.MAX_MARGIN else None
     if t is not None:

@@ -121,9 +121,9 @@ class ForceProblem:
         else:
             fh2 = np.zeros(grasp.n)
         fixed = fp + fh2
-        B = analysis.scaled_bases["controllable_internal"]
-        if grasp.has_moments:  # back from the f~ metric to raw units (moments are L times larger)
-            B = B / analysis.force_scale[:, None]
+        B = analysis.metric_bases["controllable_internal"]
+        if not analysis.metric_is_identity:  # from the metric coordinates f' = R f back to f
+            B = B / analysis.metric_sqrt[:, None]
         J = grasp.J
         return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,
                    torque_offset=J.T @ fixed, torque_map=J.T @ B, unbalanced_wrench=unbalanced,

@@ -185,16 +185,16 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
 
     rows = _Rows(nx)
     if formulation == "full":
-        Dw, Df = analysis.wrench_scale, analysis.force_scale
-        U = analysis.range_W_left
-        A_eq = np.zeros((U.shape[1], nx))
-        A_eq[:, :n] = U.T @ analysis.W_scaled * Df[None, :]  # = U^T D_w W (W~ = D_w W D_f^-1)
-        rows.add("zero", A_eq, -(U.T @ (Dw * problem.wrench)))
-        Bh2 = analysis.scaled_bases["uncontrollable_internal"]
-        if Bh2.shape[1]:
-            A_h2 = np.zeros((Bh2.shape[1], nx))
-            A_h2[:, :n] = Bh2.T * Df[None, :]
-            rows.add("zero", A_h2, Bh2.T @ (Df * problem.fh2_nominal))
+        E = analysis.equilibrium_rows  # U_r^T D_w W: rank W independent rows
+        A_eq = np.zeros((E.shape[0], nx))
+        A_eq[:, :n] = E
+        rows.add("zero", A_eq, -(analysis.range_W_left.T @ (analysis.wrench_scale * problem.wrench)))
+        Q_h2 = analysis.metric_bases["uncontrollable_internal"]
+        if Q_h2.shape[1]:  # fh2 held: Q_h2^T R (f - fh2_nom) = 0, Gamma_h2 being metric-orthogonal to the rest
+            M = Q_h2.T * analysis.metric_sqrt[None, :]
+            A_h2 = np.zeros((M.shape[0], nx))
+            A_h2[:, :n] = M
+            rows.add("zero", A_h2, M @ problem.fh2_nominal)
 
     # friction sets: point and soft contacts in one vectorized block, then line/plane corners
     layout = grasp.friction
@@ -275,7 +275,7 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
     # reduced form, point contacts only: A = -S B with B orthonormal, mu-scaled rows and an O(1) objective
-    well_scaled = formulation == "reduced" and not grasp.has_moments and pyramid_edges is None
+    well_scaled = formulation == "reduced" and analysis.metric_is_identity and pyramid_edges is None
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
                      cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start)

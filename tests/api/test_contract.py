@@ -97,7 +97,7 @@ def test_raw_matrix_form_matches_geometry(client):
     mat = client.post("/v1/optimize", json=raw).json()
     for key in ("ranks", "connectivity", "grasp_type", "classes"):
         assert mat[key] == geo[key], key
-    assert mat["joint_names"] == [f"q{j}" for j in range(9)]
+    assert mat["joint_names"] == [f"j{j}" for j in range(9)]
     assert abs(mat["objective_value"] - geo["objective_value"]) <= 1e-6 * geo["objective_value"]
 
 

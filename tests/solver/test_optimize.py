@@ -227,3 +227,62 @@ def test_line_margin_closed_form_matches_socp(seed):
     contact = ContactSlice("c", ContactModel.LINE, 0, 5, friction_set(ContactModel.LINE, mu, 0.0, length, (0.0, 0.0)))
     exact = _lifted_margin(contact, f, 1.0)
     assert line_margin(f, mu, 0.5 * length) == pytest.approx(exact, abs=1e-7 * max(1.0, abs(exact)))
+
+
+def _indeterminate_doc():
+    """Fig. 4 with a second palm contact: dim Gamma_h2 > 0, so the fh2 condition (and its metric) matters."""
+    doc = PAPER_GRASPS["fig4_power"]()
+    doc["contacts"].append({"name": "palm2", "model": "soft_finger", "position": [0.021213, -0.021213, 0.0],
+                            "normal": [-1.0, 1.0, 0.0], "mu": 0.5, "torsion": 0.004})
+    return doc
+
+
+def _feasible_force(grasp, wrench):
+    """A force that balances the wrench inside every friction set, with fh2 left free (independent cvxpy)."""
+    status, _, f = reference_solve(grasp, wrench, objective="min_force", min_normal=0.5, hold_fh2=False)
+    assert status == "optimal"
+    return f
+
+
+@pytest.mark.parametrize("formulation", ["reduced", "full"])
+@pytest.mark.parametrize("stiff", [False, True])
+def test_fh2_held_in_the_grasp_metric_matches_reference(formulation, stiff):
+    from solver.metric import Metric
+    doc = _indeterminate_doc()
+    grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
+    rng = np.random.default_rng(5)
+    k = np.exp(rng.uniform(np.log(1e2), np.log(1e5), grasp.n)) if stiff else None
+    analysis = analyze(grasp, metric=None if k is None else Metric.from_stiffness(k))
+    h2 = analysis.dims["uncontrollable_internal"]
+    assert h2 > 0
+    # hold the preload of a known feasible force, as this metric measures it: the problem is then feasible
+    fh2 = analysis.split(_feasible_force(grasp, wrench)).uncontrollable_internal
+    nominal = analysis.bases["uncontrollable_internal"].T @ fh2
+    options = OptimizeOptions(objective=Objective.MIN_FORCE, formulation=formulation, uncontrollable_internal=tuple(nominal))
+    ours = optimize(analysis, wrench, options)
+    status, value, f_ref = reference_solve(grasp, wrench, objective="min_force", fh2_nominal=fh2,
+                                           compliance=None if k is None else 1.0 / k)
+    assert ours.status.value == status == "optimal", ours.message
+    assert abs(ours.objective_value - value) <= OBJECTIVE_RTOL * value
+    # and the cvxpy backend, which states the fh2 condition on f directly
+    cvx = optimize(analysis, wrench, OptimizeOptions(objective=Objective.MIN_FORCE, solver="cvxpy",
+                                                     uncontrollable_internal=tuple(nominal)))
+    assert abs(cvx.objective_value - value) <= 1e-5 * value
+    np.testing.assert_allclose(ours.components.uncontrollable_internal, fh2, atol=1e-7 * np.abs(ours.f).max())
+
+
+def test_stiffness_changes_the_optimum_of_an_indeterminate_grasp():
+    """With Gamma_h2 != 0, the preload fh2 is a C-projection: another metric holds another part of f fixed."""
+    from solver.metric import Metric
+    doc = _indeterminate_doc()
+    grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
+    f_star = _feasible_force(grasp, wrench)
+    values = []
+    for metric in (None, Metric.from_stiffness(np.linspace(1e5, 1e2, grasp.n))):
+        analysis = analyze(grasp, metric=metric)
+        nominal = analysis.bases["uncontrollable_internal"].T @ analysis.split(f_star).uncontrollable_internal
+        solution = optimize(analysis, wrench, OptimizeOptions(objective=Objective.MIN_FORCE,
+                                                              uncontrollable_internal=tuple(nominal)))
+        assert solution.status is Status.OPTIMAL
+        values.append(solution.objective_value)
+    assert abs(values[0] - values[1]) > 1e-4 * values[0]

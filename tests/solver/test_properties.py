@@ -5,6 +5,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from solver import analyze
+from solver.metric import Metric
 from tests.helpers import analysis_of, grasp_of, random_rotation, same_span, transform_document
 from tests.random_grasps import random_document
 
@@ -92,10 +93,19 @@ def test_invariant_under_rigid_motion_and_length_unit(seed):
     # contact-frame components do not change under a rigid motion: the subspaces are the same sets
     for name in base.bases:
         assert same_span(base.bases[name], moved.bases[name], tol=1e-6), name
-    # in millimetres moments are 1000x larger: the subspaces map by S = diag(1 force, 1000 moment)
+    # in millimetres moments are 1000x larger: the null spaces map by S = diag(1 force, 1000 moment) ...
     S = np.where(base.grasp.moment_mask, 1000.0, 1.0)
+    null_w = ("controllable_internal", "uncontrollable_internal")
+    null_jt = ("passive", "uncontrollable_internal")
+    for names in (null_w, null_jt, ("uncontrollable_internal",)):
+        span_si = np.hstack([S[:, None] * base.bases[k] for k in names])
+        span_mm = np.hstack([mm.bases[k] for k in names])
+        assert same_span(span_si, span_mm, tol=1e-6), names
+    # ... and the complements are those of the SI Euclidean metric when the mm grasp is given that metric,
+    # C = S^-2 (f_mm = S f, so f^T g = f_mm^T S^-2 g_mm)
+    mm_si_metric = analyze(mm.grasp, metric=Metric(1.0 / S**2))
     for name in base.bases:
-        assert same_span(S[:, None] * base.bases[name], mm.bases[name], tol=1e-6), name
+        assert same_span(S[:, None] * base.bases[name], mm_si_metric.bases[name], tol=1e-6), name
 
 
 def test_rank_tolerance_is_honoured():
