@@ -43,6 +43,15 @@ def main() -> None:
         base = base or seconds
         print(f"Fig. 2 hand as {label:12s}: {fmt_us(seconds)} per request ({seconds / base:.2f}x the chain form), "
               f"objective {value:.9g}")
+    # a model seen for the first time: parsed (URDF) or compiled (MJCF) before it is cached
+    from solver import hand_models
+    for kind, name in (("urdf", "three_finger.urdf"), ("mjcf", "three_finger.xml")):
+        text = (DATA / name).read_text()
+
+        def cold():
+            hand_models._cache.clear()
+            hand_models.load_hand_model(kind, text)
+        print(f"first request with a new {kind} model: {fmt_us(median_seconds(cold, min_time=0.5))} to parse it")
 
 
 if __name__ == "__main__":

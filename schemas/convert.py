@@ -8,7 +8,9 @@ from solver.contacts import ContactModel, validate_parameters
 from solver.errors import InvalidGraspError
 from solver.compliance import ComplianceSolution, solve_compliance
 from solver.grasp import Grasp
-from solver.hand_models import load_hand_model
+from solver.couplings import Couplings
+from solver.couplings import from_matrix as couplings_from_matrix
+from solver.hand_models import link_distance_warnings, load_hand_model
 from solver.metric import Metric
 from solver.optimize import FrictionCone, Objective, OptimizeOptions
 
@@ -25,9 +27,25 @@ def to_grasp(request: GraspRequest) -> Grasp:
     if len(set(names)) != len(names):
         raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
     if request.matrices is not None:
-        return _grasp_from_matrices(request, names)
-    if request.hand.urdf is not None or request.hand.mjcf is not None:
+        grasp = _grasp_from_matrices(request, names)
+    elif request.hand.urdf is not None or request.hand.mjcf is not None:
         return _grasp_from_model(request, names)
+    else:
+        grasp = _grasp_from_chains(request, names)
+    return grasp.with_couplings(_requested_couplings(request, grasp, None))
+
+
+def _requested_couplings(request: GraspRequest, grasp: Grasp, model_couplings: Couplings | None) -> Couplings | None:
+    """hand.couplings when given, else the model's own; none at all with options.couplings = "none"."""
+    if request.options.couplings == "none":
+        return None
+    spec = request.hand.couplings
+    if spec is None:
+        return model_couplings
+    return couplings_from_matrix(spec.S, spec.actuators, grasp.m, spec.stiffness)
+
+
+def _grasp_from_chains(request: GraspRequest, names: list[str]) -> Grasp:
     if request.joint_positions is not None or request.base_pose is not None:
         field = "joint_positions" if request.joint_positions is not None else "base_pose"
         raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) only", field=field)
@@ -94,7 +112,24 @@ def _contact_geometry(request: GraspRequest):
     return positions, normals, directions, has_direction, models, parameters
 
 
+#: A base_pose.rotation is accepted when R^T R = I and det R = 1 within this tolerance.
+ROTATION_TOLERANCE = 1e-6
+
+
+def _base_rotation(pose) -> np.ndarray:
+    if pose is None or (pose.quaternion is None and pose.rotation is None):
+        return np.eye(3)
+    if pose.rotation is not None:
+        R = np.asarray(pose.rotation, dtype=float)
+        if (np.abs(R.T @ R - np.eye(3)).max() > ROTATION_TOLERANCE or abs(np.linalg.det(R) - 1.0) > ROTATION_TOLERANCE):
+            raise InvalidGraspError(f"must be a rotation matrix (orthonormal rows, determinant +1, within "
+                                    f"{ROTATION_TOLERANCE:g})", field="base_pose.rotation")
+        return R
+    return _quaternion_matrix(pose.quaternion)
+
+
 def _quaternion_matrix(q: list[float]) -> np.ndarray:
+    """[x, y, z, w] (scalar last) -> 3 x 3 rotation."""
     x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -116,12 +151,16 @@ def _grasp_from_model(request: GraspRequest, names: list[str]) -> Grasp:
     origin = np.asarray(request.object.origin, dtype=float)
     kin = hand.kinematics(request.joint_positions or {},
                           np.zeros(3) if pose is None else np.asarray(pose.position, dtype=float),
-                          np.eye(3) if pose is None else _quaternion_matrix(pose.quaternion), links, origin)
+                          _base_rotation(pose), links, origin)
     positions, normals, directions, has_direction, models, parameters = _contact_geometry(request)
-    return Grasp.from_kinematics(origin=origin, names=names, models=models, positions=positions, normals=normals,
-                                 directions=directions, has_direction=has_direction, parameters=parameters,
-                                 twists=kin.twists, moves=kin.moves, prismatic=kin.prismatic,
-                                 joint_names=kin.joint_names)
+    grasp = Grasp.from_kinematics(origin=origin, names=names, models=models, positions=positions, normals=normals,
+                                  directions=directions, has_direction=has_direction, parameters=parameters,
+                                  twists=kin.twists, moves=kin.moves, prismatic=kin.prismatic,
+                                  joint_names=kin.joint_names)
+    warnings = list(kin.warnings)
+    if kin.link_origins is not None:
+        warnings += link_distance_warnings(positions, kin.link_origins, links)
+    return grasp.with_couplings(_requested_couplings(request, grasp, kin.couplings)).with_warnings(warnings)
 
 
 def _grasp_from_matrices(request: GraspRequest, names: list[str]) -> Grasp:
@@ -228,7 +267,8 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
     grasp = analysis.grasp
     return {
         "n": analysis.n,
-        "m": analysis.m,
+        "m": grasp.m,
+        "z": grasp.z,
         "ranks": {"W": analysis.rank_W, "J": analysis.rank_J, "A": analysis.rank_A},
         "indeterminacy": analysis.indeterminacy,
         "redundancy": analysis.redundancy,
@@ -238,8 +278,12 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
         "classes": analysis.classes,
         "subspaces": {name: {"dim": int(B.shape[1]), "basis": _rows(B) if include_bases else None}
                       for name, B in analysis.bases.items()},
-        "matrices": {"W": np.ascontiguousarray(grasp.W), "J": np.ascontiguousarray(grasp.J)},
+        "matrices": {"W": np.ascontiguousarray(grasp.W), "J": np.ascontiguousarray(grasp.J),
+                     "S": None if grasp.couplings is None else np.ascontiguousarray(grasp.couplings.S)},
         "joint_names": list(grasp.joint_names),
+        "actuator_names": list(grasp.actuator_names),
+        "couplings": None if grasp.couplings is None else grasp.couplings.source,
+        "warnings": list(grasp.warnings),
         "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size}
                            for s in grasp.contact_slices],
         "components": None if components is None else components_document(components),
@@ -267,7 +311,8 @@ def solution_document(analysis, solution, *, include_bases: bool, compliance=Non
         "contacts": [{"name": s.name, "model": s.model.value, "force": solution.f[s.start:s.stop],
                       "friction_margin": float(solution.margins[i])}
                      for i, s in enumerate(grasp.contact_slices)] if optimal else None,
-        "joint_torques": solution.tau if optimal else None,
+        "joint_torques": grasp.J.T @ solution.f if optimal else None,
+        "actuator_forces": solution.tau if optimal else None,
         "solver": {"name": info.name, "iterations": info.iterations, "solve_time_ms": info.solve_time * 1e3,
                    "build_time_ms": info.build_time * 1e3, "formulation": info.formulation,
                    "attempts": list(info.attempts)},

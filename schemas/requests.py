@@ -48,6 +48,26 @@ class FingerSpec(StrictModel):
 MAX_MODEL_CHARS = 1_000_000
 
 
+class CouplingsSpec(StrictModel):
+    """qdot = S zdot: z actuators (or synergies) drive the hand's m joints (SynGrasp's synergy matrix)."""
+
+    actuators: list[Name] = Field(min_length=1, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+                                  description="Actuator (synergy) names, one per column of S.")
+    S: list[Annotated[list[FiniteFloat], Field(max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER)]] = Field(
+        max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+        description="m x z matrix: row i is joint i (in the answer's joint_names order), column k actuator k; "
+                    "[rad or m of the joint per unit of the actuator].")
+    stiffness: list[PositiveFloat] | None = Field(
+        default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+        description="Synergy stiffness Kz, one value > 0 per actuator: adds J S Kz^-1 S^T J^T to the compliance.")
+
+    @field_validator("actuators")
+    @classmethod
+    def _unique_actuators(cls, names: list[str]) -> list[str]:
+        _require_unique(names, "actuator")
+        return names
+
+
 class HandSpec(StrictModel):
     """The hand: joint chains (``fingers``), or a model string (``urdf`` or ``mjcf``, needs graspforce[models])."""
 
@@ -55,7 +75,10 @@ class HandSpec(StrictModel):
     urdf: str | None = Field(default=None, min_length=1, max_length=MAX_MODEL_CHARS,
                              description="URDF of the hand as a string; contacts name its links")
     mjcf: str | None = Field(default=None, min_length=1, max_length=MAX_MODEL_CHARS,
-                             description="MJCF of the hand as a string; contacts name its bodies")
+                             description="MJCF of the hand as a string, as MuJoCo compiles it; contacts name its bodies")
+    couplings: CouplingsSpec | None = Field(
+        default=None, description="Coupled or underactuated joints (any hand form): qdot = S zdot. Model hands bring "
+                                  "their own (URDF mimic, MJCF equality constraints) unless this is given.")
 
     @model_validator(mode="after")
     def _one_form(self) -> "HandSpec":
@@ -141,6 +164,9 @@ class Options(StrictModel):
     rank_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-9
     solver: Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_.:-]+$")] = "auto"
     include_bases: bool = True
+    couplings: Literal["model", "none"] = Field(
+        default="model", description="model: apply hand.couplings or, without it, the model's mimic joints and "
+                                     "equality constraints; none: treat every joint as independently driven.")
 
     @model_validator(mode="after")
     def _normal_bounds(self) -> "Options":
@@ -151,15 +177,25 @@ class Options(StrictModel):
 
 class BasePose(StrictModel):
     position: Vector3 = Field(default=[0.0, 0.0, 0.0], description="model root position in the world [m]")
-    quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] = Field(
-        default=[0.0, 0.0, 0.0, 1.0], description="model root orientation [x, y, z, w] (any non-zero length)")
+    quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] | None = Field(
+        default=None, description="model root orientation as [x, y, z, w], scalar LAST (MuJoCo and Eigen's "
+                                  "constructor write [w, x, y, z]: reorder), any non-zero length; default identity")
+    rotation: Annotated[list[Vector3], Field(min_length=3, max_length=3)] | None = Field(
+        default=None, description="model root orientation as a 3 x 3 rotation matrix (rows), instead of quaternion: "
+                                  "world = rotation @ model + position")
 
     @field_validator("quaternion")
     @classmethod
-    def _nonzero_quaternion(cls, q: list[float]) -> list[float]:
-        if all(x == 0.0 for x in q):
+    def _nonzero_quaternion(cls, q: list[float] | None) -> list[float] | None:
+        if q is not None and all(x == 0.0 for x in q):
             raise ValueError("must be a non-zero quaternion")
         return q
+
+    @model_validator(mode="after")
+    def _one_orientation(self) -> "BasePose":
+        if self.quaternion is not None and self.rotation is not None:
+            raise ValueError("give either quaternion or rotation, not both")
+        return self
 
 
 class GraspRequest(StrictModel):

@@ -17,8 +17,8 @@ class _Out(BaseModel):
 
 class Ranks(_Out):
     W: int = Field(description="rank of the grasp matrix W (6 x n)")
-    J: int = Field(description="rank of the hand Jacobian J (n x m)")
-    A: int = Field(description="rank of A = [W^T  -J] (n x (6 + m))")
+    J: int = Field(description="rank of the hand Jacobian J_S = J S (n x z; J itself without couplings)")
+    A: int = Field(description="rank of A = [W^T  -J_S] (n x (6 + z))")
 
 
 class GraspClasses(_Out):
@@ -43,7 +43,9 @@ class Subspaces(_Out):
 
 class Matrices(_Out):
     W: list[list[float]] = Field(description="grasp matrix, 6 rows of n")
-    J: list[list[float]] = Field(description="hand Jacobian, n rows of m")
+    J: list[list[float]] = Field(description="hand Jacobian, n rows of m (joints in joint_names order)")
+    S: list[list[float]] | None = Field(default=None, description="couplings qdot = S zdot, m rows of z (actuators "
+                                        "in actuator_names order); null when every joint is driven on its own")
 
 
 class ContactSliceOut(_Out):
@@ -80,16 +82,23 @@ class AnalysisTiming(_Out):
 class AnalyzeResponse(_Out):
     n: int = Field(description="number of contact constraints")
     m: int = Field(description="number of joints")
+    z: int = Field(description="number of independent inputs: the actuators of a coupled hand (columns of S), "
+                   "else m; ranks and dimensions use J_S = J S, so z takes the place of m in them")
     ranks: Ranks
     indeterminacy: int = Field(description="Ni = 6 - rank W")
-    redundancy: int = Field(description="Nr = m - rank J")
-    mobility: int = Field(description="M = m + 6 - rank A (eq. 17)")
+    redundancy: int = Field(description="Nr = z - rank J_S (z = m without couplings)")
+    mobility: int = Field(description="M = z + 6 - rank A (eq. 17)")
     connectivity: int = Field(description="Nc = M - Nr")
     grasp_type: Literal["dexterous", "intermediate", "power"]
     classes: GraspClasses
     subspaces: Subspaces
     matrices: Matrices
     joint_names: list[str]
+    actuator_names: list[str] = Field(description="the z inputs: actuator names of a coupled hand, else joint_names")
+    couplings: str | None = Field(description="where S came from: request, urdf mimic or mjcf equality; null "
+                                  "without couplings")
+    warnings: list[dict[str, Any]] = Field(description="things about the request to check, each with a code and a "
+                                           "message (and the contacts or joint concerned)")
     contact_slices: list[ContactSliceOut]
     components: ComponentsOut | None = Field(description="split of the given (analyze) or optimal (optimize) force")
     metric: Literal["euclidean", "compliance"] = Field(
@@ -126,6 +135,9 @@ class OptimizeResponse(AnalyzeResponse):
     contact_forces: list[float] | None = Field(description="f (n,) applied by the hand on the object")
     contacts: list[ContactForceOut] | None
     joint_torques: list[float] | None = Field(description="tau = J^T f (m,) [N·m] (revolute) or [N] (prismatic)")
+    actuator_forces: list[float] | None = Field(description="sigma = S^T tau = J_S^T f (z,): what each actuator "
+                                                "exerts (equals joint_torques without couplings); the min_torque "
+                                                "objective and torque_limits concern these")
     solver: SolverOut
     residuals: dict[str, float] | None = Field(description="relative residuals of the verification")
     unbalanced_wrench: list[float] | None = Field(description="part of the wrench outside R(W) (unbalanceable)")

@@ -4,7 +4,8 @@ Quantities (diagonal stiffnesses, one value per contact component or joint):
 
     K  (n x n)  contact stiffness [N/m force rows, N·m/rad moment rows];  C = K^-1
     Kq (m x m)  joint stiffness [N·m/rad revolute, N/m prismatic]; a rigid joint has Kq^-1 = 0
-    Cq (m x m)  joint-side compliance: Kq^-1 (plus S Kz^-1 S^T for synergy stiffness Kz of coupled hands)
+    Cq (m x m)  joint-side compliance: Kq^-1, plus S Kz^-1 S^T for the synergy stiffness Kz of a coupled hand
+                (SynGrasp's SGgraspStiffness: Keq = (C + J Kq^-1 J^T + J S Kz^-1 S^T J^T)^-1; J the joint Jacobian)
 
 A contact's elastic deformation is J dq - W^T du (finger motion minus object motion along the constraint
 directions, du = object twist [m, rad] about the origin), so with the joints held at their references:
@@ -60,12 +61,17 @@ def equivalent_stiffness(contact_compliance: np.ndarray, J: np.ndarray, joint_co
 
 def solve_compliance(analysis: Analysis, wrench: np.ndarray, joint_compliance: np.ndarray | None = None) -> ComplianceSolution:
     """The compliance model of ``analysis`` (whose metric must carry the contact stiffness) for load ``wrench``
-    (6,) [N, N·m] about the object origin; ``joint_compliance``: see :func:`equivalent_stiffness`."""
+    (6,) [N, N·m] about the object origin; ``joint_compliance``: Kq^-1, see :func:`equivalent_stiffness`. A coupled
+    hand's synergy stiffness (Grasp.couplings.stiffness) adds S Kz^-1 S^T to it."""
     grasp = analysis.grasp
     C = analysis.metric.compliance
     if C is None:
         raise InvalidGraspError("the compliance model needs every contact's stiffness", field="contacts")
     W, J = grasp.W, grasp.J
+    synergy = None if grasp.couplings is None else grasp.couplings.synergy_compliance()
+    if synergy is not None:  # Cq = Kq^-1 + S Kz^-1 S^T
+        joint = np.zeros(grasp.m) if joint_compliance is None else np.asarray(joint_compliance, dtype=float)
+        joint_compliance = synergy + (np.diag(joint) if joint.ndim == 1 else joint)
     Keq = equivalent_stiffness(C, J, joint_compliance)
     Kg = W @ Keq @ W.T
     Kg = 0.5 * (Kg + Kg.T)

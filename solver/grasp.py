@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 
 from .contacts import Contact, ContactModel, FrictionSet, contact_frames, friction_set
+from .couplings import Couplings
 from .errors import InvalidGraspError
 from .grasp_matrix import component_layout, grasp_matrix
 from .hand_jacobian import Finger, JointType, chain_moves, hand_jacobian, joint_twists
@@ -44,8 +45,11 @@ class Grasp:
 
     W: (6, n) [-; m]; J: (n, m); contact_slices: one per contact in column order; joint_names: (m,);
     prismatic: (m,) bool, True for prismatic joints (their columns are [-] where revolute ones are [m]);
-    length_scale: L [m], the characteristic lever arm used to compare forces with moments (see subspaces).
+    length_scale: L [m], the characteristic lever arm of the rank decisions (see subspaces).
     contacts: the geometric contacts (empty for a raw-matrix grasp).
+    couplings: qdot = S zdot (solver.couplings), or None when every joint is driven on its own. The analysis and
+    the optimization use the actuated Jacobian ``J_act`` = J S (n, z); J stays the joint Jacobian (n, m).
+    warnings: things about the request a user should know (dicts with code, message and optionally contacts).
     """
 
     W: np.ndarray
@@ -55,6 +59,8 @@ class Grasp:
     prismatic: np.ndarray
     length_scale: float
     contacts: tuple[Contact, ...] = ()
+    couplings: Couplings | None = None
+    warnings: tuple[dict, ...] = ()
 
     @property
     def n(self) -> int:
@@ -62,7 +68,37 @@ class Grasp:
 
     @property
     def m(self) -> int:
+        """Number of joints (columns of J)."""
         return int(self.J.shape[1])
+
+    @cached_property
+    def J_act(self) -> np.ndarray:
+        """The actuated Jacobian (n, z): J S with couplings, else J itself."""
+        return self.J if self.couplings is None else self.J @ self.couplings.S
+
+    @property
+    def z(self) -> int:
+        """Number of independent inputs (actuators or synergies): the columns of J_act."""
+        return int(self.J_act.shape[1])
+
+    @property
+    def actuator_names(self) -> tuple[str, ...]:
+        return self.joint_names if self.couplings is None else self.couplings.actuator_names
+
+    @cached_property
+    def actuated_prismatic(self) -> np.ndarray:
+        """(z,) True for inputs that move prismatic joints only (their columns are [-] rather than [m])."""
+        if self.couplings is None:
+            return self.prismatic
+        moves = self.couplings.S != 0.0
+        return np.array([bool(moves[:, c].any() and self.prismatic[moves[:, c]].all()) for c in range(self.z)],
+                        dtype=bool)
+
+    def with_couplings(self, couplings: Couplings | None) -> "Grasp":
+        return replace(self, couplings=couplings)
+
+    def with_warnings(self, warnings) -> "Grasp":
+        return replace(self, warnings=self.warnings + tuple(warnings))
 
     @cached_property
     def moment_mask(self) -> np.ndarray:
@@ -76,12 +112,12 @@ class Grasp:
 
     @cached_property
     def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(D_f (n,), D_w (6,), D_t (m,)): the length-unit scalings of f, wrenches and joint columns (subspaces.py)."""
+        """(D_f (n,), D_w (6,), D_t (z,)): the length-unit scalings of f, wrenches and input columns (subspaces.py)."""
         L = self.length_scale
         moment = self.moment_mask
         force_scale = np.where(moment, 1.0 / L, 1.0)
         wrench_scale = np.array([1.0, 1.0, 1.0, 1.0 / L, 1.0 / L, 1.0 / L])
-        joint_scale = np.where(self.prismatic, 1.0, 1.0 / L)
+        joint_scale = np.where(self.actuated_prismatic, 1.0, 1.0 / L)
         return force_scale, wrench_scale, joint_scale
 
     @cached_property

@@ -146,7 +146,9 @@ class Analysis:
 
     @property
     def m(self) -> int:
-        return self.grasp.m
+        """Number of independent inputs z (the joints, or the actuators of a coupled hand): the m of every
+        rank and dimension formula."""
+        return self.grasp.z
 
     @property
     def indeterminacy(self) -> int:
@@ -326,10 +328,10 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
     if not (rank_tolerance > 0.0 and rank_tolerance < 1.0):
         raise InvalidOptionsError("must be a number in (0, 1)", field="options.rank_tolerance")
     start = time.perf_counter()
-    n, m = grasp.n, grasp.m
+    n, m = grasp.n, grasp.z
     force_scale, wrench_scale, joint_scale = grasp.scalings
     W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
-    J_s = grasp.J * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
+    J_s = grasp.J_act * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
 
     U_w, s_w, Vt_w = _svd(W_s)
     # J~: one SVD, or one per finger block for large grasps (same singular values, same null space)

@@ -70,11 +70,11 @@ def build_cvxpy_problem(problem: ForceProblem):
         constraints.append(f[normals] >= options.min_normal_force)
     if options.max_normal_force is not None:
         constraints.append(f[normals] <= options.max_normal_force)
-    tau = grasp.J.T @ f
-    if options.torque_limits is not None and grasp.m:
+    tau = grasp.J_act.T @ f  # actuator forces (joint torques without couplings)
+    if options.torque_limits is not None and grasp.z:
         constraints.append(cp.abs(tau) <= np.asarray(options.torque_limits, dtype=float))
     if options.objective is Objective.MIN_TORQUE:
-        objective = cp.Minimize(cp.sum_squares(tau)) if grasp.m else cp.Minimize(0)
+        objective = cp.Minimize(cp.sum_squares(tau)) if grasp.z else cp.Minimize(0)
     elif options.objective is Objective.MIN_FORCE:
         objective = cp.Minimize(cp.sum_squares(f))
     else:

@@ -5,7 +5,10 @@
     minimize    objective(f)
     subject to  every contact's components in its friction set,
                 fn >= min_normal_force, fn <= max_normal_force (when given),
-                |tau_j| <= tau_max_j (when given),  tau = J^T f.
+                |tau_j| <= tau_max_j (when given),  tau = J_S^T f.
+
+tau is the vector of actuator forces sigma = J_S^T f = S^T J^T f of a coupled hand (solver.couplings) and the
+joint torques J^T f otherwise (S = I).
 
 fp = fp1 + fp2 is fixed by the external wrench (W fp + w = 0), fh2 by its nominal value; joint torques only
 move fh1. Objectives: min_torque (||tau||^2 [N²·m²]), min_force (||f||^2), max_margin (maximize the smallest
@@ -105,8 +108,9 @@ class ForceProblem:
         wrench = np.asarray(wrench, dtype=float)
         if wrench.shape != (6,):
             raise InvalidOptionsError("must have 6 entries", field="wrench")
-        if options.torque_limits is not None and len(options.torque_limits) != grasp.m:
-            raise InvalidOptionsError(f"must have m = {grasp.m} entries (one per joint)", field="options.torque_limits")
+        if options.torque_limits is not None and len(options.torque_limits) != grasp.z:
+            what = "one per actuator" if grasp.couplings is not None else "one per joint"
+            raise InvalidOptionsError(f"must have {grasp.z} entries ({what})", field="options.torque_limits")
         h2 = analysis.bases["uncontrollable_internal"].shape[1]
         if options.uncontrollable_internal is not None and len(options.uncontrollable_internal) != h2:
             raise InvalidOptionsError(f"must have dim(Gamma_h2) = {h2} entries", field="options.uncontrollable_internal")
@@ -124,7 +128,7 @@ class ForceProblem:
         B = analysis.metric_bases["controllable_internal"]
         if not analysis.metric_is_identity:  # from the metric coordinates f' = R f back to f
             B = B / analysis.metric_sqrt[:, None]
-        J = grasp.J
+        J = grasp.J_act
         return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,
                    torque_offset=J.T @ fixed, torque_map=J.T @ B, unbalanced_wrench=unbalanced,
                    unbalanced_relative=relative, build_time=time.perf_counter() - start)
@@ -154,7 +158,8 @@ class BackendResult:
 class ForceSolution:
     """Verified result of :func:`optimize`.
 
-    f: (n,) contact forces on the object; tau: (m,) = J^T f; margins: (contacts,) friction margins [N];
+    f: (n,) contact forces on the object; tau: (z,) = J_S^T f (actuator forces; joint torques without couplings);
+    margins: (contacts,) friction margins [N];
     objective_value: ||tau||^2, ||f||^2 or the smallest margin, computed from the returned f.
     residuals: equilibrium ||W f + w||, worst friction violation, fh2 deviation (all in [N] or [N·m]).
     """

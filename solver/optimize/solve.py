@@ -114,7 +114,7 @@ def _accept(problem: ForceProblem, result: BackendResult) -> ForceSolution | Non
 
 
 def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:
-    tau = problem.analysis.grasp.J.T @ f  # the returned torques are J^T f by construction
+    tau = problem.analysis.grasp.J_act.T @ f  # actuator forces J_S^T f (= joint torques J^T f without couplings)
     passed, residuals, margins, components, message = verify(problem, f, tau)
     if not passed:
         return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals, margins=margins,

@@ -155,8 +155,8 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     formulation = formulation or choose_formulation(problem)
     analysis, options = problem.analysis, problem.options
     grasp = analysis.grasp
-    n, m = grasp.n, grasp.m
-    J = grasp.J
+    n, m = grasp.n, grasp.z
+    J = grasp.J_act  # actuator forces sigma = J_S^T f (joint torques without couplings)
     slices = grasp.contact_slices
     lifted = grasp.friction.lifted
     lifted_dim = sum(slices[i].friction.lifted_dim for i in lifted) if lifted else 0

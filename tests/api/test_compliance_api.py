@@ -43,7 +43,7 @@ def test_batch_carries_compliance(client):
 
 def test_raw_matrices_with_stiffness_name_joints_j0(client):
     analyzed = client.post("/v1/analyze", json=fig2_compliant()).json()
-    doc = {"matrices": analyzed["matrices"],
+    doc = {"matrices": {"W": analyzed["matrices"]["W"], "J": analyzed["matrices"]["J"]},
            "contacts": [{"model": c["model"], "mu": c["mu"], "stiffness": c["stiffness"]} for c in fig2_compliant()["contacts"]],
            "joint_stiffness": {"j0": 5.0, "j4": 2.0}, "wrench": fig2_compliant()["wrench"]}
     body = client.post("/v1/analyze", json=doc).json()

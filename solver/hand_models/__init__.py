@@ -1,0 +1,112 @@
+"""Hand models from model strings: URDF through Pinocchio, MJCF through MuJoCo's own compiler (extra: graspforce[models]).
+
+    model = load_hand_model("mjcf", xml)              # compiled once per content hash (bounded cache)
+    kin = model.kinematics(joint_positions, base_position, base_rotation, links, origin)
+    kin.twists (6, m), kin.moves (k, m), kin.joint_names, kin.prismatic, kin.couplings, kin.warnings
+
+m is the number of one-DOF joints (revolute, continuous, prismatic / MJCF hinge, slide), in the model file's order.
+Each backend (one file each: ``urdf``, ``mjcf``) evaluates its model at the configuration and returns the same
+:class:`Kinematics` record, from which the grasp is assembled exactly as for joint chains (J = (W^T T) ⊙ moves).
+Couplings come with the model: URDF ``<mimic>`` joints and MJCF equality constraints (joint, tendon, connect and
+weld, linearized at the configuration) give a synergy matrix S (solver.couplings).
+
+No file-system or network access from a model string: the XML is checked before a parser sees it (no DOCTYPE or
+entities, no includes); MJCF assets, geoms and everything that refers to them are dropped (kinematics need none).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..couplings import Couplings
+from ..errors import InvalidGraspError
+
+#: Parsed models kept in memory, by content hash.
+MODEL_CACHE_SIZE = 16
+#: A contact farther than this from the origin of its link's frame [m] gets a warning (a likely wrong link name).
+CONTACT_LINK_DISTANCE_WARNING = 0.25
+
+KINDS = ("urdf", "mjcf")
+_cache: OrderedDict[tuple[str, str], object] = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """A hand model evaluated at one configuration, in the world frame (base pose applied).
+
+    twists: (6, m) joint twists [v_o; omega] per unit joint rate, referred to the object origin; moves: (k, m) joint j
+    moves contact c's link; joint_names (m,) in file order; prismatic (m,) bool; couplings: the model's own S or None;
+    link_origins: (k, 3) [m] world position of each contact's link frame; warnings: dicts (code, message, ...).
+    """
+
+    twists: np.ndarray
+    moves: np.ndarray
+    joint_names: tuple[str, ...]
+    prismatic: np.ndarray
+    couplings: Couplings | None = None
+    link_origins: np.ndarray | None = None
+    warnings: tuple[dict, ...] = field(default=())
+
+
+def available(kind: str) -> bool:
+    try:
+        if kind == "urdf":
+            import pinocchio  # noqa: F401
+        else:
+            import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def load_hand_model(kind: str, text: str):
+    """Parse a URDF or MJCF string (cached by content hash); InvalidGraspError names ``hand.urdf``/``hand.mjcf``."""
+    if kind not in KINDS:
+        raise InvalidGraspError("model kind must be urdf or mjcf", field="hand")
+    key = (kind, hashlib.sha256(text.encode()).hexdigest())
+    with _cache_lock:
+        if key in _cache:
+            _cache.move_to_end(key)
+            return _cache[key]
+    if not available(kind):
+        library = "Pinocchio" if kind == "urdf" else "MuJoCo"
+        raise InvalidGraspError(f"hand models need the optional extra: pip install 'graspforce[models]' ({library})",
+                                field=f"hand.{kind}")
+    if kind == "urdf":
+        from .urdf import UrdfHand as Backend
+    else:
+        from .mjcf import MjcfHand as Backend
+    hand = Backend.from_string(text)
+    with _cache_lock:
+        _cache[key] = hand
+        while len(_cache) > MODEL_CACHE_SIZE:
+            _cache.popitem(last=False)
+    return hand
+
+
+def link_distance_warnings(positions: np.ndarray, link_origins: np.ndarray, links: list[str]) -> list[dict]:
+    """Warnings for contacts farther than CONTACT_LINK_DISTANCE_WARNING from their link's frame origin."""
+    distances = np.linalg.norm(positions - link_origins, axis=1)
+    far = np.flatnonzero(distances > CONTACT_LINK_DISTANCE_WARNING)
+    return [{"code": "contact_far_from_link", "contacts": [int(c)],
+             "message": f"contacts[{c}] is {distances[c]:.3g} m from the frame of its link {links[c]!r} (more than "
+                        f"{CONTACT_LINK_DISTANCE_WARNING} m): check the link name and the base pose"} for c in far]
+
+
+def joint_limit_warnings(names, values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[dict]:
+    """Warnings for joint positions outside the model's limits (NaN bounds: no limit)."""
+    out = []
+    for name, q, lo, hi in zip(names, values, lower, upper):
+        if (np.isfinite(lo) and q < lo - 1e-12) or (np.isfinite(hi) and q > hi + 1e-12):
+            out.append({"code": "joint_outside_limits", "joint": name,
+                        "message": f"joint {name!r} is at {q:.6g}, outside the model's range [{lo:.6g}, {hi:.6g}]"})
+    return out
+
+
+__all__ = ["CONTACT_LINK_DISTANCE_WARNING", "Kinematics", "available", "load_hand_model"]

@@ -1,0 +1,185 @@
+"""MJCF hands through MuJoCo's own compiler, one backend of solver.hand_models.
+
+The model means what MuJoCo makes of it: ``<default>`` classes and ``childclass``, several top-level bodies, joint
+``pos``/``axis`` from defaults, every orientation form (quat, euler with the compiler's angle and eulerseq,
+axisangle, xyaxes, zaxis), ``<frame>`` and ``<replicate>``. Before compiling, what kinematics do not need and what
+could refer to files is dropped: assets, every geom (so no mesh is ever loaded), contact pairs, sensors, actuators,
+keyframes, plugins, flexes and skins; bodies left massless compile with tiny bound masses.
+
+Joints: hinge (revolute) and slide (prismatic) give one column each, in the model's order (the file's tree order);
+free and ball joints are rejected. Joint axes and anchors come from ``mj_kinematics``. Equality constraints (joint,
+tendon, connect, weld) become couplings: their constraint Jacobian from ``mj_forward``, linearized at the
+configuration, defines S = N(J_eq) written in independent joints (the followers of joint equalities are dependent).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from ..contacts import cross3
+from ..couplings import from_constraints
+from ..errors import InvalidGraspError
+from . import Kinematics, joint_limit_warnings
+from .xml import parse_checked
+
+#: Top-level sections and elements dropped before compiling (none of them changes the kinematic tree).
+DROPPED_ELEMENTS = {"asset", "contact", "sensor", "actuator", "keyframe", "deformable", "extension", "custom",
+                    "visual", "geom", "flexcomp", "composite", "skin", "plugin", "instance"}
+#: Attributes that name assets or files.
+DROPPED_ATTRIBUTES = ("file", "meshdir", "texturedir", "assetdir", "material", "mesh", "hfield", "texture",
+                      "content_type", "plugin")
+#: Bodies without geoms have no mass; kinematics do not care, the compiler does.
+BOUND_MASS, BOUND_INERTIA = "1e-6", "1e-12"
+#: An equality constraint violated by more than this [m or rad] at the given configuration gets a warning.
+EQUALITY_RESIDUAL_WARNING = 1e-6
+
+
+def kinematic_xml(root: ET.Element) -> str:
+    """The MJCF reduced to its kinematic tree (see the module docstring)."""
+    for element in root.iter():
+        if element.tag in ("attach", "model"):
+            raise InvalidGraspError(f"<{element.tag}> refers to another model file; send one self-contained model",
+                                    field="hand.mjcf")
+    for parent in list(root.iter()):
+        for child in list(parent):
+            if child.tag in DROPPED_ELEMENTS:
+                parent.remove(child)
+            elif parent.tag == "equality" and child.tag == "flex":
+                parent.remove(child)
+        for attribute in DROPPED_ATTRIBUTES:
+            parent.attrib.pop(attribute, None)
+    compiler = root.find("compiler")
+    if compiler is None:
+        compiler = ET.Element("compiler")
+        root.insert(0, compiler)
+    compiler.set("boundmass", BOUND_MASS)
+    compiler.set("boundinertia", BOUND_INERTIA)
+    return ET.tostring(root, encoding="unicode")
+
+
+class MjcfHand:
+    """A compiled MjModel and its joint and body tables. Thread-safe: MjData is created per call."""
+
+    kind = "mjcf"
+
+    def __init__(self, model) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.model = model
+        hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+        names = []
+        for j in range(model.njnt):
+            name = model.joint(j).name or f"joint{j}"
+            if int(model.jnt_type[j]) not in (hinge, slide):
+                kind = "free" if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
+                raise InvalidGraspError(f"joint {name!r} is a {kind} joint; only one-DOF joints (hinge, slide) are "
+                                        "supported (send the hand without a floating base or free object)", field="hand.mjcf")
+            names.append(name)
+        self.joint_names = tuple(names)
+        self.prismatic = np.array([int(model.jnt_type[j]) == slide for j in range(model.njnt)], dtype=bool)
+        self.joint_index = {name: j for j, name in enumerate(names)}
+        self.links = {model.body(b).name: b for b in range(model.nbody) if model.body(b).name}
+        self.links.setdefault("world", 0)
+        # ancestors[b]: the bodies on the path from b to the world, b included
+        parents = np.asarray(model.body_parentid)
+        self.joint_body = np.asarray(model.jnt_bodyid)
+        self.ancestors = []
+        for b in range(model.nbody):
+            chain, node = set(), b
+            while node != 0:
+                chain.add(node)
+                node = int(parents[node])
+            self.ancestors.append(chain)
+        limited = np.asarray(model.jnt_limited, dtype=bool)
+        ranges = np.asarray(model.jnt_range, dtype=float).reshape(-1, 2)
+        self.lower = np.where(limited, ranges[:, 0], math.nan)
+        self.upper = np.where(limited, ranges[:, 1], math.nan)
+        eq_joint = mujoco.mjtEq.mjEQ_JOINT
+        self.followers = tuple(self.joint_names[int(model.eq_obj1id[e])] for e in range(model.neq)
+                               if int(model.eq_type[e]) == int(eq_joint))
+        self.equality_names = tuple(model.equality(e).name or f"equality {e}" for e in range(model.neq))
+
+    @classmethod
+    def from_string(cls, text: str) -> "MjcfHand":
+        import mujoco
+
+        xml = kinematic_xml(parse_checked("mjcf", text))
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+        except ValueError as exc:
+            raise InvalidGraspError(f"the model could not be compiled: {str(exc).strip()[:300]}", field="hand.mjcf") from exc
+        return cls(model)
+
+    def data(self, joint_positions: dict[str, float]):
+        """MjData at the configuration: qpos0 (the model's reference) with the named joints set [rad or m]."""
+        mujoco = self._mujoco
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.model.qpos0
+        adr = self.model.jnt_qposadr
+        for name, value in joint_positions.items():
+            j = self.joint_index.get(name)
+            if j is None:
+                raise InvalidGraspError(f"the model has no movable joint {name!r} (joints: {', '.join(self.joint_names[:12])}"
+                                        f"{', ...' if len(self.joint_names) > 12 else ''})", field=f"joint_positions.{name}")
+            data.qpos[adr[j]] = value
+        return data
+
+    def kinematics(self, joint_positions: dict[str, float], base_position: np.ndarray, base_rotation: np.ndarray,
+                   links: list[str], origin: np.ndarray) -> Kinematics:
+        mujoco, model = self._mujoco, self.model
+        data = self.data(joint_positions)
+        mujoco.mj_kinematics(model, data)
+        m = model.njnt
+        axes = np.asarray(data.xaxis, dtype=float).reshape(m, 3) @ base_rotation.T
+        anchors = np.asarray(data.xanchor, dtype=float).reshape(m, 3) @ base_rotation.T + base_position
+        twists = np.zeros((6, m))
+        revolute = ~self.prismatic
+        twists[:3, revolute] = cross3(axes[revolute], origin - anchors[revolute]).T
+        twists[3:, revolute] = axes[revolute].T
+        twists[:3, self.prismatic] = axes[self.prismatic].T
+        moves = np.zeros((len(links), m), dtype=bool)
+        link_origins = np.zeros((len(links), 3))
+        for c, link in enumerate(links):
+            body = self.links.get(link)
+            if body is None:
+                known = sorted(self.links)
+                raise InvalidGraspError(f"the model has no body {link!r} (bodies: {', '.join(known[:12])}"
+                                        f"{', ...' if len(known) > 12 else ''})", field=f"contacts[{c}].link")
+            chain = self.ancestors[body]
+            moves[c] = [int(b) in chain for b in self.joint_body]
+            link_origins[c] = base_rotation @ data.xpos[body] + base_position
+        values = np.array([data.qpos[model.jnt_qposadr[j]] for j in range(m)], dtype=float)
+        warnings = joint_limit_warnings(self.joint_names, values, self.lower, self.upper)
+        couplings, residual_warnings = self._couplings(data)
+        return Kinematics(twists=twists, moves=moves, joint_names=self.joint_names, prismatic=self.prismatic,
+                          couplings=couplings, link_origins=link_origins, warnings=tuple(warnings + residual_warnings))
+
+    def _couplings(self, data):
+        """S from the equality constraints' Jacobian at the configuration (None without equalities)."""
+        mujoco, model = self._mujoco, self.model
+        if model.neq == 0:
+            return None, []
+        model.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+        mujoco.mj_forward(model, data)
+        nefc, nv = int(data.nefc), model.nv
+        if nefc == 0:
+            return None, []
+        J = np.asarray(data.efc_J[:nefc * nv], dtype=float).reshape(nefc, nv)
+        rows = np.flatnonzero(np.asarray(data.efc_type[:nefc]) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+        if rows.size == 0:
+            return None, []
+        dof_of_joint = np.asarray(model.jnt_dofadr)
+        J_eq = J[rows][:, dof_of_joint]
+        warnings = []
+        residual = np.abs(np.asarray(data.efc_pos[:nefc])[rows])
+        ids = np.asarray(data.efc_id[:nefc])[rows]
+        for e in sorted(set(int(i) for i in ids[residual > EQUALITY_RESIDUAL_WARNING])):
+            worst = float(residual[ids == e].max())
+            warnings.append({"code": "equality_violated", "message": f"the configuration violates the model's "
+                             f"{self.equality_names[e]!r} constraint by {worst:.3g} (m or rad); its coupling is "
+                             "linearized there"})
+        return from_constraints(J_eq, list(self.joint_names), self.followers), warnings
