@@ -13,19 +13,26 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install serve test fuzz bench bench-analysis bench-optimize bench-http bench-models load-test container-check clean
+.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models load-test container-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
+# What serving needs (the runtime and the hand-model extra); the test tools come on top for `make test`.
+$(VENV)/.installed-serve: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[models]'
+	touch $@
+
+$(VENV)/.installed: pyproject.toml $(VENV)/.installed-serve
 	$(BIN)/python -m pip install --quiet -e '.[dev,models]'
 	touch $@
 
 install: $(VENV)/.installed
 
-serve: install
+install-serve: $(VENV)/.installed-serve
+
+serve: install-serve
 	$(BIN)/uvicorn app.main:app --host $(HOST) --port $(PORT) --workers $(WORKERS) --no-access-log
 
 # pytest's exit code 5 (no tests collected) is a failure too.

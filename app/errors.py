@@ -42,18 +42,60 @@ def json_path(loc: tuple[Any, ...] | list[Any]) -> str:
     return path or "$"
 
 
-def problem(status: int, detail: str, *, instance: str | None = None, errors: list[dict] | None = None) -> dict:
+def problem(status: int, detail: str, *, instance: str | None = None, errors: list[dict] | None = None,
+            field: str = "$") -> dict:
+    """A problem document; every one carries an ``errors`` list (one entry naming ``field`` when none is given)."""
+    if errors is None:
+        errors = [{"field": field, "message": detail, "type": PROBLEM_TYPES.get(status, "error").rsplit(":", 1)[-1]}]
     return {"type": PROBLEM_TYPES.get(status, "about:blank"), "title": TITLES.get(status, "Error"), "status": status,
             "detail": detail, "instance": instance, "errors": errors}
 
 
+#: Parts of pydantic's error locations that name a union branch or a validator, not a field of the request.
+_TYPE_TAGS = {"int", "str", "float", "bool", "list", "dict", "none"}
+#: pydantic's message prefixes for errors raised inside validators.
+_MESSAGE_PREFIXES = ("Value error, ", "Assertion failed, ")
+#: Union fields whose branch errors read better as one message.
+_UNION_MESSAGES = {
+    "link": "must be a link number k >= 1 (joint chains: the link after the finger's joint k) or the name of a link "
+            "(model hands)",
+}
+
+
+def _is_field(part: object) -> bool:
+    return isinstance(part, int) or not ("[" in part or "-" in part or part in _TYPE_TAGS)
+
+
+def _message(e: dict) -> str:
+    text = str(e.get("msg", "invalid"))
+    for prefix in _MESSAGE_PREFIXES:
+        if text.startswith(prefix):
+            text = text[len(prefix):]
+    return text
+
+
 def validation_errors(exc_errors: list[dict], prefix: tuple = ()) -> list[dict]:
-    out = []
+    """pydantic errors as {field, message, type} in the request's terms: exact JSON paths, no type tags, one entry
+    per field (the branches of a union merged)."""
+    out: list[dict] = []
+    seen: dict[str, dict] = {}
     for e in exc_errors:
-        loc = tuple(prefix) + tuple(e.get("loc", ()))
-        # pydantic puts the union/model name in the location of some errors: drop the non-field parts
-        loc = tuple(p for p in loc if not (isinstance(p, str) and ("[" in p or p.startswith("function-"))))
-        out.append({"field": json_path(loc), "message": str(e.get("msg", "invalid")), "type": str(e.get("type", "value_error"))})
+        raw = tuple(prefix) + tuple(e.get("loc", ()))
+        loc = tuple(p for p in raw if _is_field(p))
+        field = json_path(loc)
+        branch = len(loc) < len(raw)  # an error of one branch of a union (or a tagged validator)
+        message = _message(e)
+        kind = str(e.get("type", "value_error"))
+        if branch and loc and isinstance(loc[-1], str) and loc[-1] in _UNION_MESSAGES:
+            message, kind = _UNION_MESSAGES[loc[-1]], "invalid_value"
+        if field in seen:
+            entry = seen[field]
+            if branch and message not in entry["message"]:
+                entry["message"] += f"; or {message}"
+            continue
+        entry = {"field": field, "message": message, "type": kind}
+        seen[field] = entry
+        out.append(entry)
     return out
 
 
@@ -70,9 +112,13 @@ def grasp_error_problem(exc: GraspError, instance: str | None, prefix: str = "")
     field = exc.field or "$"
     if prefix:
         field = f"{prefix}.{field}" if field != "$" else prefix
-    kind = "solver_not_found" if isinstance(exc, SolverNotFoundError) else type(exc).__name__
+    kind = "solver_not_found" if isinstance(exc, SolverNotFoundError) else ERROR_KINDS.get(type(exc).__name__, "invalid")
     return 422, problem(422, f"{field}: {exc.message}", instance=instance,
                         errors=[{"field": field, "message": exc.message, "type": kind}])
+
+
+#: Error types of domain errors, in the request's terms.
+ERROR_KINDS = {"InvalidGraspError": "invalid_grasp", "InvalidOptionsError": "invalid_option"}
 
 
 class MissingBody(Exception):
@@ -113,7 +159,12 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> ProblemResponse:
-        return ProblemResponse(problem(exc.status_code, str(exc.detail), instance=request.url.path),
+        detail = str(exc.detail)
+        if exc.status_code == 404:
+            detail = f"no resource {request.method} {request.url.path}; the endpoints are listed at /docs"
+        elif exc.status_code == 405:
+            detail = f"{request.method} is not allowed on {request.url.path}; see /docs"
+        return ProblemResponse(problem(exc.status_code, detail, instance=request.url.path),
                                status_code=exc.status_code, headers=getattr(exc, "headers", None))
 
     @app.exception_handler(RecursionError)

@@ -6,6 +6,7 @@ import numpy as np
 
 from solver.contacts import ContactModel, validate_parameters
 from solver.errors import InvalidGraspError
+from solver.checks import analysis_warnings, solution_warnings
 from solver.compliance import ComplianceSolution, solve_compliance
 from solver.grasp import Grasp
 from solver.couplings import Couplings
@@ -50,6 +51,11 @@ def _grasp_from_chains(request: GraspRequest, names: list[str]) -> Grasp:
         field = "joint_positions" if request.joint_positions is not None else "base_pose"
         raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) only", field=field)
     fingers = request.hand.fingers
+    for fi, finger in enumerate(fingers):
+        for ji, joint in enumerate(finger.joints):
+            if joint.type == "revolute" and joint.point is None:
+                raise InvalidGraspError("is required for a revolute joint (a point on its axis) [m]",
+                                        field=f"hand.fingers[{fi}].joints[{ji}].point")
     finger_index = {f.name: i for i, f in enumerate(fingers)}
     finger_sizes = [len(f.joints) for f in fingers]
     joints = [j for f in fingers for j in f.joints]
@@ -78,7 +84,15 @@ def _grasp_from_chains(request: GraspRequest, names: list[str]) -> Grasp:
             raise InvalidGraspError("a palm contact (no finger) has no link", field=f"{field}.link")
         contact_finger.append(finger)
         contact_link.append(link)
-    return Grasp.from_arrays(
+    palm = [i for i, c in enumerate(request.contacts) if c.finger is None]
+    warnings = []
+    if fingers and palm:
+        listed = ", ".join(f"contacts[{i}]" for i in palm[:8])
+        warnings.append({"code": "palm_contact", "contacts": palm,
+                         "message": f"{listed} name{'s' if len(palm) == 1 else ''} no finger: "
+                                    f"{'it is a palm contact' if len(palm) == 1 else 'they are palm contacts'} "
+                                    "(no joint moves it); give 'finger' (and 'link') if a finger touches there"})
+    grasp = Grasp.from_arrays(
         origin=np.asarray(request.object.origin, dtype=float), names=names, models=models, positions=positions,
         normals=normals, directions=directions, has_direction=has_direction, parameters=parameters,
         contact_finger=contact_finger, contact_link=contact_link,
@@ -87,6 +101,7 @@ def _grasp_from_chains(request: GraspRequest, names: list[str]) -> Grasp:
                               dtype=float).reshape(-1, 3),
         prismatic=np.array([j.type == "prismatic" for j in joints], dtype=bool),
         joint_names=[j.name for j in joints], finger_sizes=finger_sizes)
+    return grasp.with_warnings(warnings)
 
 
 def _contact_geometry(request: GraspRequest):
@@ -248,6 +263,7 @@ def to_options(request: GraspRequest, time_limit: float):
     return OptimizeOptions(
         objective=Objective(o.objective), friction_cone=FrictionCone(o.friction_cone), pyramid_edges=o.pyramid_edges,
         min_normal_force=o.min_normal_force, max_normal_force=o.max_normal_force,
+        min_friction_margin=o.min_friction_margin,
         torque_limits=None if o.torque_limits is None else tuple(o.torque_limits),
         uncontrollable_internal=None if o.uncontrollable_internal is None else tuple(o.uncontrollable_internal),
         solver=o.solver, time_limit=time_limit)
@@ -283,9 +299,9 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
         "joint_names": list(grasp.joint_names),
         "actuator_names": list(grasp.actuator_names),
         "couplings": None if grasp.couplings is None else grasp.couplings.source,
-        "warnings": list(grasp.warnings),
-        "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size}
-                           for s in grasp.contact_slices],
+        "warnings": list(grasp.warnings) + analysis_warnings(analysis, grasp.origin),
+        "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size,
+                            "frame": _frame(grasp, i)} for i, s in enumerate(grasp.contact_slices)],
         "components": None if components is None else components_document(components),
         "metric": analysis.metric.kind,
         "compliance": compliance_document(compliance),
@@ -308,9 +324,8 @@ def solution_document(analysis, solution, *, include_bases: bool, compliance=Non
         "objective": solution.problem.options.objective.value,
         "objective_value": solution.objective_value,
         "contact_forces": solution.f if optimal else None,
-        "contacts": [{"name": s.name, "model": s.model.value, "force": solution.f[s.start:s.stop],
-                      "friction_margin": float(solution.margins[i])}
-                     for i, s in enumerate(grasp.contact_slices)] if optimal else None,
+        "contacts": [_contact_force(grasp, i, solution.f, float(solution.margins[i]))
+                     for i in range(len(grasp.contact_slices))] if optimal else None,
         "joint_torques": grasp.J.T @ solution.f if optimal else None,
         "actuator_forces": solution.tau if optimal else None,
         "solver": {"name": info.name, "iterations": info.iterations, "solve_time_ms": info.solve_time * 1e3,
@@ -319,5 +334,28 @@ def solution_document(analysis, solution, *, include_bases: bool, compliance=Non
         "residuals": solution.residuals or None,
         "unbalanced_wrench": solution.problem.unbalanced_wrench if solution.status.value == "unbalanceable" else None,
         "message": solution.message,
+        "blocking": list(solution.blocking),
     })
+    doc["warnings"] = doc["warnings"] + solution_warnings(solution)
+    return doc
+
+
+def _frame(grasp: Grasp, index: int) -> dict | None:
+    """The contact frame {n, t1, t2} (world, unit) of a geometric contact; None for raw matrices."""
+    if not grasp.contacts:
+        return None
+    c = grasp.contacts[index]
+    return {"n": c.normal, "t1": c.t1, "t2": c.t2}
+
+
+def _contact_force(grasp: Grasp, index: int, f: np.ndarray, margin: float) -> dict:
+    """One contact's force in its frame, and (geometric contacts) the same force and moment in the world frame."""
+    s = grasp.contact_slices[index]
+    doc = {"name": s.name, "model": s.model.value, "force": f[s.start:s.stop], "friction_margin": margin,
+           "frame": _frame(grasp, index), "force_world": None, "moment_world": None}
+    if grasp.contacts:
+        forces, moments = grasp.contacts[index].component_axes()
+        k = forces.shape[0]
+        doc["force_world"] = forces.T @ f[s.start:s.start + k]
+        doc["moment_world"] = moments.T @ f[s.start + k:s.stop] if moments.size else np.zeros(3)
     return doc

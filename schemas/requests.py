@@ -28,15 +28,10 @@ class JointSpec(StrictModel):
     name: Name
     type: Literal["revolute", "prismatic"] = Field(description="One-DOF joint kind.")
     axis: Vector3 = Field(description="Joint axis (world frame, any non-zero length).")
-    point: Vector3 | None = Field(default=None, description="A point [m] on a revolute joint's axis.")
+    point: Vector3 | None = Field(default=None, description="A point [m] on a revolute joint's axis (required for "
+                                                              "revolute joints).")
 
     _axis_nonzero = field_validator("axis")(_nonzero)
-
-    @model_validator(mode="after")
-    def _revolute_has_point(self) -> "JointSpec":
-        if self.type == "revolute" and self.point is None:
-            raise ValueError("a revolute joint needs 'point' (a point on its axis)")
-        return self
 
 
 class FingerSpec(StrictModel):
@@ -114,20 +109,11 @@ class ContactSpec(StrictModel):
                                   "soft_finger 4, line 5, plane 6). Give it on every contact or on none: with it the "
                                   "complements use the compliance metric C = K^-1 and the answer carries `compliance`.")
     finger: Name | None = Field(default=None, description="Finger name; absent or null = the palm.")
-    link: Annotated[int, Field(ge=1, le=MAX_JOINTS_PER_FINGER)] | Name | None = Field(
+    link: Annotated[int, Field(ge=1)] | Name | None = Field(
         default=None, description="Joint chains: link k, moved by the finger's joints 1..k (default the distal link). "
                                   "Model hands (urdf/mjcf): the name of the touching link.")
 
     _normal_nonzero = field_validator("normal", "direction")(_nonzero)
-
-    @model_validator(mode="after")
-    def _parameters(self) -> "ContactSpec":
-        need = {"point_friction": ["mu"], "soft_finger": ["mu", "torsion"], "line": ["mu", "length"],
-                "plane": ["mu", "half_extents"], "point_frictionless": []}[self.model]
-        missing = [name for name in need if getattr(self, name) is None]
-        if missing:
-            raise ValueError(f"a {self.model} contact needs {', '.join(missing)}")
-        return self
 
 
 class MatricesSpec(StrictModel):
@@ -156,6 +142,9 @@ class Options(StrictModel):
     pyramid_edges: Annotated[int, Field(ge=3, le=64)] = 8
     min_normal_force: NonNegativeFloat = Field(default=0.0, description="[N]")
     max_normal_force: PositiveFloat | None = Field(default=None, description="[N]")
+    min_friction_margin: NonNegativeFloat = Field(
+        default=0.0, description="[N] every contact keeps at least this friction margin (distance of its force from "
+                                 "the friction set's boundary), whatever the objective; infeasible when impossible")
     torque_limits: list[PositiveFloat] | None = Field(default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
                                                       description="|tau_j| bounds, one per joint [N·m] or [N].")
     uncontrollable_internal: list[FiniteFloat] | None = Field(

@@ -48,11 +48,18 @@ class Matrices(_Out):
                                         "in actuator_names order); null when every joint is driven on its own")
 
 
+class Frame(_Out):
+    n: list[float] = Field(description="unit normal, into the object (world frame)")
+    t1: list[float] = Field(description="unit tangent t1: `direction` projected on the tangent plane, or the default")
+    t2: list[float] = Field(description="unit tangent t2 = n x t1")
+
+
 class ContactSliceOut(_Out):
     name: str
     model: str
-    start: int
-    size: int
+    start: int = Field(description="index of the contact's first component in f")
+    size: int = Field(description="number of components (normal first, in the contact frame)")
+    frame: Frame | None = Field(description="the contact frame the components are expressed in; null for raw matrices")
 
 
 class ComponentsOut(_Out):
@@ -117,6 +124,19 @@ class ContactForceOut(_Out):
     model: str
     force: list[float] = Field(description="the contact's components, normal first, in its contact frame [N, N·m]")
     friction_margin: float = Field(description="distance from the friction set's boundary [N]")
+    frame: Frame | None = Field(description="the contact frame of `force`; null for raw matrices")
+    force_world: list[float] | None = Field(description="the contact force on the object in the world frame [N]")
+    moment_world: list[float] | None = Field(description="the contact moment on the object about the contact point, "
+                                             "world frame [N·m] (zero for point contacts)")
+
+
+class BlockingOut(_Out):
+    constraint: Literal["friction", "min_normal_force", "max_normal_force", "torque_limits"]
+    field: str = Field(description="the request field to change: contacts[i] or options.<bound>")
+    contact: str | None = Field(default=None, description="the contact concerned")
+    joint: str | None = Field(default=None, description="the actuator (joint) concerned")
+    violation: float = Field(description="how far the constraint must give way, in `unit`")
+    unit: Literal["N", "N·m"] = Field(description="N for forces and prismatic joints, N·m for revolute joints")
 
 
 class SolverOut(_Out):
@@ -142,6 +162,8 @@ class OptimizeResponse(AnalyzeResponse):
     residuals: dict[str, float] | None = Field(description="relative residuals of the verification")
     unbalanced_wrench: list[float] | None = Field(description="part of the wrench outside R(W) (unbalanceable)")
     message: str
+    blocking: list[BlockingOut] = Field(description="infeasible answers: the constraints that make the problem "
+                                        "infeasible (the least total relaxation that restores feasibility)")
 
 
 class FieldError(_Out):

@@ -61,6 +61,7 @@ class Grasp:
     contacts: tuple[Contact, ...] = ()
     couplings: Couplings | None = None
     warnings: tuple[dict, ...] = ()
+    origin: np.ndarray | None = None  # the object origin [m] of a geometric grasp (None for raw matrices)
 
     @property
     def n(self) -> int:
@@ -216,7 +217,8 @@ class Grasp:
         fallback = rms_distance if rms_distance > 0.0 else 1.0
         force_cols = ~_moment_mask(slices, W.shape[1])
         return cls(W=W, J=J, contact_slices=slices, joint_names=joint_names, prismatic=np.asarray(prismatic, dtype=bool),
-                   length_scale=characteristic_length(W, force_cols, fallback), contacts=contacts)
+                   length_scale=characteristic_length(W, force_cols, fallback), contacts=contacts,
+                   origin=np.asarray(origin, dtype=float))
 
     @classmethod
     def from_matrices(cls, W: np.ndarray, J: np.ndarray, models: Sequence[tuple[str, ContactModel, float, float, float, tuple[float, float]]],

@@ -24,7 +24,8 @@ def _cone(F, normal, mu):
 
 
 def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
-                    fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True):
+                    fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
+                    min_margin=0.0):
     """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
     diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force)."""
     n, m = grasp.n, grasp.m
@@ -81,8 +82,10 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     elif objective == "min_force":
         goal = cp.Minimize(cp.sum_squares(f))
     else:
-        cons += [mg >= t for mg in margins] + [t >= 0]
+        cons += [mg >= t for mg in margins] + [t >= min_margin]
         goal = cp.Maximize(t)
+    if min_margin > 0 and objective != "max_margin":
+        cons += [mg >= min_margin for mg in margins]
     problem = cp.Problem(goal, cons)
     kwargs = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10} if solver == "CLARABEL" else {}
     problem.solve(solver=solver, **kwargs)

@@ -1,4 +1,5 @@
 from fastapi import APIRouter
+from fastapi.responses import RedirectResponse
 
 from app import __version__
 from app.encoding import ORJSONResponse
@@ -11,3 +12,9 @@ router = APIRouter(tags=["health"])
 async def healthz() -> ORJSONResponse:
     """Liveness: the process answers (async: no CPU work, no thread-pool hop)."""
     return ORJSONResponse({"status": "ok", "version": __version__})
+
+
+@router.get("/", include_in_schema=False)
+async def root() -> RedirectResponse:
+    """The service's front page is its interactive documentation."""
+    return RedirectResponse("/docs", status_code=307)

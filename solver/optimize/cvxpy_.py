@@ -46,7 +46,7 @@ def build_cvxpy_problem(problem: ForceProblem):
         constraints.append(M @ f == M @ problem.fh2_nominal)
     t = cp.Variable() if options.objective is Objective.MAX_MARGIN else None
     if t is not None:
-        constraints.append(t >= 0)  # a negative best margin means infeasible cones
+        constraints.append(t >= options.min_friction_margin)  # a best margin below it means infeasible cones
     for s in grasp.contact_slices:
         fs = s.friction
         f_i = f[s.start:s.stop]
@@ -59,7 +59,7 @@ def build_cvxpy_problem(problem: ForceProblem):
         for cone in fs.cones:
             gi = g[offset:offset + cone.dim]
             offset += cone.dim
-            slack = 0 if t is None else cone.margin_scale() * t
+            slack = cone.margin_scale() * (options.min_friction_margin if t is None else t)
             if cone.kind is ConeKind.NONNEGATIVE:
                 constraints.append(gi[0] >= slack)
             else:

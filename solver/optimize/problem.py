@@ -57,6 +57,7 @@ class OptimizeOptions:
     pyramid_edges: int = 8
     min_normal_force: float = 0.0
     max_normal_force: float | None = None
+    min_friction_margin: float = 0.0  # [N]: every contact keeps at least this friction margin
     torque_limits: tuple[float, ...] | None = None
     uncontrollable_internal: tuple[float, ...] | None = None
     solver: str = "auto"
@@ -174,3 +175,4 @@ class ForceSolution:
     objective_value: float | None = None
     residuals: dict[str, float] = field(default_factory=dict)
     message: str = ""
+    blocking: list[dict] = field(default_factory=list)  # infeasible: the constraints that must give way (diagnose)

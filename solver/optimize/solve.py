@@ -19,6 +19,7 @@ from ..errors import InvalidOptionsError, SolverNotFoundError
 from ..subspaces import Analysis
 from . import cvxpy_, qpsolvers_
 from .clarabel_ import ClarabelBackend
+from .diagnose import blocking_constraints, describe_blocking
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
 from .standard_form import choose_formulation
 from .verify import verify
@@ -82,7 +83,7 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
                                      f"moment {np.round(u[3:], 9).tolist()} N·m")
     backend = resolve_backend(options.solver, options.friction_cone)
     if problem.h1 == 0 and not analysis.grasp.friction.lifted:
-        return _fixed_force(problem)
+        return _explained(_fixed_force(problem))
     start = time.perf_counter()
     result = backend.solve(problem, None)
     attempts = [f"{result.info.name}/{result.info.formulation}: {result.status.value}"]
@@ -100,6 +101,14 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
                                      message=f"no backend produced a verified answer ({'; '.join(attempts)}) {reason}".strip())
     solution.info.attempts = attempts
     solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
+    return _explained(solution)
+
+
+def _explained(solution: ForceSolution) -> ForceSolution:
+    """An infeasible answer names the constraints that make it so (one elastic solve, see diagnose.py)."""
+    if solution.status is Status.INFEASIBLE:
+        solution.blocking = blocking_constraints(solution.problem)
+        solution.message += describe_blocking(solution.blocking)
     return solution
 
 

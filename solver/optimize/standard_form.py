@@ -53,6 +53,8 @@ class ConicForm:
     formulation: str
     build_time: float
     well_scaled: bool = False  # every entry of order one by construction: the solver may skip equilibration
+    row_labels: list | None = None  # (kind, index) or None per row, when built ``labelled``
+    relax_coef: np.ndarray | None = None  # slack added per unit relaxation of the row's constraint
 
     @property
     def structure_key(self) -> tuple | None:
@@ -102,41 +104,63 @@ def choose_formulation(problem: ForceProblem) -> str:
 
 
 class _Rows:
-    """Accumulates rows of A and b grouped by cone kind."""
+    """Accumulates rows of A and b grouped by cone kind.
 
-    def __init__(self, nx: int) -> None:
+    With ``labelled``, every row may carry a label (kind, index) naming the constraint it belongs to (friction of
+    contact i, a normal-force bound of contact i, the torque limit of input j) and a coefficient c: relaxing the
+    constraint by v >= 0 [N, or N·m for torques] adds c v to the row's slack. Diagnosis uses these (diagnose.py).
+    """
+
+    def __init__(self, nx: int, labelled: bool = False) -> None:
         self.nx = nx
-        self.blocks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"zero": [], "nonneg": []}
-        self.socs: list[tuple[np.ndarray, np.ndarray, tuple[int, ...]]] = []
+        self.labelled = labelled
+        self.blocks: dict[str, list[tuple]] = {"zero": [], "nonneg": []}
+        self.socs: list[tuple] = []
 
-    def add(self, kind: str, A: np.ndarray, b: np.ndarray) -> None:
-        """Rows A (k, nx) with right-hand side b (k,) of one cone kind."""
+    def add(self, kind: str, A: np.ndarray, b: np.ndarray, labels=None, coefs=None) -> None:
+        """Rows A (k, nx) with right-hand side b (k,) of one cone kind; labels (k,) and coefs (k,) optional."""
+        if not self.labelled:
+            labels = coefs = None
         if kind == "soc":
-            self.socs.append((A, b, (A.shape[0],)))
+            self.socs.append((A, b, (A.shape[0],), labels, coefs))
         else:
-            self.blocks[kind].append((A, b))
+            self.blocks[kind].append((A, b, labels, coefs))
 
-    def add_socs(self, A: np.ndarray, b: np.ndarray, dims: tuple[int, ...]) -> None:
+    def add_socs(self, A: np.ndarray, b: np.ndarray, dims: tuple[int, ...], labels=None, coefs=None) -> None:
         """Consecutive second-order cones of the given dims stacked in one block of rows."""
-        self.socs.append((A, b, dims))
+        if not self.labelled:
+            labels = coefs = None
+        self.socs.append((A, b, dims, labels, coefs))
 
-    def assemble(self) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]]]:
-        As, bs, cones = [], [], []
+    def assemble(self):
+        """(A, b, cones, labels, coefs); labels and coefs are None unless ``labelled``."""
+        As, bs, cones, labels, coefs = [], [], [], [], []
+
+        def keep(k, block_labels, block_coefs):
+            if self.labelled:
+                labels.extend(block_labels if block_labels is not None else [None] * k)
+                coefs.append(block_coefs if block_coefs is not None else np.zeros(k))
+
         for kind in ("zero", "nonneg"):
             if self.blocks[kind]:
-                A = np.vstack([a for a, _ in self.blocks[kind]])
+                A = np.vstack([blk[0] for blk in self.blocks[kind]])
                 As.append(A)
-                bs.append(np.concatenate([b for _, b in self.blocks[kind]]))
+                bs.append(np.concatenate([blk[1] for blk in self.blocks[kind]]))
                 cones.append((kind, A.shape[0]))
-        for A, b, dims in self.socs:
+                for blk in self.blocks[kind]:
+                    keep(blk[0].shape[0], blk[2], blk[3])
+        for A, b, dims, block_labels, block_coefs in self.socs:
             As.append(A)
             bs.append(b)
             cones.extend(("soc", d) for d in dims)
+            keep(A.shape[0], block_labels, block_coefs)
+        row_labels = labels if self.labelled else None
+        row_coefs = (np.concatenate(coefs) if coefs else np.zeros(0)) if self.labelled else None
         if not As:
-            return np.zeros((0, self.nx)), np.zeros(0), []
+            return np.zeros((0, self.nx)), np.zeros(0), [], row_labels, row_coefs
         if len(As) == 1:
-            return As[0], bs[0], cones
-        return np.vstack(As), np.concatenate(bs), cones
+            return As[0], bs[0], cones, row_labels, row_coefs
+        return np.vstack(As), np.concatenate(bs), cones, row_labels, row_coefs
 
 
 def pyramid_facets(cone, edges: int) -> np.ndarray:
@@ -149,8 +173,10 @@ def pyramid_facets(cone, edges: int) -> np.ndarray:
     return np.vstack((np.column_stack((ring, np.full(edges, c))), np.column_stack((ring, np.full(edges, -c)))))
 
 
-def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None) -> ConicForm:
-    """Build the standard form (see the module docstring); ``pyramid_edges`` selects inscribed pyramids."""
+def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
+                     labelled: bool = False) -> ConicForm:
+    """Build the standard form (see the module docstring); ``pyramid_edges`` selects inscribed pyramids;
+    ``labelled`` records which constraint each row belongs to (ConicForm.row_labels, for diagnosis)."""
     start = time.perf_counter()
     formulation = formulation or choose_formulation(problem)
     analysis, options = problem.analysis, problem.options
@@ -183,7 +209,7 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
             T[:, :n] = J.T
             f_offset, t_offset = np.zeros(n), np.zeros(m)
 
-    rows = _Rows(nx)
+    rows = _Rows(nx, labelled)
     if formulation == "full":
         E = analysis.equilibrium_rows  # U_r^T D_w W: rank W independent rows
         A_eq = np.zeros((E.shape[0], nx))
@@ -196,9 +222,11 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
             A_h2[:, :n] = M
             rows.add("zero", A_h2, M @ problem.fh2_nominal)
 
-    # friction sets: point and soft contacts in one vectorized block, then line/plane corners
+    # friction sets: point and soft contacts in one vectorized block, then line/plane corners; every cone keeps the
+    # margin options.min_friction_margin m0 (c m0 off the first row of a round cone, ||a|| m0 off a pyramid facet)
+    m0 = options.min_friction_margin
     layout = grasp.friction
-    cone_sources: list[tuple[object, np.ndarray, np.ndarray]] = []  # lifted corners: g_e = G x + h
+    cone_sources: list[tuple[object, np.ndarray, np.ndarray, int]] = []  # corners: g_e = G x + h, contact index
     g = g0
     for index in layout.lifted:
         s = slices[index]
@@ -210,55 +238,75 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
         rows.add("zero", fs.lifting @ sel - Fi, hi)  # L g - f = 0  ->  (L G - F) x + s = f_offset
         offset = 0
         for cone in fs.cones:
-            cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim)))
+            cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim), index))
             offset += cone.dim
         g += k
     if layout.frictionless_rows.size:
         A = -F[layout.frictionless_rows]
         if margin:
             A[:, t0] += 1.0
-        rows.add("nonneg", A, f_offset[layout.frictionless_rows])
+        rows.add("nonneg", A, f_offset[layout.frictionless_rows] - (0.0 if margin else m0),
+                 [("friction", int(i)) for i in layout.frictionless_contacts], np.ones(layout.frictionless_rows.size))
     if layout.soc_rows.size:
         if pyramid_edges is None:
             A_soc = -(layout.soc_scale[:, None] * F[layout.soc_rows])
+            b_soc = layout.soc_scale * f_offset[layout.soc_rows]
             if margin:
                 A_soc[layout.soc_starts, t0] += layout.soc_margin_scale
-            rows.add_socs(A_soc, layout.soc_scale * f_offset[layout.soc_rows], layout.soc_dims)
+            elif m0 > 0.0:
+                b_soc[layout.soc_starts] -= layout.soc_margin_scale * m0
+            labels = coefs = None
+            if rows.labelled:
+                labels = [None] * layout.soc_rows.size
+                coefs = np.zeros(layout.soc_rows.size)
+                for start, contact, c in zip(layout.soc_starts, layout.soc_contacts, layout.soc_margin_scale):
+                    labels[start] = ("friction", int(contact))
+                    coefs[start] = c
+            rows.add_socs(A_soc, b_soc, layout.soc_dims, labels, coefs)
         else:
             for index in layout.soc_contacts:
                 s = slices[index]
-                cone_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop]))
-    for cone, G, h in cone_sources:
+                cone_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop], int(index)))
+    for cone, G, h, contact in cone_sources:
         if pyramid_edges is None:
             scale = cone.soc_scale()
             A = -(scale[:, None] * G)
+            b = scale * h
+            c = cone.margin_scale()
             if margin:
-                A[0, t0] += cone.margin_scale()
-            rows.add("soc", A, scale * h)
+                A[0, t0] += c
+            elif m0 > 0.0:
+                b[0] -= c * m0
+            rows.add("soc", A, b, [("friction", contact)] + [None] * (cone.dim - 1), np.r_[c, np.zeros(cone.dim - 1)])
         else:
             z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
             facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]  # a_j Z: acts on g
             A = facets @ G  # a Z (G x + h) + ||a|| t <= 0  ->  (a Z G) x + ||a|| t <= -a Z h
+            norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
             if margin:
-                A[:, t0] += np.linalg.norm(facets / z_scale[None, :], axis=1)
-            rows.add("nonneg", A, -(facets @ h))
+                A[:, t0] += norms
+            rows.add("nonneg", A, -(facets @ h) - (0.0 if margin else m0 * norms), [("friction", contact)] * len(norms),
+                     norms)
 
-    if margin:  # t >= 0: a negative best margin means no force is inside the cones, i.e. infeasible
+    if margin:  # t >= m0 (>= 0): a best margin below it means no force keeps it, i.e. infeasible
         t_row = np.zeros((1, nx))
         t_row[0, t0] = -1.0
-        rows.add("nonneg", t_row, np.zeros(1))
+        rows.add("nonneg", t_row, -np.array([m0]))
     # normal-force bounds and torque limits
     normal_rows = layout.normal_rows
+    k = normal_rows.size
     if options.min_normal_force > 0.0:
-        rows.add("nonneg", -F[normal_rows], f_offset[normal_rows] - options.min_normal_force)
+        rows.add("nonneg", -F[normal_rows], f_offset[normal_rows] - options.min_normal_force,
+                 [("min_normal_force", i) for i in range(k)], np.ones(k))
     if options.max_normal_force is not None:
-        rows.add("nonneg", F[normal_rows], options.max_normal_force - f_offset[normal_rows])
+        rows.add("nonneg", F[normal_rows], options.max_normal_force - f_offset[normal_rows],
+                 [("max_normal_force", i) for i in range(k)], np.ones(k))
     if options.torque_limits is not None and m:
         limits = np.asarray(options.torque_limits, dtype=float)
-        rows.add("nonneg", T, limits - t_offset)
-        rows.add("nonneg", -T, limits + t_offset)
+        rows.add("nonneg", T, limits - t_offset, [("torque_limits", j) for j in range(m)], np.ones(m))
+        rows.add("nonneg", -T, limits + t_offset, [("torque_limits", j) for j in range(m)], np.ones(m))
 
-    A, b, cones = rows.assemble()
+    A, b, cones, row_labels, row_coefs = rows.assemble()
     q = np.zeros(nx)
     if options.objective is Objective.MAX_MARGIN:
         P = np.zeros((nx, nx))
@@ -278,4 +326,4 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     well_scaled = formulation == "reduced" and analysis.metric_is_identity and pyramid_edges is None
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
                      cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
-                     build_time=time.perf_counter() - start)
+                     build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs)

@@ -37,7 +37,7 @@ def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool,
     nominal = math.sqrt(float(deviation @ deviation)) / force_scale
     margins = friction_margins(grasp, f, options.time_limit)
     worst_margin = float(margins.min()) if margins.size else 0.0
-    friction_violation = max(0.0, -worst_margin) / force_scale
+    friction_violation = max(0.0, options.min_friction_margin - worst_margin) / force_scale
     bound = 0.0
     if options.min_normal_force > 0 or options.max_normal_force is not None:
         normals = f[grasp.friction.normal_rows]
