@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models load-test container-check clean
+.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality load-test container-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -43,7 +43,7 @@ test: install
 fuzz: install
 	GRASPFORCE_FUZZ_EXAMPLES=$${GRASPFORCE_FUZZ_EXAMPLES:-1000} $(BIN)/python -m pytest tests/api/test_fuzz.py -q
 
-bench: bench-analysis bench-optimize bench-http bench-models
+bench: bench-analysis bench-optimize bench-http bench-models bench-quality
 
 bench-analysis: install
 	$(BIN)/python -m bench.bench_analysis
@@ -56,6 +56,9 @@ bench-http: install
 
 bench-models: install
 	$(BIN)/python -m bench.bench_models
+
+bench-quality: install
+	$(BIN)/python -m bench.bench_quality
 
 load-test: install
 	$(BIN)/python -m bench.load_test --seconds $${SECONDS_LIMIT:-120}

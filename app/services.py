@@ -1,21 +1,34 @@
-"""Request -> solver -> response documents. No HTTP types here beyond the settings the limits come from."""
+"""Request -> result, owning no transport: the HTTP routes, the batch endpoints and the command line (local
+process pool or Ray tasks) all call these, so one code path computes every answer.
+
+    analyze_json / optimize_json / quality_json   raw JSON body -> response document (raises domain errors)
+    run_item(operation, item)                     one batch item or JSON line -> {"index", "ok", "result"|"error"}
+                                                  (never raises for a bad item: the error is data)
+"""
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Any
 
 import numpy as np
 from pydantic import ValidationError
 
-from schemas.convert import analysis_document, compliance_of, solution_document, to_grasp, to_metric, to_options
+from schemas.convert import (
+    analysis_document, compliance_of, quality_document, solution_document, to_grasp, to_metric, to_options,
+    to_quality_options,
+)
 from schemas.requests import GraspRequest
 from solver import analyze
 from solver.errors import GraspError, InvalidGraspError
 from solver.optimize import optimize
+from solver.quality import evaluate_quality
 
 from .config import Settings
-from .errors import grasp_error_problem, validation_errors, validation_problem
+from .problems import grasp_error_problem, problem, validation_errors, validation_problem
+
+log = logging.getLogger("graspforce")
 
 
 def check_limits(request: GraspRequest, settings: Settings) -> None:
@@ -44,8 +57,16 @@ def _analysis(request: GraspRequest, settings: Settings):
     return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=to_metric(request))
 
 
+def _only(request: GraspRequest, operation: str) -> None:
+    if request.contact_forces is not None and operation != "analyze":
+        raise InvalidGraspError(f"is an /v1/analyze field; /v1/{operation} does not take it", field="contact_forces")
+    if request.options.quality is not None and operation != "quality":
+        raise InvalidGraspError("is a /v1/quality field", field="options.quality")
+
+
 def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
+    _only(request, "analyze")
     analysis = _analysis(request, settings)
     components = None
     if request.contact_forces is not None:
@@ -58,8 +79,7 @@ def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any
 
 def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
-    if request.contact_forces is not None:
-        raise InvalidGraspError("is an /v1/analyze field; /v1/optimize computes the forces", field="contact_forces")
+    _only(request, "optimize")
     analysis = _analysis(request, settings)
     t_opt = time.perf_counter()
     solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, settings.solver_time_limit))
@@ -70,17 +90,37 @@ def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, An
     return doc
 
 
+def quality_document_of(request: GraspRequest, settings: Settings) -> dict[str, Any]:
+    start = time.perf_counter()
+    _only(request, "quality")
+    analysis = _analysis(request, settings)
+    report = evaluate_quality(analysis, to_quality_options(request, settings.solver_time_limit))
+    doc = quality_document(analysis, report)
+    doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
+    return doc
+
+
+OPERATIONS = {"analyze": analyze_document, "optimize": optimize_document, "quality": quality_document_of}
+
 #: Numerical exceptions that only extreme (valid but absurd) input can cause: answered as 422, not 500.
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
 
 
+def run_json(operation: str, body: bytes | str, settings: Settings) -> dict[str, Any]:
+    """Validate a raw JSON body (pydantic's parser: NaN, infinities and bad JSON are 422s) and answer it."""
+    return _guarded(OPERATIONS[operation], GraspRequest.model_validate_json(body), settings)
+
+
 def analyze_json(body: bytes, settings: Settings) -> dict[str, Any]:
-    """Validate a raw JSON body (pydantic's parser: NaN, infinities and bad JSON are 422s) and analyze it."""
-    return _guarded(analyze_document, GraspRequest.model_validate_json(body), settings)
+    return run_json("analyze", body, settings)
 
 
 def optimize_json(body: bytes, settings: Settings) -> dict[str, Any]:
-    return _guarded(optimize_document, GraspRequest.model_validate_json(body), settings)
+    return run_json("optimize", body, settings)
+
+
+def quality_json(body: bytes, settings: Settings) -> dict[str, Any]:
+    return run_json("quality", body, settings)
 
 
 def _guarded(handler, request: GraspRequest, settings: Settings) -> dict[str, Any]:
@@ -91,18 +131,30 @@ def _guarded(handler, request: GraspRequest, settings: Settings) -> dict[str, An
                                 "of positions, forces and bounds", field="$") from exc
 
 
-def batch_documents(items: list[dict[str, Any]], settings: Settings, instance: str) -> list[dict[str, Any]]:
-    """Each item validated and solved on its own; a bad item gets an error entry, order is kept."""
-    results = []
-    for index, item in enumerate(items):
-        try:
+def run_item(operation: str, item: dict[str, Any] | bytes | str, settings: Settings, *, index: int = 0,
+             instance: str | None = None) -> dict[str, Any]:
+    """One request (a parsed object, or raw JSON text) -> {"index", "ok", "result", "error"}; errors are problem
+    documents, exactly as the batch endpoints return them."""
+    where = f"{instance}#{index}" if instance else f"#{index}"
+    try:
+        if isinstance(item, (bytes, str)):
+            request = GraspRequest.model_validate_json(item)
+        else:
             request = GraspRequest.model_validate(item)
-            results.append({"index": index, "ok": True, "result": _guarded(optimize_document, request, settings),
-                            "error": None})
-        except ValidationError as exc:
-            error = validation_problem(validation_errors(exc.errors(include_url=False)), f"{instance}#{index}")
-            results.append({"index": index, "ok": False, "result": None, "error": error})
-        except GraspError as exc:
-            _, body = grasp_error_problem(exc, f"{instance}#{index}")
-            results.append({"index": index, "ok": False, "result": None, "error": body})
-    return results
+        return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, settings), "error": None}
+    except ValidationError as exc:
+        error = validation_problem(validation_errors(exc.errors(include_url=False)), where)
+    except GraspError as exc:
+        _, error = grasp_error_problem(exc, where)
+    except RecursionError:
+        error = problem(400, "JSON nested too deeply", instance=where)
+    except Exception:  # a bug must not lose the other items of a batch or a dataset
+        log.exception("unhandled error on item %s", where)
+        error = problem(500, "internal error", instance=where)
+    return {"index": index, "ok": False, "result": None, "error": error}
+
+
+def batch_documents(items: list[dict[str, Any]], settings: Settings, instance: str,
+                    operation: str = "optimize") -> list[dict[str, Any]]:
+    """Each item validated and solved on its own; a bad item gets an error entry, order is kept."""
+    return [run_item(operation, item, settings, index=i, instance=instance) for i, item in enumerate(items)]

@@ -359,3 +359,41 @@ def _contact_force(grasp: Grasp, index: int, f: np.ndarray, margin: float) -> di
         doc["force_world"] = forces.T @ f[s.start:s.start + k]
         doc["moment_world"] = moments.T @ f[s.start + k:s.stop] if moments.size else np.zeros(3)
     return doc
+
+
+def to_quality_options(request: GraspRequest, time_limit: float):
+    """The solver's QualityOptions from options.quality (and the request's torque limits and fh2 nominal)."""
+    from solver.quality import QualityOptions
+    o = request.options
+    q = o.quality
+    return QualityOptions(
+        torque_scale=None if q is None else q.torque_scale, cone_edges=8 if q is None else q.cone_edges,
+        max_normal_force=1.0 if q is None else q.max_normal_force,
+        task_wrenches=() if q is None else tuple(tuple(w) for w in q.task_wrenches),
+        torque_limits=None if o.torque_limits is None else tuple(o.torque_limits),
+        uncontrollable_internal=None if o.uncontrollable_internal is None else tuple(o.uncontrollable_internal),
+        time_limit=time_limit)
+
+
+def quality_document(analysis, report) -> dict:
+    """JSON-ready dict of a quality report with the grasp's classification."""
+    grasp = analysis.grasp
+    return {
+        "n": analysis.n, "m": grasp.m, "z": grasp.z,
+        "ranks": {"W": analysis.rank_W, "J": analysis.rank_J, "A": analysis.rank_A},
+        "connectivity": analysis.connectivity, "grasp_type": analysis.grasp_type.value,
+        "metric": analysis.metric.kind,
+        "warnings": list(grasp.warnings) + analysis_warnings(analysis, grasp.origin),
+        "quality": {
+            "torque_scale": report.torque_scale, "cone_edges": report.cone_edges,
+            "force_closure": report.force_closure, "closure_margin": report.closure_margin,
+            "epsilon": report.hull.epsilon, "volume": report.hull.volume,
+            "min_singular_value": report.min_singular_value, "isotropy": report.isotropy,
+            "wrench_ellipsoid_volume": report.wrench_ellipsoid_volume, "manipulability": report.manipulability,
+            "task_resistance": [{"wrench": r.wrench, "max_scale": r.max_scale, "status": r.status,
+                                 "message": r.message or None} for r in report.task_resistance],
+            "message": "; ".join(report.messages) or None,
+            "timing": report.timings,
+        },
+        "timing": {"analysis_ms": analysis.analysis_time * 1e3},
+    }

@@ -136,6 +136,20 @@ class MatricesSpec(StrictModel):
         return self
 
 
+class QualitySpec(StrictModel):
+    """options.quality of /v1/quality (every field optional)."""
+
+    torque_scale: Annotated[float, Field(ge=1e-6, le=1e6, allow_inf_nan=False)] | None = Field(
+        default=None, description="rho [m], in [1e-6, 1e6]: moments are divided by rho to compare them with forces. Default: the "
+                                  "largest distance from object.origin to a contact (required for raw matrices).")
+    cone_edges: Annotated[int, Field(ge=3, le=64)] = Field(default=8, description="edges per friction cone for the "
+                                                                                  "hull measures")
+    max_normal_force: Annotated[float, Field(ge=1e-9, le=1e12, allow_inf_nan=False)] = Field(
+        default=1.0, description="[N], in [1e-9, 1e12]: the normal-force budget of every contact for task_resistance")
+    task_wrenches: list[Wrench] = Field(default_factory=list, max_length=32,
+                                        description="load directions d [fx, fy, fz, mx, my, mz] about object.origin")
+
+
 class Options(StrictModel):
     objective: Literal["min_torque", "min_force", "max_margin"] = "min_torque"
     friction_cone: Literal["exact", "pyramid"] = "exact"
@@ -153,6 +167,7 @@ class Options(StrictModel):
     rank_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-9
     solver: Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_.:-]+$")] = "auto"
     include_bases: bool = True
+    quality: QualitySpec | None = Field(default=None, description="/v1/quality only: how the measures are taken")
     couplings: Literal["model", "none"] = Field(
         default="model", description="model: apply hand.couplings or, without it, the model's mimic joints and "
                                      "equality constraints; none: treat every joint as independently driven.")

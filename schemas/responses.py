@@ -166,6 +166,54 @@ class OptimizeResponse(AnalyzeResponse):
                                         "infeasible (the least total relaxation that restores feasibility)")
 
 
+class Manipulability(_Out):
+    min_singular_value: float = Field(description="smallest singular value of HO = Gc^T J_S (joint rates -> object "
+                                      "twist): the distance from a singular configuration")
+    uniformity: float | None = Field(description="sigma_max / sigma_min of HO; null when sigma_min = 0")
+    ellipsoid_volume: float = Field(description="sqrt(det(HO HO^T)): the manipulability ellipsoid's volume (SI)")
+
+
+class TaskResistanceOut(_Out):
+    wrench: list[float] = Field(description="the task wrench d [N, N·m] about object.origin")
+    max_scale: float | None = Field(description="the largest s >= 0 with s d held (exact cones, fn <= "
+                                    "max_normal_force, fh2 at its nominal value, torque limits); null when "
+                                    "infeasible or unbounded")
+    status: Literal["optimal", "unbounded", "unbalanceable", "infeasible", "solver_error"]
+    message: str | None = None
+
+
+class QualityOut(_Out):
+    torque_scale: float = Field(description="rho [m] used to divide moments")
+    cone_edges: int
+    force_closure: bool = Field(description="rank W = 6 and closure_margin > 0: an internal force strictly inside "
+                                "every exact friction set exists")
+    closure_margin: float | None = Field(description="[N] the largest normal force every contact keeps beyond its "
+                                         "cone, for internal forces with a total normal force of 1 N; null when none")
+    epsilon: float = Field(description="Ferrari-Canny Q1: radius of the largest origin-centred ball inside the hull "
+                           "of the primitive wrenches (moments / rho); negative when the origin is outside; 0 when flat")
+    volume: float = Field(description="6-volume of that hull (0 when flat)")
+    min_singular_value: float = Field(description="sigma_6 of W with moment rows / rho")
+    isotropy: float = Field(description="sigma_6 / sigma_1 of W with moment rows / rho")
+    wrench_ellipsoid_volume: float = Field(description="product of the singular values of W with moment rows / rho")
+    manipulability: Manipulability | None = Field(description="SynGrasp's indices; null when z = 0 or rank W < 6")
+    task_resistance: list[TaskResistanceOut]
+    message: str | None = Field(description="why a measure is 0 or null (a flat hull, no internal force)")
+    timing: dict[str, float]
+
+
+class QualityResponse(_Out):
+    n: int
+    m: int
+    z: int
+    ranks: Ranks
+    connectivity: int
+    grasp_type: Literal["dexterous", "intermediate", "power"]
+    metric: Literal["euclidean", "compliance"]
+    warnings: list[dict[str, Any]]
+    quality: QualityOut
+    timing: AnalysisTiming
+
+
 class FieldError(_Out):
     field: str = Field(description="JSON path of the bad field, e.g. contacts[2].normal")
     message: str
@@ -185,8 +233,8 @@ class Problem(_Out):
 
 class BatchRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    requests: list[dict[str, Any]] = Field(description="optimize requests (each an /v1/optimize body); each is "
-                                           "validated and solved on its own")
+    requests: list[dict[str, Any]] = Field(description="requests of the batch's operation (each a body of the "
+                                           "single endpoint); each is validated and answered on its own")
 
 
 class BatchItem(_Out):
@@ -198,6 +246,22 @@ class BatchItem(_Out):
 
 class BatchResponse(_Out):
     results: list[BatchItem]
+
+
+class AnalyzeBatchItem(BatchItem):
+    result: AnalyzeResponse | None = None
+
+
+class AnalyzeBatchResponse(_Out):
+    results: list[AnalyzeBatchItem]
+
+
+class QualityBatchItem(BatchItem):
+    result: QualityResponse | None = None
+
+
+class QualityBatchResponse(_Out):
+    results: list[QualityBatchItem]
 
 
 class Health(_Out):

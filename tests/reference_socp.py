@@ -23,22 +23,11 @@ def _cone(F, normal, mu):
     return fn, cp.norm(tangential), mu
 
 
-def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
-                    fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
-                    min_margin=0.0):
-    """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
-    diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force)."""
-    n, m = grasp.n, grasp.m
-    C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
-    f = cp.Variable(n)
-    a, b = cp.Variable(6), cp.Variable(m) if m else None
-    nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
-    rhs = grasp.W.T @ a + (grasp.J @ b if m else 0)
-    cons = [grasp.W @ f + wrench == 0]
-    if hold_fh2:
-        cons.append(cp.multiply(C, f - nominal) == rhs)
-    t = cp.Variable()
-    margins = []  # (expression that must be >= t)
+def friction_constraints(grasp, f):
+    """(constraints, margins) keeping the cvxpy n-vector expression ``f`` in every contact's friction set, written
+    from the contact-model definitions in the world frame; margins: expressions (one per elementary cone) that the
+    max_margin objective bounds from below."""
+    cons, margins = [], []
     for c, s in zip(grasp.contacts, grasp.contact_slices):
         fi = f[s.start:s.stop]
         n_, t1, t2 = c.normal, c.t1, c.t2
@@ -70,11 +59,34 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
                 fn, tangential, mu = _cone(F, n_, c.mu)
                 cons.append(tangential <= mu * fn)
                 margins.append((mu * fn - tangential) / math.sqrt(1 + mu ** 2))
+    return cons, margins
+
+
+def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
+                    fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
+                    min_margin=0.0):
+    """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
+    diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force)."""
+    n, m = grasp.n, grasp.z
+    J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
+    C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
+    f = cp.Variable(n)
+    a, b = cp.Variable(6), cp.Variable(m) if m else None
+    nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
+    rhs = grasp.W.T @ a + (J @ b if m else 0)
+    cons = [grasp.W @ f + wrench == 0]
+    if hold_fh2:
+        cons.append(cp.multiply(C, f - nominal) == rhs)
+    t = cp.Variable()
+    friction, margins = friction_constraints(grasp, f)
+    cons += friction
+    for s in grasp.contact_slices:
+        fi = f[s.start:s.stop]
         if min_normal > 0:
             cons.append(fi[0] >= min_normal)
         if max_normal is not None:
             cons.append(fi[0] <= max_normal)
-    tau = grasp.J.T @ f
+    tau = J.T @ f
     if torque_limits is not None:
         cons.append(cp.abs(tau) <= np.asarray(torque_limits))
     if objective == "min_torque":

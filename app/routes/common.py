@@ -2,7 +2,7 @@
 
 from typing import Any
 
-from schemas.examples import REQUEST_EXAMPLES
+from schemas.examples import PAPER_GRASPS, REQUEST_EXAMPLES
 from schemas.responses import Problem
 
 PROBLEM_CONTENT = {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
@@ -15,11 +15,17 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
 }
 
 
-def paper_examples(objective: bool) -> dict[str, dict[str, Any]]:
+#: The task wrench of the quality examples: gravity on the object, 1 N along -z.
+GRAVITY_TASK = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
+
+
+def paper_examples(objective: bool, quality: bool = False) -> dict[str, dict[str, Any]]:
     examples = {}
-    for name, make in REQUEST_EXAMPLES.items():
+    for name, make in (PAPER_GRASPS if quality else REQUEST_EXAMPLES).items():
         value = make()
         if not objective:
             value.pop("options", None)
+        if quality:
+            value["options"] = {"quality": {"task_wrenches": [GRAVITY_TASK]}}
         examples[name] = {"summary": (make.__doc__ or name).strip().splitlines()[0], "value": value}
     return examples

@@ -14,8 +14,8 @@ from app.config import Settings, settings_dependency
 from app.encoding import ORJSONResponse
 from app.errors import json_body
 from app.routes.common import ERROR_RESPONSES, paper_examples
-from app.services import analyze_json, optimize_json
-from schemas.responses import AnalyzeResponse, OptimizeResponse
+from app.services import analyze_json, optimize_json, quality_json
+from schemas.responses import AnalyzeResponse, OptimizeResponse, QualityResponse
 
 router = APIRouter(prefix="/v1", tags=["grasps"])
 
@@ -26,9 +26,10 @@ CONVENTIONS = (
 )
 
 
-def grasp_body(objective: bool) -> dict[str, Any]:
+def grasp_body(objective: bool, quality: bool = False) -> dict[str, Any]:
     return {"requestBody": {"required": True, "content": {"application/json": {
-        "schema": {"$ref": "#/components/schemas/GraspRequest"}, "examples": paper_examples(objective)}}}}
+        "schema": {"$ref": "#/components/schemas/GraspRequest"},
+        "examples": paper_examples(objective, quality=quality)}}}}
 
 
 @router.post("/analyze", response_model=AnalyzeResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
@@ -46,3 +47,13 @@ async def analyze_grasp(request: Request, settings: Annotated[Settings, Depends(
 async def optimize_grasp(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Everything /v1/analyze returns, plus the verified optimal force distribution and joint torques."""
     return ORJSONResponse(await run_in_threadpool(optimize_json, await json_body(request), settings))
+
+
+@router.post("/quality", response_model=QualityResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
+             summary="Grasp quality for ranking candidate grasps", description=CONVENTIONS +
+             " Force closure on the exact friction sets and its margin, Ferrari-Canny epsilon and hull volume, "
+             "singular-value measures of W, SynGrasp's manipulability indices, and the largest load along each "
+             "task wrench (options.quality).", openapi_extra=grasp_body(objective=False, quality=True))
+async def grasp_quality(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
+    """Every quality measure of one grasp; a flat hull (rank W < 6) is an answer (epsilon 0, volume 0)."""
+    return ORJSONResponse(await run_in_threadpool(quality_json, await json_body(request), settings))

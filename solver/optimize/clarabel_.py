@@ -17,6 +17,7 @@ from .standard_form import ConicForm, build_conic_form
 _CONES = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}
 _SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
 _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible}
+_UNBOUNDED = {clarabel.SolverStatus.DualInfeasible, clarabel.SolverStatus.AlmostDualInfeasible}
 
 #: Interior-point tolerances: tighter than Clarabel's defaults so that the verification (1e-7) has room.
 TOL_GAP = 1e-9
@@ -69,7 +70,8 @@ def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
 
 
 def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | None, int, float, str]:
-    """Solve a :class:`ConicForm` with Clarabel: (status, x or None, iterations, solve time [s], message)."""
+    """Solve a :class:`ConicForm` with Clarabel: (kind, x or None, iterations, solve time [s], message), kind one of
+    solved | infeasible | unbounded | error."""
     cones = [_CONES[kind](dim) for kind, dim in form.cones]
     settings = _settings(time_limit, not form.well_scaled)
     try:
@@ -88,6 +90,8 @@ def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | N
         kind = "solved"
     elif status in _INFEASIBLE:
         kind = "infeasible"
+    elif status in _UNBOUNDED:
+        kind = "unbounded"
     else:
         kind = "error"
     return kind, x, int(solution.iterations), float(solution.solve_time), str(status)

@@ -64,6 +64,15 @@ class ConicForm:
         return (self.A.shape, self.P.shape, tuple(self.cones))
 
 
+def plain_form(q: np.ndarray, A: np.ndarray, b: np.ndarray, cones: list[tuple[str, int]], *, formulation: str,
+               P: np.ndarray | None = None) -> ConicForm:
+    """A ConicForm for a program that is not a force problem (margins, diagnosis, quality measures)."""
+    nx = q.size
+    P = np.zeros((nx, nx)) if P is None else P
+    return ConicForm(P=dense_to_csc(P, upper_triangle=True), P_dense=P, q=q, A=dense_to_csc(A), b=b, cones=cones,
+                     force_map=np.zeros((0, nx)), force_offset=np.zeros(0), formulation=formulation, build_time=0.0)
+
+
 #: Bounds of the objective divisor (see objective_scale).
 OBJECTIVE_SCALE_RANGE = (1e-12, 1e12)
 
@@ -103,7 +112,7 @@ def choose_formulation(problem: ForceProblem) -> str:
     return "reduced" if problem.n <= REDUCED_MAX_COMPONENTS else "full"
 
 
-class _Rows:
+class ConeRows:
     """Accumulates rows of A and b grouped by cone kind.
 
     With ``labelled``, every row may carry a label (kind, index) naming the constraint it belongs to (friction of
@@ -173,58 +182,20 @@ def pyramid_facets(cone, edges: int) -> np.ndarray:
     return np.vstack((np.column_stack((ring, np.full(edges, c))), np.column_stack((ring, np.full(edges, -c)))))
 
 
-def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
-                     labelled: bool = False) -> ConicForm:
-    """Build the standard form (see the module docstring); ``pyramid_edges`` selects inscribed pyramids;
-    ``labelled`` records which constraint each row belongs to (ConicForm.row_labels, for diagnosis)."""
-    start = time.perf_counter()
-    formulation = formulation or choose_formulation(problem)
-    analysis, options = problem.analysis, problem.options
-    grasp = analysis.grasp
-    n, m = grasp.n, grasp.z
-    J = grasp.J_act  # actuator forces sigma = J_S^T f (joint torques without couplings)
+def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarray, g0: int, *,
+                      margin_column: int | None = None, min_margin: float = 0.0,
+                      pyramid_edges: int | None = None) -> int:
+    """Rows keeping f = F x + f_offset (n,) in every contact's friction set; returns the end of the lifted variables.
+
+    Line and plane contacts use lifted corner forces g (x[g0:...]) with L g = f_c. ``margin_column``: the variable t
+    of the max_margin objective (each cone keeps margin t); otherwise each cone keeps ``min_margin`` [N] (c m0 off
+    the first row of a round cone, ||a|| m0 off a pyramid facet). ``pyramid_edges`` selects inscribed pyramids.
+    """
+    nx = rows.nx
     slices = grasp.contact_slices
-    lifted = grasp.friction.lifted
-    lifted_dim = sum(slices[i].friction.lifted_dim for i in lifted) if lifted else 0
-    margin = options.objective is Objective.MAX_MARGIN
-
-    # variable layout
-    nf = problem.h1 if formulation == "reduced" else n
-    g0 = nf
-    t0 = g0 + lifted_dim
-    nx = t0 + (1 if margin else 0)
-
-    if formulation == "reduced" and nx == nf:  # x = y: the problem's own maps, no padding
-        F, f_offset = problem.B, problem.fixed
-        T, t_offset = problem.torque_map, problem.torque_offset
-    else:
-        F = np.zeros((n, nx))
-        T = np.zeros((m, nx))
-        if formulation == "reduced":
-            F[:, :nf] = problem.B
-            T[:, :nf] = problem.torque_map
-            f_offset, t_offset = problem.fixed, problem.torque_offset
-        else:
-            F[:, :n] = np.eye(n)
-            T[:, :n] = J.T
-            f_offset, t_offset = np.zeros(n), np.zeros(m)
-
-    rows = _Rows(nx, labelled)
-    if formulation == "full":
-        E = analysis.equilibrium_rows  # U_r^T D_w W: rank W independent rows
-        A_eq = np.zeros((E.shape[0], nx))
-        A_eq[:, :n] = E
-        rows.add("zero", A_eq, -(analysis.range_W_left.T @ (analysis.wrench_scale * problem.wrench)))
-        Q_h2 = analysis.metric_bases["uncontrollable_internal"]
-        if Q_h2.shape[1]:  # fh2 held: Q_h2^T R (f - fh2_nom) = 0, Gamma_h2 being metric-orthogonal to the rest
-            M = Q_h2.T * analysis.metric_sqrt[None, :]
-            A_h2 = np.zeros((M.shape[0], nx))
-            A_h2[:, :n] = M
-            rows.add("zero", A_h2, M @ problem.fh2_nominal)
-
-    # friction sets: point and soft contacts in one vectorized block, then line/plane corners; every cone keeps the
-    # margin options.min_friction_margin m0 (c m0 off the first row of a round cone, ||a|| m0 off a pyramid facet)
-    m0 = options.min_friction_margin
+    margin = margin_column is not None
+    t0 = margin_column
+    m0 = min_margin
     layout = grasp.friction
     cone_sources: list[tuple[object, np.ndarray, np.ndarray, int]] = []  # corners: g_e = G x + h, contact index
     g = g0
@@ -287,6 +258,63 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
                 A[:, t0] += norms
             rows.add("nonneg", A, -(facets @ h) - (0.0 if margin else m0 * norms), [("friction", contact)] * len(norms),
                      norms)
+
+    return g
+
+
+def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
+                     labelled: bool = False) -> ConicForm:
+    """Build the standard form (see the module docstring); ``pyramid_edges`` selects inscribed pyramids;
+    ``labelled`` records which constraint each row belongs to (ConicForm.row_labels, for diagnosis)."""
+    start = time.perf_counter()
+    formulation = formulation or choose_formulation(problem)
+    analysis, options = problem.analysis, problem.options
+    grasp = analysis.grasp
+    n, m = grasp.n, grasp.z
+    J = grasp.J_act  # actuator forces sigma = J_S^T f (joint torques without couplings)
+    slices = grasp.contact_slices
+    lifted = grasp.friction.lifted
+    lifted_dim = sum(slices[i].friction.lifted_dim for i in lifted) if lifted else 0
+    margin = options.objective is Objective.MAX_MARGIN
+
+    # variable layout
+    nf = problem.h1 if formulation == "reduced" else n
+    g0 = nf
+    t0 = g0 + lifted_dim
+    nx = t0 + (1 if margin else 0)
+
+    if formulation == "reduced" and nx == nf:  # x = y: the problem's own maps, no padding
+        F, f_offset = problem.B, problem.fixed
+        T, t_offset = problem.torque_map, problem.torque_offset
+    else:
+        F = np.zeros((n, nx))
+        T = np.zeros((m, nx))
+        if formulation == "reduced":
+            F[:, :nf] = problem.B
+            T[:, :nf] = problem.torque_map
+            f_offset, t_offset = problem.fixed, problem.torque_offset
+        else:
+            F[:, :n] = np.eye(n)
+            T[:, :n] = J.T
+            f_offset, t_offset = np.zeros(n), np.zeros(m)
+
+    rows = ConeRows(nx, labelled)
+    if formulation == "full":
+        E = analysis.equilibrium_rows  # U_r^T D_w W: rank W independent rows
+        A_eq = np.zeros((E.shape[0], nx))
+        A_eq[:, :n] = E
+        rows.add("zero", A_eq, -(analysis.range_W_left.T @ (analysis.wrench_scale * problem.wrench)))
+        Q_h2 = analysis.metric_bases["uncontrollable_internal"]
+        if Q_h2.shape[1]:  # fh2 held: Q_h2^T R (f - fh2_nom) = 0, Gamma_h2 being metric-orthogonal to the rest
+            M = Q_h2.T * analysis.metric_sqrt[None, :]
+            A_h2 = np.zeros((M.shape[0], nx))
+            A_h2[:, :n] = M
+            rows.add("zero", A_h2, M @ problem.fh2_nominal)
+
+    add_friction_rows(rows, grasp, F, f_offset, g0, margin_column=t0 if margin else None,
+                      min_margin=options.min_friction_margin, pyramid_edges=pyramid_edges)
+    m0 = options.min_friction_margin
+    layout = grasp.friction
 
     if margin:  # t >= m0 (>= 0): a best margin below it means no force keeps it, i.e. infeasible
         t_row = np.zeros((1, nx))

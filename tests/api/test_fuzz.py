@@ -2,7 +2,7 @@
 
 Deterministic (derandomized Hypothesis). GRASPFORCE_FUZZ_EXAMPLES sets Hypothesis' max_examples per operation;
 schemathesis adds its example and coverage phases on top, so the default of 40 generates about 1,200 requests
-across the four operations (checked below); `make fuzz` runs a longer campaign. Check settings (which statuses
+across the operations (checked below); `make fuzz` runs a longer campaign. Check settings (which statuses
 count as rejecting negative data) live in schemathesis.toml.
 """
 
@@ -35,4 +35,4 @@ def test_fuzzing_volume():
 
         pytest.skip("run together with test_api_conforms")
     assert sum(generated.values()) >= MIN_REQUESTS, dict(generated)
-    assert len(generated) == 4
+    assert len(generated) == len(list(schema.get_all_operations()))

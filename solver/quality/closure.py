@@ -1,0 +1,49 @@
+"""Force closure on the exact friction sets, with a margin.
+
+    closure_margin = max t
+        subject to  W f = 0                       (an internal force)
+                    sum_c fn_c = 1 [N]            (unit total normal force)
+                    f_c - t e_c in F_c            (every contact keeps t [N] of normal force beyond what its cone
+                                                   needs; e_c its unit normal component; line/plane through the
+                                                   lifting, exactly as in /v1/optimize)
+
+None when no internal force has sum fn = 1. The grasp is force closure when rank W = 6 and closure_margin > 0:
+an internal force strictly inside every friction set exists, so every wrench can be resisted by adding a multiple
+of it to a particular force (the classical test, here on the exact cones rather than pyramids).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..optimize.clarabel_ import solve_conic
+from ..optimize.standard_form import ConeRows, add_friction_rows, plain_form
+
+
+def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.ndarray | None]:
+    """(closure margin [N] or None, the internal force f (n,) that attains it)."""
+    grasp = analysis.grasp
+    n = grasp.n
+    lifted_dim = sum(grasp.contact_slices[i].friction.lifted_dim for i in grasp.friction.lifted)
+    nx = n + lifted_dim + 1
+    t = nx - 1
+    rows = ConeRows(nx)
+    E = analysis.equilibrium_rows
+    if E.shape[0]:
+        A_eq = np.zeros((E.shape[0], nx))
+        A_eq[:, :n] = E
+        rows.add("zero", A_eq, np.zeros(E.shape[0]))
+    total = np.zeros((1, nx))
+    total[0, grasp.friction.normal_rows] = 1.0
+    rows.add("zero", total, np.ones(1))
+    shifted = np.zeros((n, nx))  # f' = f - t e
+    shifted[:, :n] = np.eye(n)
+    shifted[grasp.friction.normal_rows, t] = -1.0
+    add_friction_rows(rows, grasp, shifted, np.zeros(n), n)
+    A, b, cones, _, _ = rows.assemble()
+    q = np.zeros(nx)
+    q[t] = -1.0
+    kind, x, _, _, _ = solve_conic(plain_form(q, A, b, cones, formulation="closure"), time_limit)
+    if kind != "solved":
+        return None, None
+    return float(x[t]), x[:n]
