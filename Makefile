@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality load-test container-check clean
+.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli load-test container-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -25,7 +25,7 @@ $(VENV)/.installed-serve: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(VENV)/.installed: pyproject.toml $(VENV)/.installed-serve
-	$(BIN)/python -m pip install --quiet -e '.[dev,models]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,models,ray]'
 	touch $@
 
 install: $(VENV)/.installed
@@ -33,7 +33,7 @@ install: $(VENV)/.installed
 install-serve: $(VENV)/.installed-serve
 
 serve: install-serve
-	$(BIN)/uvicorn app.main:app --host $(HOST) --port $(PORT) --workers $(WORKERS) --no-access-log
+	$(BIN)/graspforce serve --host $(HOST) --port $(PORT) --workers $(WORKERS)
 
 # pytest's exit code 5 (no tests collected) is a failure too.
 test: install
@@ -43,7 +43,7 @@ test: install
 fuzz: install
 	GRASPFORCE_FUZZ_EXAMPLES=$${GRASPFORCE_FUZZ_EXAMPLES:-1000} $(BIN)/python -m pytest tests/api/test_fuzz.py -q
 
-bench: bench-analysis bench-optimize bench-http bench-models bench-quality
+bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli
 
 bench-analysis: install
 	$(BIN)/python -m bench.bench_analysis
@@ -59,6 +59,9 @@ bench-models: install
 
 bench-quality: install
 	$(BIN)/python -m bench.bench_quality
+
+bench-cli: install
+	$(BIN)/python -m bench.bench_cli
 
 load-test: install
 	$(BIN)/python -m bench.load_test --seconds $${SECONDS_LIMIT:-120}

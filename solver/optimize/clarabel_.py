@@ -49,9 +49,15 @@ _local = threading.local()
 
 
 def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
-    """A Clarabel solver for ``form``: updated in place when this thread has one of the same structure."""
+    """A Clarabel solver for ``form``: updated in place when this thread has one of the same structure.
+
+    Only forms solved without equilibration are reused: their answer is a function of the data alone, bit for bit,
+    whatever the solver solved before (the KKT system is factored anew and the initial point computed from the new
+    data). With equilibration Clarabel keeps the scaling of the problem it was built for, so an updated solver takes
+    other iterates than a new one and the answer would depend on the request before: those get a new solver.
+    """
     key = form.structure_key
-    if key is None:
+    if key is None or not form.well_scaled:
         return clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
     cache = getattr(_local, "solvers", None)
     if cache is None:

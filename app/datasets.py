@@ -1,0 +1,252 @@
+"""Datasets of grasp requests: JSON Lines in, JSON Lines out, in order, resumable (what `graspforce run` does).
+
+Each input line is one request of the operation; output line i is the batch item of input line i,
+``{"index": i, "ok": true, "result": {...}, "error": null}`` or ``{"index": i, "ok": false, "result": null,
+"error": {...}}``, computed by app.services.run_item (the function the batch endpoints use), without the wall-clock
+fields unless asked (so a dataset's answers are reproducible byte for byte). Lines are processed in
+chunks by an engine (app.engines: a local process pool or Ray tasks) and written strictly in input order, chunk by
+chunk, so an interrupted run leaves a file of complete lines and ``resume`` continues after the last one.
+
+``.gz`` files are read and written transparently; each written chunk is one complete gzip member (files of
+concatenated members are valid gzip), so an interruption never leaves a corrupt gzip file behind, and resuming
+drops at most an incomplete last member.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+import sys
+import time
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import orjson
+
+from .config import Settings
+from .services import run_item
+
+ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+
+
+class DatasetError(Exception):
+    """An input or output file cannot be used (the CLI exits 1 with this message)."""
+
+
+def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = False) -> list[bytes]:
+    """Answer lines start, start + 1, ...: one encoded output line (ending in a newline) per input line.
+
+    Without ``timings`` the wall-clock fields are left out, so the same input gives the same bytes on any engine
+    and any machine."""
+    settings = _worker_settings()
+    out = []
+    for offset, line in enumerate(lines):
+        index = start + offset
+        if not line.strip():
+            item = {"index": index, "ok": False, "result": None, "error": _empty_line_problem(index)}
+        else:
+            item = run_item(operation, line, settings, index=index, instance="line")
+            if not timings and item["result"] is not None:
+                strip_timings(item["result"])
+        out.append(orjson.dumps(item, option=ENCODE_OPTIONS) + b"\n")
+    return out
+
+
+def strip_timings(document: dict) -> dict:
+    """Remove the wall-clock fields of an answer (timing, solver times, quality timing), in place."""
+    document.pop("timing", None)
+    solver = document.get("solver")
+    if isinstance(solver, dict):
+        solver.pop("solve_time_ms", None)
+        solver.pop("build_time_ms", None)
+    quality = document.get("quality")
+    if isinstance(quality, dict):
+        quality.pop("timing", None)
+    return document
+
+
+_settings: Settings | None = None
+
+
+def _worker_settings() -> Settings:
+    global _settings
+    if _settings is None:
+        _settings = Settings()
+    return _settings
+
+
+def _empty_line_problem(index: int) -> dict:
+    from .problems import problem
+    return problem(422, "an empty line: every line holds one JSON request", instance=f"line#{index}")
+
+
+# --- input --------------------------------------------------------------------------------------------------------
+def open_input(path: str):
+    """A binary stream of the input: stdin for '-', gzip for '*.gz'."""
+    if path == "-":
+        return sys.stdin.buffer
+    try:
+        if path.endswith(".gz"):
+            stream = gzip.open(path, "rb")
+            stream.peek(1)  # a file that is not gzip fails here, not halfway through the run
+            return stream
+        return open(path, "rb")
+    except (OSError, EOFError, zlib.error) as exc:
+        raise DatasetError(f"cannot read input {path!r}: {exc}") from exc
+
+
+def count_lines(path: str) -> int | None:
+    """Number of input lines (for the progress bar), or None for stdin."""
+    if path == "-":
+        return None
+    with open_input(path) as stream:
+        count, last = 0, b"\n"
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            count += block.count(b"\n")
+            last = block[-1:]
+        return count + (0 if last == b"\n" else 1)
+
+
+def read_chunks(stream, chunk_size: int, skip: int) -> Iterator[tuple[int, list[bytes]]]:
+    """(start index, lines) chunks of the input after its first ``skip`` lines (line breaks removed)."""
+    index, chunk, start = 0, [], skip
+    try:
+        for raw in stream:
+            if index >= skip:
+                chunk.append(raw.rstrip(b"\r\n"))
+                if len(chunk) == chunk_size:
+                    yield start, chunk
+                    start += len(chunk)
+                    chunk = []
+            index += 1
+    except (OSError, EOFError, zlib.error) as exc:
+        raise DatasetError(f"cannot read input: {exc}") from exc
+    if chunk:
+        yield start, chunk
+
+
+# --- output -------------------------------------------------------------------------------------------------------
+class Output:
+    """Appends complete chunks of lines to OUTPUT (stdout for '-'); gzip members for '*.gz'."""
+
+    def __init__(self, path: str, *, resume: bool) -> None:
+        self.path = path
+        self.gz = path.endswith(".gz")
+        self.done = 0
+        if path == "-":
+            self.stream = sys.stdout.buffer
+            return
+        try:
+            if resume and os.path.exists(path):
+                self.done = _truncate_to_complete_lines(path, self.gz)
+                self.stream = open(path, "ab")
+            else:
+                self.stream = open(path, "wb")
+        except OSError as exc:
+            raise DatasetError(f"cannot write output {path!r}: {exc}") from exc
+
+    def write(self, lines: list[bytes]) -> None:
+        data = b"".join(lines)
+        try:
+            self.stream.write(gzip.compress(data, mtime=0) if self.gz else data)
+            self.stream.flush()
+        except OSError as exc:
+            raise DatasetError(f"cannot write output {self.path!r}: {exc}") from exc
+        self.done += len(lines)
+
+    def close(self) -> None:
+        if self.path != "-":
+            self.stream.close()
+
+
+def _truncate_to_complete_lines(path: str, gz: bool) -> int:
+    """Cut OUTPUT after its last complete line (gzip: its last complete member); returns how many lines it keeps,
+    which must be the indices 0, 1, ... in order."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if gz:
+        text, keep = _complete_members(data)
+    else:
+        keep = data.rfind(b"\n") + 1
+        text = data[:keep]
+    lines = text.splitlines()
+    for position, line in enumerate(lines):
+        try:
+            index = orjson.loads(line)["index"]
+        except (orjson.JSONDecodeError, KeyError, TypeError) as exc:
+            raise DatasetError(f"cannot resume: line {position + 1} of {path!r} is not an output line") from exc
+        if index != position:
+            raise DatasetError(f"cannot resume: line {position + 1} of {path!r} has index {index}, expected {position} "
+                               "(is this the output of another input?)")
+    if keep != len(data):
+        with open(path, "r+b") as f:
+            f.truncate(keep)
+    return len(lines)
+
+
+def _complete_members(data: bytes) -> tuple[bytes, int]:
+    """(decompressed text of the complete gzip members at the start of ``data``, their byte length)."""
+    text, position = io.BytesIO(), 0
+    while position < len(data):
+        decompressor = zlib.decompressobj(16 + zlib.MAX_WBITS)
+        try:
+            chunk = decompressor.decompress(data[position:])
+        except zlib.error:
+            break
+        if not decompressor.eof:
+            break
+        text.write(chunk)
+        position = len(data) - len(decompressor.unused_data)
+    return text.getvalue(), position
+
+
+# --- the run ------------------------------------------------------------------------------------------------------
+@dataclass
+class RunSummary:
+    total: int = 0
+    ok: int = 0
+    errors: int = 0
+    seconds: float = 0.0
+    resumed_from: int = 0
+    interrupted: bool = False
+
+    def line(self) -> str:
+        rate = self.total / self.seconds if self.seconds > 0 else 0.0
+        text = (f"{self.total} requests: {self.ok} ok, {self.errors} errors in {self.seconds:.1f} s "
+                f"({rate:.0f} per second)")
+        if self.resumed_from:
+            text += f"; resumed after {self.resumed_from} lines already done"
+        if self.interrupted:
+            text += "; interrupted: run again with --resume to continue"
+        return text
+
+
+def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = 64,
+                resume: bool = False, progress=None, timings: bool = False) -> RunSummary:
+    """Answer every line of INPUT into OUTPUT with ``engine`` (see app.engines); ``progress(done)`` is called after
+    every written chunk. KeyboardInterrupt stops the run after the chunks already answered are written."""
+    summary = RunSummary()
+    output = Output(output_path, resume=resume)
+    summary.resumed_from = output.done
+    start = time.perf_counter()
+    stream = open_input(input_path)
+    try:
+        chunks = read_chunks(stream, chunk_size, output.done)
+        for result in engine.map_ordered(operation, chunks, timings):
+            output.write(result)
+            summary.total += len(result)
+            summary.errors += sum(1 for line in result if b',"ok":false,' in line[:48])
+            if progress is not None:
+                progress(len(result))
+    except KeyboardInterrupt:
+        summary.interrupted = True
+    finally:
+        engine.close()
+        output.close()
+        if stream is not sys.stdin.buffer:
+            stream.close()
+    summary.ok = summary.total - summary.errors
+    summary.seconds = time.perf_counter() - start
+    return summary

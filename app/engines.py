@@ -1,0 +1,124 @@
+"""Engines that answer chunks of JSON lines: a local process pool, or Ray tasks on a local or remote cluster.
+
+Both run app.datasets.run_chunk, the same function, on the same chunks, and hand the results back in input order
+with a bounded number of chunks in flight, so they write the same bytes. The run logic (ordering, resume, error
+lines) is in app.datasets; an engine only maps chunks.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections import deque
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+
+from .datasets import DatasetError, run_chunk
+
+#: Chunks in flight per worker: enough to keep every worker busy while the head of the queue is written.
+IN_FLIGHT_PER_WORKER = 2
+#: How often a chunk is retried on a fresh pool after a worker died under it.
+POOL_RESTARTS = 2
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which writes what is done and stops."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+
+
+class LocalEngine:
+    """A process pool of ``workers`` processes (default: one per core)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = workers or os.cpu_count() or 1
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        context = multiprocessing.get_context("forkserver")
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_ignore_sigint)
+
+    def map_ordered(self, operation: str, chunks, timings: bool = False) -> Iterator[list[bytes]]:
+        self._pool = self._new_pool()
+        self._timings = timings
+        pending: deque = deque()
+        limit = IN_FLIGHT_PER_WORKER * self.workers
+        for start, lines in chunks:
+            pending.append((start, lines, self._submit(operation, start, lines)))
+            while len(pending) >= limit:
+                yield self._result(operation, pending)
+        while pending:
+            yield self._result(operation, pending)
+
+    def _submit(self, operation: str, start: int, lines: list[bytes]):
+        return self._pool.submit(run_chunk, operation, start, lines, self._timings)
+
+    def _result(self, operation: str, pending: deque) -> list[bytes]:
+        start, lines, future = pending.popleft()
+        for attempt in range(POOL_RESTARTS + 1):
+            try:
+                return future.result()
+            except BrokenProcessPool:
+                if attempt == POOL_RESTARTS:
+                    raise DatasetError(f"worker processes died {POOL_RESTARTS + 1} times on the chunk starting at "
+                                       f"line {start}; the lines before it are written (run again with --resume)")
+                # a worker was killed: a fresh pool answers this chunk and everything still pending
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = self._new_pool()
+                future = self._submit(operation, start, lines)
+                for i, (s, ls, _) in enumerate(pending):
+                    pending[i] = (s, ls, self._submit(operation, s, ls))
+        raise AssertionError("unreachable")
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+
+class RayEngine:
+    """The same chunks as Ray tasks: on a local Ray started for the run (``address`` None, ``workers`` CPUs) or on
+    an existing cluster (``address``, e.g. "auto" or "head-node:6379")."""
+
+    name = "ray"
+
+    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        try:
+            import ray
+        except ImportError as exc:
+            raise DatasetError("the ray engine needs the optional extra: pip install 'graspforce[ray]'") from exc
+        self._ray = ray
+        self.workers = workers
+        self._started = False
+        if not ray.is_initialized():
+            kwargs = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+            if address is None:
+                kwargs.update(num_cpus=workers or os.cpu_count() or 1, object_store_memory=256 * 1024 * 1024)
+            else:
+                kwargs["address"] = address
+            env = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+            ray.init(runtime_env={"env_vars": env}, **kwargs)
+            self._started = True
+        self._task = ray.remote(num_cpus=1, max_retries=POOL_RESTARTS)(run_chunk)
+
+    def map_ordered(self, operation: str, chunks, timings: bool = False) -> Iterator[list[bytes]]:
+        ray = self._ray
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        limit = IN_FLIGHT_PER_WORKER * max(cpus, 1)
+        pending: deque = deque()
+        for start, lines in chunks:
+            pending.append(self._task.remote(operation, start, lines, timings))
+            while len(pending) >= limit:
+                yield ray.get(pending.popleft())
+        while pending:
+            yield ray.get(pending.popleft())
+
+    def close(self) -> None:
+        if self._started:
+            self._ray.shutdown()
+            self._started = False

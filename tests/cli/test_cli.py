@@ -1,0 +1,212 @@
+"""`graspforce run` over JSON Lines: order, error lines, engines giving the same bytes, resume after an interrupt or
+a killed worker, gzip, stdin/stdout, unreadable and empty inputs. The CLI runs as a real subprocess."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import orjson
+import pytest
+
+from app.config import Settings
+from app.datasets import strip_timings
+from app.services import run_item
+from schemas.examples import PAPER_GRASPS, fingertip_grasp
+from tests.helpers import random_rotation, transform_document
+
+CLI = [sys.executable, "-m", "app.cli"]
+ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def _requests(count: int, seed: int = 0) -> tuple[list[str], set[int]]:
+    """Fig. 2-like grasps under random rigid motions and loads, 5% of them bad (not JSON, or a bad field)."""
+    rng = np.random.default_rng(seed)
+    lines, bad = [], set()
+    makers = list(PAPER_GRASPS.values()) + [lambda: fingertip_grasp(4)]
+    for i in range(count):
+        doc = transform_document(makers[i % 4](), random_rotation(rng), rng.normal(0, 0.1, 3))
+        doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.01, 3))))
+        if rng.random() < 0.05:
+            bad.add(i)
+            kind = i % 3
+            if kind == 0:
+                lines.append('{"contacts": [')
+                continue
+            if kind == 1:
+                doc["contacts"][0]["mu"] = -0.5
+            else:
+                doc["contacts"][1]["normal"] = [0, 0, 0]
+        lines.append(json.dumps(doc))
+    return lines, bad
+
+
+def _run(*args, input_bytes=None, check=True):
+    result = subprocess.run(CLI + list(args), input=input_bytes, capture_output=True, env=ENV, timeout=600)
+    if check:
+        assert result.returncode == 0, result.stderr.decode()[-2000:]
+    return result
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli")
+    lines, bad = _requests(1000)
+    path = folder / "grasps.jsonl"
+    path.write_text("\n".join(lines) + "\n")
+    return folder, path, lines, bad
+
+
+@pytest.fixture(scope="module")
+def reference_output(dataset):
+    folder, path, lines, bad = dataset
+    out = folder / "one_worker.jsonl"
+    result = _run("run", "optimize", str(path), "-o", str(out), "--workers", "1")
+    assert "1000 requests: " in result.stderr.decode()
+    return out.read_bytes()
+
+
+def test_every_index_once_in_order_with_errors_naming_the_field(dataset, reference_output):
+    folder, path, lines, bad = dataset
+    items = [orjson.loads(line) for line in reference_output.splitlines()]
+    assert [item["index"] for item in items] == list(range(1000))
+    assert {item["index"] for item in items if not item["ok"]} == bad
+    for item in items:
+        if item["index"] in bad:
+            assert item["error"]["errors"] and item["error"]["status"] in (400, 422)
+            fields = [e["field"] for e in item["error"]["errors"]]
+            assert any(f in ("$", "contacts[0].mu", "contacts[1].normal") for f in fields), fields
+    settings = Settings()
+    for i in range(0, 1000, 97):  # good lines equal the in-process answers
+        expected = run_item("optimize", lines[i], settings, index=i, instance="line")
+        if expected["result"] is not None:
+            strip_timings(expected["result"])
+        assert orjson.loads(orjson.dumps(expected, option=orjson.OPT_SERIALIZE_NUMPY)) == items[i]
+
+
+def test_two_workers_and_other_chunks_give_the_same_bytes(dataset, reference_output):
+    folder, path, _, _ = dataset
+    out = folder / "two_workers.jsonl"
+    _run("run", "optimize", str(path), "-o", str(out), "--workers", "2", "--chunk-size", "13")
+    assert out.read_bytes() == reference_output
+
+
+def test_ray_engine_gives_the_same_bytes(dataset, reference_output):
+    pytest.importorskip("ray")
+    folder, path, _, _ = dataset
+    out = folder / "ray.jsonl"
+    _run("run", "optimize", str(path), "-o", str(out), "--engine", "ray", "--workers", "2")
+    assert out.read_bytes() == reference_output
+
+
+def _wait_for_lines(path: Path, count: int, process, limit: float = 120.0) -> None:
+    deadline = time.time() + limit
+    while time.time() < deadline:
+        if path.exists() and path.read_bytes().count(b"\n") >= count:
+            return
+        if process.poll() is not None:
+            raise AssertionError("the run ended before it could be interrupted")
+        time.sleep(0.05)
+    raise AssertionError("no progress")
+
+
+def test_interrupt_then_resume_equals_an_uninterrupted_run(dataset, reference_output):
+    folder, path, _, _ = dataset
+    out = folder / "interrupted.jsonl"
+    process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "1",
+                                      "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE)
+    _wait_for_lines(out, 400, process)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr.decode()[-1000:]
+    assert b"interrupted" in stderr
+    partial = out.read_bytes()
+    assert 400 <= partial.count(b"\n") < 1000 and partial.endswith(b"\n")
+    assert reference_output.startswith(partial)
+    result = _run("run", "optimize", str(path), "-o", str(out), "--workers", "2", "--resume")
+    assert b"resumed after" in result.stderr
+    assert out.read_bytes() == reference_output
+
+
+def _descendants(pid: int) -> list[int]:
+    children = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            parent = int(stat.rsplit(")", 1)[1].split()[1])
+            children.setdefault(parent, []).append(int(entry))
+    out, stack = [], [pid]
+    while stack:
+        for child in children.get(stack.pop(), []):
+            out.append(child)
+            stack.append(child)
+    return out
+
+
+def test_a_killed_worker_loses_nothing(dataset, reference_output):
+    folder, path, _, _ = dataset
+    out = folder / "killed.jsonl"
+    process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "2",
+                                      "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE)
+    _wait_for_lines(out, 200, process)
+    workers = [p for p in _descendants(process.pid) if b"forkserver" not in Path(f"/proc/{p}/cmdline").read_bytes()]
+    assert workers
+    os.kill(workers[-1], signal.SIGKILL)
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr.decode()[-1000:]
+    assert out.read_bytes() == reference_output
+
+
+def test_gzip_in_and_out_and_resume_of_a_cut_gzip_file(dataset, reference_output):
+    folder, path, _, _ = dataset
+    gz_in, gz_out = folder / "grasps.jsonl.gz", folder / "answers.jsonl.gz"
+    gz_in.write_bytes(gzip.compress(path.read_bytes()))
+    _run("run", "optimize", str(gz_in), "-o", str(gz_out), "--workers", "2")
+    assert gzip.decompress(gz_out.read_bytes()) == reference_output
+    data = gz_out.read_bytes()
+    gz_out.write_bytes(data[: len(data) // 2])  # cut in the middle of a member, as a kill would
+    _run("run", "optimize", str(gz_in), "-o", str(gz_out), "--workers", "2", "--resume")
+    assert gzip.decompress(gz_out.read_bytes()) == reference_output
+
+
+def test_stdin_to_stdout(dataset):
+    _, path, lines, _ = dataset
+    body = ("\n".join(lines[:20]) + "\n").encode()
+    result = _run("run", "analyze", "-", "-o", "-", "--workers", "1", input_bytes=body)
+    items = [json.loads(line) for line in result.stdout.decode().splitlines()]
+    assert [item["index"] for item in items] == list(range(20))
+    assert b"20 requests: " in result.stderr
+
+
+def test_unreadable_input_and_empty_file(tmp_path):
+    result = _run("run", "optimize", str(tmp_path / "missing.jsonl"), "-o", str(tmp_path / "o.jsonl"), check=False)
+    assert result.returncode == 1 and b"missing.jsonl" in result.stderr
+    not_gzip = tmp_path / "plain.jsonl.gz"
+    not_gzip.write_text('{"contacts": []}\n')
+    result = _run("run", "optimize", str(not_gzip), "-o", str(tmp_path / "o.jsonl"), check=False)
+    assert result.returncode == 1 and b"plain.jsonl.gz" in result.stderr
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("")
+    result = _run("run", "optimize", str(empty), "-o", str(tmp_path / "o.jsonl"))
+    assert b"0 requests: 0 ok, 0 errors" in result.stderr and (tmp_path / "o.jsonl").read_bytes() == b""
+    result = _run("run", "optimize", str(empty), check=False)  # no -o
+    assert result.returncode == 1
+
+
+def test_blank_lines_are_error_lines(tmp_path):
+    doc = json.dumps(PAPER_GRASPS["fig2_dexterous"]())
+    source = tmp_path / "gaps.jsonl"
+    source.write_text(f"{doc}\n\n{doc}\n")
+    result = _run("run", "optimize", str(source), "-o", "-", "--workers", "1")
+    items = [json.loads(line) for line in result.stdout.decode().splitlines()]
+    assert [i["ok"] for i in items] == [True, False, True] and "empty line" in items[1]["error"]["detail"]
