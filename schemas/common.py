@@ -13,12 +13,33 @@ MAX_FINGERS = 128
 MAX_JOINTS_PER_FINGER = 32
 MAX_MATRIX_COLUMNS = 3000  # n <= 6 * MAX_CONTACTS / 2: plenty for any hand
 
+#: The supported ranges (answers inside them are right; outside them a 422 names the field and the bound).
+MAX_COORDINATE = 1e3  # [m] positions and points, |x| <= 1 km
+LENGTH_RANGE = (1e-6, 1e3)  # [m] contact sizes, torsional friction lengths, torque scale
+MAX_DIRECTION_ENTRY = 1e6  # normals, axes, directions: any non-zero length up to this
+MAX_FORCE = 1e7  # [N] loads, normal-force bounds, margins
+MAX_MOMENT = 1e10  # [N·m] moment loads, torque limits
+STIFFNESS_RANGE = (1e-6, 1e12)  # [N/m, N·m/rad]
+MAX_MATRIX_ENTRY = 1e6  # raw W, J and S entries
+MAX_JOINT_POSITION = 1e3  # [rad or m]
+
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE, allow_inf_nan=False)]
+DirectionEntry = Annotated[float, Field(ge=-MAX_DIRECTION_ENTRY, le=MAX_DIRECTION_ENTRY, allow_inf_nan=False)]
+Length = Annotated[float, Field(ge=LENGTH_RANGE[0], le=LENGTH_RANGE[1], allow_inf_nan=False)]
+ForceValue = Annotated[float, Field(ge=-MAX_FORCE, le=MAX_FORCE, allow_inf_nan=False)]
+MomentValue = Annotated[float, Field(ge=-MAX_MOMENT, le=MAX_MOMENT, allow_inf_nan=False)]
+Stiffness = Annotated[float, Field(ge=STIFFNESS_RANGE[0], le=STIFFNESS_RANGE[1], allow_inf_nan=False)]
+MatrixEntry = Annotated[float, Field(ge=-MAX_MATRIX_ENTRY, le=MAX_MATRIX_ENTRY, allow_inf_nan=False)]
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Vector3 = Annotated[list[FiniteFloat], Field(min_length=3, max_length=3, description="3-vector [x, y, z]")]
-Wrench = Annotated[list[FiniteFloat], Field(min_length=6, max_length=6,
-                                           description="[fx, fy, fz, mx, my, mz] in [N] and [N·m]")]
+Vector3 = Annotated[list[Coordinate], Field(min_length=3, max_length=3,
+                                            description="3-vector [x, y, z] [m], each within +-1e3 m")]
+Direction3 = Annotated[list[DirectionEntry], Field(min_length=3, max_length=3,
+                                                   description="3-vector [x, y, z], any non-zero length")]
+Wrench = Annotated[list[MomentValue], Field(min_length=6, max_length=6,
+                                           description="[fx, fy, fz, mx, my, mz] in [N] (each within +-1e7 N) and "
+                                                       "[N·m] (within +-1e10 N·m)")]
 Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=r"^[^\x00-\x1f]+$")]
 
 

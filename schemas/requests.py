@@ -4,12 +4,26 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from .common import (
-    MAX_CONTACTS, MAX_FINGERS, MAX_JOINTS_PER_FINGER, MAX_MATRIX_COLUMNS, FiniteFloat, Name, NonNegativeFloat,
-    PositiveFloat, StrictModel, Vector3, Wrench,
+    MAX_CONTACTS, MAX_FINGERS, MAX_FORCE, MAX_JOINT_POSITION, MAX_JOINTS_PER_FINGER, MAX_MATRIX_COLUMNS, MAX_MOMENT,
+    Direction3, FiniteFloat, ForceValue, Length, MatrixEntry, MomentValue, Name, StrictModel, Stiffness, Vector3,
+    Wrench,
 )
+
+NonNegativeForce = Annotated[float, Field(ge=0, le=MAX_FORCE, allow_inf_nan=False)]
+PositiveForce = Annotated[float, Field(gt=0, le=MAX_FORCE, allow_inf_nan=False)]
+PositiveMoment = Annotated[float, Field(gt=0, le=MAX_MOMENT, allow_inf_nan=False)]
+Friction = Annotated[float, Field(gt=0, le=1e3, allow_inf_nan=False)]
+JointPosition = Annotated[float, Field(ge=-MAX_JOINT_POSITION, le=MAX_JOINT_POSITION, allow_inf_nan=False)]
+
+
+def _force_rows(w: list[float]) -> list[float]:
+    """The force part of a wrench is bounded more tightly than its moment part."""
+    if any(abs(x) > MAX_FORCE for x in w[:3]):
+        raise ValueError(f"the force entries [fx, fy, fz] must be within +-{MAX_FORCE:g} N (the supported range)")
+    return w
 
 ContactModelName = Literal["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
 
@@ -27,7 +41,7 @@ class ObjectSpec(StrictModel):
 class JointSpec(StrictModel):
     name: Name
     type: Literal["revolute", "prismatic"] = Field(description="One-DOF joint kind.")
-    axis: Vector3 = Field(description="Joint axis (world frame, any non-zero length).")
+    axis: Direction3 = Field(description="Joint axis (world frame, any non-zero length).")
     point: Vector3 | None = Field(default=None, description="A point [m] on a revolute joint's axis (required for "
                                                               "revolute joints).")
 
@@ -48,11 +62,11 @@ class CouplingsSpec(StrictModel):
 
     actuators: list[Name] = Field(min_length=1, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
                                   description="Actuator (synergy) names, one per column of S.")
-    S: list[Annotated[list[FiniteFloat], Field(max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER)]] = Field(
+    S: list[Annotated[list[MatrixEntry], Field(max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER)]] = Field(
         max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
         description="m x z matrix: row i is joint i (in the answer's joint_names order), column k actuator k; "
                     "[rad or m of the joint per unit of the actuator].")
-    stiffness: list[PositiveFloat] | None = Field(
+    stiffness: list[Stiffness] | None = Field(
         default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
         description="Synergy stiffness Kz, one value > 0 per actuator: adds J S Kz^-1 S^T J^T to the compliance.")
 
@@ -95,17 +109,19 @@ class ContactSpec(StrictModel):
     name: Name | None = Field(default=None, description="Unique name; default 'c<index>'.")
     model: ContactModelName
     position: Vector3 | None = Field(default=None, description="Contact point p [m] (geometric form).")
-    normal: Vector3 | None = Field(default=None, description="Contact normal n, INTO the object, any non-zero length.")
-    direction: Vector3 | None = Field(default=None, description="Tangent t1 (projected on the tangent plane); "
-                                      "required for line (the line's direction) and plane.")
-    mu: PositiveFloat | None = Field(default=None, description="Coulomb friction coefficient [-].")
-    torsion: PositiveFloat | None = Field(default=None, description="Torsional friction length gamma [m] (soft_finger).")
-    length: PositiveFloat | None = Field(default=None, description="Line contact length L [m].")
-    half_extents: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] | None = Field(
-        default=None, description="Plane contact half extents [a, b] [m] along t1 and t2.")
-    stiffness: Annotated[list[PositiveFloat], Field(min_length=1, max_length=6)] | None = Field(
+    normal: Direction3 | None = Field(default=None, description="Contact normal n, INTO the object, any non-zero "
+                                      "length (world frame).")
+    direction: Direction3 | None = Field(default=None, description="Tangent t1 (projected on the tangent plane); "
+                                         "required for line (the line's direction) and plane.")
+    mu: Friction | None = Field(default=None, description="Coulomb friction coefficient [-], in (0, 1e3].")
+    torsion: Length | None = Field(default=None, description="Torsional friction length gamma [m] (soft_finger), "
+                                   "in [1e-6, 1e3] m.")
+    length: Length | None = Field(default=None, description="Line contact length L [m], in [1e-6, 1e3] m.")
+    half_extents: Annotated[list[Length], Field(min_length=2, max_length=2)] | None = Field(
+        default=None, description="Plane contact half extents [a, b] [m] along t1 and t2, each in [1e-6, 1e3] m.")
+    stiffness: Annotated[list[Stiffness], Field(min_length=1, max_length=6)] | None = Field(
         default=None, description="Contact stiffness, one value > 0 per component of the contact, normal first "
-                                  "[N/m for forces, N·m/rad for moments] (point_frictionless 1, point_friction 3, "
+                                  "[N/m for forces, N·m/rad for moments], each in [1e-6, 1e12] (point_frictionless 1, point_friction 3, "
                                   "soft_finger 4, line 5, plane 6). Give it on every contact or on none: with it the "
                                   "complements use the compliance metric C = K^-1 and the answer carries `compliance`.")
     finger: Name | None = Field(default=None, description="Finger name; absent or null = the palm.")
@@ -117,9 +133,10 @@ class ContactSpec(StrictModel):
 
 
 class MatricesSpec(StrictModel):
-    W: list[list[FiniteFloat]] = Field(min_length=6, max_length=6, description="Grasp matrix, 6 rows of n.")
-    J: list[Annotated[list[FiniteFloat], Field(max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER)]] = Field(
-        max_length=MAX_MATRIX_COLUMNS, description="Hand Jacobian, n rows of m.")
+    W: list[list[MatrixEntry]] = Field(min_length=6, max_length=6, description="Grasp matrix, 6 rows of n, in SI "
+                                       "units (entries within +-1e6).")
+    J: list[Annotated[list[MatrixEntry], Field(max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER)]] = Field(
+        max_length=MAX_MATRIX_COLUMNS, description="Hand Jacobian, n rows of m, in SI units (entries within +-1e6).")
 
     @model_validator(mode="after")
     def _rectangular(self) -> "MatricesSpec":
@@ -146,7 +163,7 @@ class QualitySpec(StrictModel):
                                                                                   "hull measures")
     max_normal_force: Annotated[float, Field(ge=1e-9, le=1e12, allow_inf_nan=False)] = Field(
         default=1.0, description="[N], in [1e-9, 1e12]: the normal-force budget of every contact for task_resistance")
-    task_wrenches: list[Wrench] = Field(default_factory=list, max_length=32,
+    task_wrenches: list[Annotated[Wrench, AfterValidator(_force_rows)]] = Field(default_factory=list, max_length=32,
                                         description="load directions d [fx, fy, fz, mx, my, mz] about object.origin")
 
 
@@ -154,14 +171,15 @@ class Options(StrictModel):
     objective: Literal["min_torque", "min_force", "max_margin"] = "min_torque"
     friction_cone: Literal["exact", "pyramid"] = "exact"
     pyramid_edges: Annotated[int, Field(ge=3, le=64)] = 8
-    min_normal_force: NonNegativeFloat = Field(default=0.0, description="[N]")
-    max_normal_force: PositiveFloat | None = Field(default=None, description="[N]")
-    min_friction_margin: NonNegativeFloat = Field(
+    min_normal_force: NonNegativeForce = Field(default=0.0, description="[N], in [0, 1e7]")
+    max_normal_force: PositiveForce | None = Field(default=None, description="[N], in (0, 1e7]")
+    min_friction_margin: NonNegativeForce = Field(
         default=0.0, description="[N] every contact keeps at least this friction margin (distance of its force from "
                                  "the friction set's boundary), whatever the objective; infeasible when impossible")
-    torque_limits: list[PositiveFloat] | None = Field(default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
-                                                      description="|tau_j| bounds, one per joint [N·m] or [N].")
-    uncontrollable_internal: list[FiniteFloat] | None = Field(
+    torque_limits: list[PositiveMoment] | None = Field(
+        default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+        description="|sigma_j| bounds, one per actuator (per joint without couplings) [N·m] or [N], in (0, 1e10].")
+    uncontrollable_internal: list[ForceValue] | None = Field(
         default=None, max_length=MAX_MATRIX_COLUMNS,
         description="Coefficients of the nominal fh2 in the returned uncontrollable_internal basis.")
     rank_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-9
@@ -181,10 +199,11 @@ class Options(StrictModel):
 
 class BasePose(StrictModel):
     position: Vector3 = Field(default=[0.0, 0.0, 0.0], description="model root position in the world [m]")
-    quaternion: Annotated[list[FiniteFloat], Field(min_length=4, max_length=4)] | None = Field(
+    quaternion: Annotated[list[Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]],
+                          Field(min_length=4, max_length=4)] | None = Field(
         default=None, description="model root orientation as [x, y, z, w], scalar LAST (MuJoCo and Eigen's "
                                   "constructor write [w, x, y, z]: reorder), any non-zero length; default identity")
-    rotation: Annotated[list[Vector3], Field(min_length=3, max_length=3)] | None = Field(
+    rotation: Annotated[list[Direction3], Field(min_length=3, max_length=3)] | None = Field(
         default=None, description="model root orientation as a 3 x 3 rotation matrix (rows), instead of quaternion: "
                                   "world = rotation @ model + position")
 
@@ -209,19 +228,21 @@ class GraspRequest(StrictModel):
     hand: HandSpec = Field(default_factory=HandSpec)
     contacts: list[ContactSpec] = Field(min_length=1, max_length=MAX_CONTACTS)
     matrices: MatricesSpec | None = None
-    joint_positions: dict[Name, FiniteFloat] | None = Field(
+    joint_positions: dict[Name, JointPosition] | None = Field(
         default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
         description="Model hands: joint name -> position [rad] or [m]; joints not named take the neutral value.")
     base_pose: BasePose | None = Field(default=None, description="Model hands: the model root's pose in the world.")
-    joint_stiffness: dict[Name, PositiveFloat] | None = Field(
+    joint_stiffness: dict[Name, Stiffness] | None = Field(
         default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
         description="Joint name -> stiffness > 0 [N·m/rad revolute, N/m prismatic] for the compliance model; joints "
                     "not named are rigid. Names as in the answer's joint_names (raw matrices: j0, j1, ...). Needs "
                     "contacts[].stiffness.")
     wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin.")
-    contact_forces: list[FiniteFloat] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
+    contact_forces: list[MomentValue] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
                                                      description="An n-vector to split into the four components.")
     options: Options = Field(default_factory=Options)
+
+    _wrench_forces = field_validator("wrench")(_force_rows)
 
     @field_validator("contacts")
     @classmethod

@@ -8,3 +8,10 @@ import os
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+
+
+# Property tests draw the same examples on every run (CI included): a failure is reproducible, never a coin toss.
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("graspforce", derandomize=True, database=None)
+_hypothesis_settings.load_profile("graspforce")

@@ -12,6 +12,17 @@ from tests.reference_socp import friction_constraints
 TOLERANCES = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
 
+def _solve(problem: cp.Problem) -> None:
+    """Clarabel at tight tolerances; ECOS when Clarabel cannot finish (a second, unrelated interior-point code)."""
+    try:
+        problem.solve(solver="CLARABEL", **TOLERANCES)
+        if problem.status not in ("optimal_inaccurate",):
+            return
+    except cp.error.SolverError:
+        pass
+    problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
+
+
 def reference_closure_margin(grasp) -> float | None:
     """max t: W f = 0, sum fn = 1, f_c - t e_c in F_c."""
     f, t = cp.Variable(grasp.n), cp.Variable()
@@ -21,7 +32,7 @@ def reference_closure_margin(grasp) -> float | None:
     cons, _ = friction_constraints(grasp, f - t * e)
     cons += [grasp.W @ f == 0, cp.sum(f[normals]) == 1]
     problem = cp.Problem(cp.Maximize(t), cons)
-    problem.solve(solver="CLARABEL", **TOLERANCES)
+    _solve(problem)
     return float(t.value) if problem.status in ("optimal", "optimal_inaccurate") else None
 
 
@@ -42,7 +53,7 @@ def reference_task_resistance(grasp, d, *, max_normal_force=1.0, torque_limits=N
     if torque_limits is not None:
         cons.append(cp.abs(J.T @ f) <= np.asarray(torque_limits))
     problem = cp.Problem(cp.Maximize(s), cons)
-    problem.solve(solver="CLARABEL", **TOLERANCES)
+    _solve(problem)
     status = {"optimal": "optimal", "optimal_inaccurate": "optimal", "infeasible": "infeasible",
               "unbounded": "unbounded"}.get(problem.status, problem.status)
     return status, (float(s.value) if status == "optimal" else None), (f.value if status == "optimal" else None)
@@ -56,7 +67,7 @@ def reference_hull(points: np.ndarray) -> tuple[float, float]:
     if epsilon < 0:
         weights = cp.Variable(points.shape[0])
         problem = cp.Problem(cp.Minimize(cp.norm(points.T @ weights)), [weights >= 0, cp.sum(weights) == 1])
-        problem.solve(solver="CLARABEL", **TOLERANCES)
+        _solve(problem)
         epsilon = -float(problem.value)
     return epsilon, float(hull.volume)
 

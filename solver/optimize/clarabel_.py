@@ -5,6 +5,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import OrderedDict
+from dataclasses import dataclass
 from functools import lru_cache
 
 import clarabel
@@ -20,8 +21,8 @@ _INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.Alm
 _UNBOUNDED = {clarabel.SolverStatus.DualInfeasible, clarabel.SolverStatus.AlmostDualInfeasible}
 
 #: Interior-point tolerances: tighter than Clarabel's defaults so that the verification (1e-7) has room.
-TOL_GAP = 1e-9
-TOL_FEAS = 1e-9
+TOL_GAP = 1e-11
+TOL_FEAS = 1e-11
 
 
 @lru_cache(maxsize=16)
@@ -75,9 +76,22 @@ def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
     return solver
 
 
-def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | None, int, float, str]:
-    """Solve a :class:`ConicForm` with Clarabel: (kind, x or None, iterations, solve time [s], message), kind one of
-    solved | infeasible | unbounded | error."""
+@dataclass
+class ConicResult:
+    """What Clarabel returned: kind (solved | infeasible | unbounded | error), the primal x, slack s and dual z
+    (None unless solved), iterations, solve time [s] and Clarabel's status text."""
+
+    kind: str
+    x: np.ndarray | None
+    s: np.ndarray | None
+    z: np.ndarray | None
+    iterations: int
+    solve_time: float
+    message: str
+
+
+def solve_conic_result(form: ConicForm, time_limit: float) -> ConicResult:
+    """Solve a :class:`ConicForm` with Clarabel, keeping the duals (for :func:`certificate`)."""
     cones = [_CONES[kind](dim) for kind, dim in form.cones]
     settings = _settings(time_limit, not form.well_scaled)
     try:
@@ -91,8 +105,8 @@ def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | N
             raise
         raise SolverFailureError(f"clarabel failed: {exc}") from exc
     status = solution.status
-    x = np.asarray(solution.x, dtype=float) if status in _SOLVED else None
-    if status in _SOLVED:
+    solved = status in _SOLVED
+    if solved:
         kind = "solved"
     elif status in _INFEASIBLE:
         kind = "infeasible"
@@ -100,7 +114,57 @@ def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | N
         kind = "unbounded"
     else:
         kind = "error"
-    return kind, x, int(solution.iterations), float(solution.solve_time), str(status)
+    # an unfinished solve (numerical trouble near the tight tolerances) still returns its last iterate: the
+    # certificate, not the status, decides whether it is optimal
+    unfinished = kind == "error" and status not in (clarabel.SolverStatus.Unsolved,)
+    vector = (lambda v: np.asarray(v, dtype=float)) if solved or unfinished else (lambda v: None)
+    return ConicResult(kind, vector(solution.x), vector(solution.s), vector(solution.z), int(solution.iterations),
+                       float(solution.solve_time), str(status))
+
+
+def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | None, int, float, str]:
+    """Solve a :class:`ConicForm` with Clarabel: (kind, x or None, iterations, solve time [s], message), kind one of
+    solved | infeasible | unbounded | error."""
+    r = solve_conic_result(form, time_limit)
+    return r.kind, r.x, r.iterations, r.solve_time, r.message
+
+
+#: An optimality certificate passes when each KKT residual, relative to the sizes of the terms it sums, is below this.
+CERTIFICATE_RTOL = 1e-7
+
+
+def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) -> tuple[dict[str, float], str]:
+    """Optimality of (x, s, z) for min 1/2 x'Px + q'x s.t. Ax + s = b, s in K, recomputed here from the returned
+    vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
+    the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
+    norms of its terms. Returns (residuals, '' or what fails)."""
+    A = form.A.to_scipy()
+    P = form.P_dense
+    Px = P @ x
+    Ax = A @ x
+    ATz = A.T @ z
+    primal = np.abs(Ax + s - form.b).max(initial=0.0) / max(1.0, np.abs(form.b).max(initial=0.0), np.abs(Ax).max(initial=0.0))
+    dual = np.abs(Px + form.q + ATz).max(initial=0.0) / max(1.0, np.abs(form.q).max(initial=0.0),
+                                                             np.abs(Px).max(initial=0.0), np.abs(ATz).max(initial=0.0))
+    primal_objective = 0.5 * float(x @ Px) + float(form.q @ x)
+    dual_objective = -0.5 * float(x @ Px) - float(form.b @ z)
+    gap = abs(primal_objective - dual_objective) / max(1.0, abs(primal_objective), abs(dual_objective))
+    cone = 0.0
+    start = 0
+    for kind, dim in form.cones:
+        zs, ss = z[start:start + dim], s[start:start + dim]
+        if kind == "nonneg":
+            cone = max(cone, float(-zs.min(initial=0.0)), float(-ss.min(initial=0.0)))
+        elif kind == "soc":
+            cone = max(cone, float(np.linalg.norm(zs[1:]) - zs[0]), float(np.linalg.norm(ss[1:]) - ss[0]))
+        elif kind == "zero":
+            cone = max(cone, float(np.abs(ss).max(initial=0.0)))
+        start += dim
+    cone /= max(1.0, np.abs(z).max(initial=0.0), np.abs(s).max(initial=0.0))
+    residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
+                 "cone_residual": float(cone)}
+    failures = [f"{name} {value:.1e}" for name, value in residuals.items() if value > CERTIFICATE_RTOL]
+    return residuals, "; ".join(failures)
 
 
 class ClarabelBackend:
@@ -112,11 +176,22 @@ class ClarabelBackend:
     def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
         form = build_conic_form(problem, formulation)
         t0 = time.perf_counter()
-        kind, x, iterations, solve_time, message = solve_conic(form, problem.options.time_limit)
-        info = SolverInfo(name=self.name, iterations=iterations, solve_time=solve_time or time.perf_counter() - t0,
-                          build_time=form.build_time, formulation=form.formulation, message=message)
-        if kind == "solved":
-            return BackendResult(Status.OPTIMAL, form.force_map @ x + form.force_offset, info)
-        if kind == "infeasible":
+        r = solve_conic_result(form, problem.options.time_limit)
+        info = SolverInfo(name=self.name, iterations=r.iterations, solve_time=r.solve_time or time.perf_counter() - t0,
+                          build_time=form.build_time, formulation=form.formulation, message=r.message)
+        if r.kind == "error" and r.x is not None and np.all(np.isfinite(r.x)):
+            residuals, failure = certificate(form, r.x, r.s, r.z)
+            if not failure:  # Clarabel stopped short of its own tolerances, but the KKT conditions hold
+                info.certificate = residuals
+                info.message = f"{r.message}, certified"
+                return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
+        if r.kind == "solved":
+            residuals, failure = certificate(form, r.x, r.s, r.z)
+            info.certificate = residuals
+            if failure:
+                info.message = f"optimality certificate failed: {failure}"
+                return BackendResult(Status.SOLVER_ERROR, None, info)
+            return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
+        if r.kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)
         return BackendResult(Status.SOLVER_ERROR, None, info)

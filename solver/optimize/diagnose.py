@@ -3,8 +3,8 @@
 The elastic form of the problem relaxes every labelled constraint (each contact's friction set, each normal-force
 bound, each torque limit) by a violation v_l >= 0 and minimizes the total violation
 
-    minimize    sum_l w_l v_l        (w = 1/F_ref for forces, 1/(F_ref L) for revolute torques: dimensionless,
-                                      times FRICTION_WEIGHT for friction sets)
+    minimize    sum_l w_l v_l        (v in units of F_ref; w = 1/L for revolute torque limits, 1 otherwise, times
+                                      FRICTION_WEIGHT for friction sets: dimensionless costs)
     subject to  the problem's constraints, each row's slack increased by c_r v_label(r).
 
 It is always feasible (large enough violations satisfy everything), and an L1 objective concentrates the
@@ -23,7 +23,7 @@ import numpy as np
 from .clarabel_ import solve_conic
 from .csc import dense_to_csc
 from .problem import ForceProblem, Objective
-from .standard_form import ConicForm, build_conic_form, force_reference
+from .standard_form import ConicForm, build_conic_form
 
 #: A constraint is reported as blocking when its weighted violation exceeds this (a fraction of the force scale).
 BLOCKING_RTOL = 1e-6
@@ -56,15 +56,15 @@ def blocking_constraints(problem: ForceProblem) -> list[dict]:
     cones = [("zero", zero)] if zero else []
     cones.append(("nonneg", nonneg + nv))
     cones += [c for c in form.cones if c[0] == "soc"]
-    F_ref = force_reference(problem)
     L = problem.analysis.grasp.length_scale
     grasp = problem.analysis.grasp
     revolute = ~grasp.actuated_prismatic
 
     def weight(key: tuple[str, int]) -> float:
+        """Per unit of the form's violation variable (the violation divided by F_ref): dimensionless costs."""
         if key[0] == "torque_limits":
-            return 1.0 / (F_ref * L) if revolute[key[1]] else 1.0 / F_ref
-        return FRICTION_WEIGHT / F_ref if key[0] == "friction" else 1.0 / F_ref
+            return 1.0 / L if revolute[key[1]] else 1.0
+        return FRICTION_WEIGHT if key[0] == "friction" else 1.0
     weights = np.array([weight(key) for key in keys])
     n_all = nx + nv
     relaxed = ConicForm(P=dense_to_csc(np.zeros((n_all, n_all))), P_dense=np.zeros((n_all, n_all)),
@@ -73,8 +73,8 @@ def blocking_constraints(problem: ForceProblem) -> list[dict]:
     kind, x, _, _, _ = solve_conic(relaxed, options.time_limit)
     if kind != "solved":
         return []
-    violations = x[nx:]
-    costs = violations * weights  # dimensionless
+    costs = x[nx:] * weights  # dimensionless
+    violations = x[nx:] * form.variable_scale  # [N], or [N·m] for revolute torque limits
     order = np.argsort(-costs, kind="stable")
     return [_describe(grasp, keys[i], float(violations[i])) for i in order if costs[i] > BLOCKING_RTOL]
 

@@ -144,6 +144,7 @@ class SolverInfo:
     formulation: str = ""
     message: str = ""
     attempts: list[str] = field(default_factory=list)
+    certificate: dict[str, float] = field(default_factory=dict)  # optimality residuals (relative), see solve.py
 
 
 @dataclass

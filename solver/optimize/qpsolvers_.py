@@ -81,3 +81,20 @@ class QpsolversBackend:
         if kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)
         return BackendResult(Status.SOLVER_ERROR, None, info)
+
+
+def certified_pyramid(problem: ForceProblem) -> BackendResult:
+    """Clarabel on the same pyramid QP, with its KKT certificate (the reference a QP backend's optimum is checked
+    against)."""
+    from .clarabel_ import certificate, solve_conic_result
+
+    form = build_conic_form(problem, "reduced", pyramid_edges=problem.options.pyramid_edges)
+    r = solve_conic_result(form, problem.options.time_limit)
+    info = SolverInfo(name="clarabel", iterations=r.iterations, solve_time=r.solve_time, formulation="pyramid-reduced")
+    if r.kind != "solved":
+        return BackendResult(Status.SOLVER_ERROR, None, info)
+    residuals, failure = certificate(form, r.x, r.s, r.z)
+    if failure:
+        return BackendResult(Status.SOLVER_ERROR, None, info)
+    info.certificate = residuals
+    return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)

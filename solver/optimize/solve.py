@@ -22,6 +22,7 @@ from .clarabel_ import ClarabelBackend
 from .diagnose import blocking_constraints, describe_blocking
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
 from .standard_form import choose_formulation
+from .margins import friction_margins
 from .verify import verify
 
 QP_ONLY = {"osqp", "highs", "proxqp", "quadprog", "daqp", "piqp", "qpalm", "qpoases", "qpswift", "hpipm", "kvxopt", "cvxopt"}
@@ -86,13 +87,13 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
         return _explained(_fixed_force(problem))
     start = time.perf_counter()
     result = backend.solve(problem, None)
-    attempts = [f"{result.info.name}/{result.info.formulation}: {result.status.value}"]
-    solution = _accept(problem, result)
+    solution = _accept(problem, result, backend)
+    attempts = [_attempt(result, solution)]
     if solution is None or solution.status is Status.SOLVER_ERROR:
         retry_backend, formulation = _fallback(backend, result)
         retry = retry_backend.solve(problem, formulation)
-        attempts.append(f"{retry.info.name}/{retry.info.formulation}: {retry.status.value}")
-        second = _accept(problem, retry)
+        second = _accept(problem, retry, retry_backend)
+        attempts.append(_attempt(retry, second))
         if second is not None and second.status is not Status.SOLVER_ERROR:
             solution = second
         elif solution is None:
@@ -112,14 +113,61 @@ def _explained(solution: ForceSolution) -> ForceSolution:
     return solution
 
 
-def _accept(problem: ForceProblem, result: BackendResult) -> ForceSolution | None:
-    """Verify an OPTIMAL result; pass INFEASIBLE through; None for a backend error."""
+def _attempt(result: BackendResult, solution: ForceSolution | None) -> str:
+    text = f"{result.info.name}/{result.info.formulation}: {result.status.value}"
+    if solution is not None and solution.status is Status.SOLVER_ERROR:
+        text += f" ({solution.message})"
+    elif result.status is Status.SOLVER_ERROR and result.info.message:
+        text += f" ({result.info.message})"
+    return text
+
+
+#: A backend's optimum is accepted when it is within this (relative, plus OBJECTIVE_ATOL) of Clarabel's certified one.
+OBJECTIVE_RTOL, OBJECTIVE_ATOL = 1e-6, 1e-12
+
+
+def _accept(problem: ForceProblem, result: BackendResult, backend) -> ForceSolution | None:
+    """Verify an OPTIMAL result (feasibility, then optimality); pass INFEASIBLE through; None for a backend error.
+
+    Optimality: Clarabel answers carry a KKT certificate checked in clarabel_.certificate; any other backend's
+    objective is compared with Clarabel's certified optimum of the same problem (one more solve)."""
     if result.status is Status.INFEASIBLE:
         return ForceSolution(Status.INFEASIBLE, problem, result.info,
                              message="no controllable internal force satisfies the friction cones and limits")
     if result.status is not Status.OPTIMAL or result.f is None:
         return None
-    return _finish(problem, result.f, result.info)
+    solution = _finish(problem, result.f, result.info)
+    if solution.status is not Status.OPTIMAL:
+        return solution
+    if result.info.certificate:
+        solution.residuals.update(result.info.certificate)
+        return solution
+    return _cross_certified(problem, solution)
+
+
+def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSolution:
+    """Compare a non-Clarabel optimum with Clarabel's certified one on the same (exact or pyramid) problem."""
+    if problem.options.friction_cone is FrictionCone.PYRAMID:
+        reference = qpsolvers_.certified_pyramid(problem)
+    else:
+        reference = ClarabelBackend().solve(problem, None)
+    if reference.status is not Status.OPTIMAL or reference.f is None:
+        solution.residuals["objective_gap"] = float("nan")
+        return solution  # nothing certified to compare with: the verified answer stands
+    tau = problem.analysis.grasp.J_act.T @ reference.f
+    best = objective_value(problem.options.objective, reference.f, tau,
+                           friction_margins(problem.analysis.grasp, reference.f, problem.options.time_limit))
+    value = solution.objective_value
+    maximize = problem.options.objective is Objective.MAX_MARGIN
+    worse = (best - value) if maximize else (value - best)
+    gap = worse / max(abs(best), OBJECTIVE_ATOL)
+    solution.residuals["objective_gap"] = float(max(gap, 0.0))
+    if worse > OBJECTIVE_RTOL * abs(best) + OBJECTIVE_ATOL:
+        return ForceSolution(Status.SOLVER_ERROR, problem, solution.info, residuals=solution.residuals,
+                             margins=solution.margins,
+                             message=f"{solution.info.name} answer is feasible but not optimal: objective {value:.9g} "
+                                     f"against the certified {best:.9g}")
+    return solution
 
 
 def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:

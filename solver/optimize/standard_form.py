@@ -53,6 +53,7 @@ class ConicForm:
     formulation: str
     build_time: float
     well_scaled: bool = False  # every entry of order one by construction: the solver may skip equilibration
+    variable_scale: float = 1.0  # F_ref [N]: the form's variables are the problem's divided by it
     row_labels: list | None = None  # (kind, index) or None per row, when built ``labelled``
     relax_coef: np.ndarray | None = None  # slack added per unit relaxation of the row's constraint
 
@@ -330,9 +331,13 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
         rows.add("nonneg", F[normal_rows], options.max_normal_force - f_offset[normal_rows],
                  [("max_normal_force", i) for i in range(k)], np.ones(k))
     if options.torque_limits is not None and m:
+        # revolute rows in N·m divided by L: every row then reads in newtons (see nondimensionalization below)
+        lever = np.where(grasp.actuated_prismatic, 1.0, grasp.length_scale)
         limits = np.asarray(options.torque_limits, dtype=float)
-        rows.add("nonneg", T, limits - t_offset, [("torque_limits", j) for j in range(m)], np.ones(m))
-        rows.add("nonneg", -T, limits + t_offset, [("torque_limits", j) for j in range(m)], np.ones(m))
+        T_rows = T / lever[:, None]
+        labels = [("torque_limits", j) for j in range(m)]
+        rows.add("nonneg", T_rows, (limits - t_offset) / lever, labels, 1.0 / lever)
+        rows.add("nonneg", -T_rows, (limits + t_offset) / lever, labels, 1.0 / lever)
 
     A, b, cones, row_labels, row_coefs = rows.assemble()
     q = np.zeros(nx)
@@ -348,10 +353,20 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
             M, offset = (T, t_offset) if options.objective is Objective.MIN_TORQUE else (F, f_offset)
             P = (2.0 / scale) * (M.T @ M)
             q = (2.0 / scale) * (M.T @ offset)
+    # Nondimensionalization: every row reads in newtons (torque rows were divided by the lever L) and every variable
+    # is a force or moment, so x = F_ref x' makes the problem one of order one whatever the load and the length unit:
+    # A x' + s' = b / F_ref, objective (F_ref^2 P, F_ref q) (already divided by its own scale). f = (F_ref F) x' + f_0.
+    F_ref = force_reference(problem)
+    b = b / F_ref
+    if options.objective is not Objective.MAX_MARGIN:
+        P = P * (F_ref * F_ref)
+        q = q * F_ref
+    F = F * F_ref
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
     # reduced form, point contacts only: A = -S B with B orthonormal, mu-scaled rows and an O(1) objective
     well_scaled = formulation == "reduced" and analysis.metric_is_identity and pyramid_edges is None
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
                      cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
-                     build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs)
+                     build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs,
+                     variable_scale=F_ref)
