@@ -64,9 +64,11 @@ def friction_constraints(grasp, f):
 
 def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
                     fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
-                    min_margin=0.0):
+                    min_margin=0.0, objective_scale=1.0):
     """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
-    diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force)."""
+    diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force);
+    ``objective_scale`` divides the quadratic objectives (the caller's choice of units; the value returned is not
+    divided)."""
     n, m = grasp.n, grasp.z
     J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
     C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
@@ -90,9 +92,9 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     if torque_limits is not None:
         cons.append(cp.abs(tau) <= np.asarray(torque_limits))
     if objective == "min_torque":
-        goal = cp.Minimize(cp.sum_squares(tau))
+        goal = cp.Minimize(cp.sum_squares(tau) / objective_scale)
     elif objective == "min_force":
-        goal = cp.Minimize(cp.sum_squares(f))
+        goal = cp.Minimize(cp.sum_squares(f) / objective_scale)
     else:
         cons += [mg >= t for mg in margins] + [t >= min_margin]
         goal = cp.Maximize(t)
@@ -100,7 +102,13 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
         cons += [mg >= min_margin for mg in margins]
     problem = cp.Problem(goal, cons)
     kwargs = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10} if solver == "CLARABEL" else {}
-    problem.solve(solver=solver, **kwargs)
+    try:
+        problem.solve(solver=solver, **kwargs)
+    except cp.error.SolverError:  # out of Clarabel's reach on extreme scales: ECOS, another interior-point code
+        problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
     status = {"optimal": "optimal", "optimal_inaccurate": "optimal", "infeasible": "infeasible",
               "infeasible_inaccurate": "infeasible"}.get(problem.status, problem.status)
-    return status, (None if problem.value is None else float(problem.value)), f.value
+    value = None if problem.value is None else float(problem.value)
+    if value is not None and objective != "max_margin":
+        value *= objective_scale
+    return status, value, f.value

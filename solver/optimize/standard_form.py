@@ -92,14 +92,17 @@ def force_reference(problem: ForceProblem) -> float:
 
 
 def objective_scale(problem: ForceProblem) -> float:
-    """Divisor that makes the quadratic objective of order one: (F_ref L)^2 for torques, F_ref^2 for forces.
+    """Divisor that makes the quadratic objective of order one: (F_ref l)^2 for torques, F_ref^2 for forces, with l
+    the RMS lever of the inputs (L for revolute ones, 1 for prismatic ones, whose "torques" are forces).
 
     Interior-point tolerances are absolute as well as relative; ||tau||^2 in [N²·m²] is ~1e-4 for a typical
     grasp and ~0 for an unloaded one, where unscaled tolerances would leave forces of ~1e-4 N at the apex.
     """
     F_ref = force_reference(problem)
     if problem.options.objective is Objective.MIN_TORQUE:
-        scale = (F_ref * problem.analysis.grasp.length_scale) ** 2
+        grasp = problem.analysis.grasp
+        lever = np.where(grasp.actuated_prismatic, 1.0, grasp.length_scale) if grasp.z else np.ones(1)
+        scale = F_ref * F_ref * float(np.mean(lever * lever))
     else:
         scale = F_ref ** 2
     # only conditioning depends on it: keep it a normal float whatever the (valid but extreme) bounds

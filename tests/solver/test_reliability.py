@@ -1,0 +1,176 @@
+"""Right answers at every supported scale, certified optima, and answers that depend on the request alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from schemas.examples import PAPER_GRASPS, fingertip_grasp
+from solver import analyze
+from solver.optimize import Objective, OptimizeOptions, Status, optimize
+from solver.optimize.problem import BackendResult, SolverInfo
+from tests.helpers import grasp_of, transform_document
+from tests.reference_socp import reference_solve
+
+RTOL = 1e-6
+#: Torques that are ~0 at the optimum agree to this fraction of the grasp's torque size (forces x levers).
+NEAR_ZERO = 1e-4
+GRASPS = [lambda: PAPER_GRASPS["fig2_dexterous"](), lambda: PAPER_GRASPS["fig3_intermediate"](),
+          lambda: PAPER_GRASPS["fig4_power"](), lambda: fingertip_grasp(4, models=["soft_finger", "line", "plane",
+                                                                                  "point_friction"])]
+
+
+def _scaled(doc: dict, length: float, load: float) -> tuple[dict, np.ndarray]:
+    scaled = transform_document(doc, np.eye(3), np.zeros(3), scale=length)
+    w = np.asarray(doc["wrench"], dtype=float) * load
+    w[3:] *= length
+    scaled["wrench"] = list(w)
+    return scaled, w
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 3), st.sampled_from(["min_torque", "min_force", "max_margin"]),
+       st.floats(-3, 3), st.floats(-4, 6))
+def test_answers_scale_with_lengths_and_loads(which, objective, log_length, log_load):
+    """Lengths x s in [1e-3, 1e3], loads x k in [1e-4, 1e6]: the same status; forces scale by k (moments by k s),
+    revolute torques by k s, the objective accordingly; and the optimum equals an independent cvxpy solve of the
+    scaled problem, stated in units where it is of order one (an unscaled cvxpy statement is itself inaccurate by
+    up to 40x at these extremes, which is why the service nondimensionalizes). min_force sums squared N and N·m, so
+    with moment components it has no scaling law: it is compared with cvxpy on the scaled problem directly."""
+    s, k = 10.0 ** log_length, 10.0 ** log_load
+    doc = GRASPS[which]()
+    bound = 20.0
+    options = lambda load: OptimizeOptions(objective=Objective(objective),  # noqa: E731
+                                           max_normal_force=bound * load if objective == "max_margin" else None)
+    base, w0 = _scaled(doc, 1.0, 1.0)
+    big, w1 = _scaled(doc, s, k)
+    ga, gb = grasp_of(base), grasp_of(big)
+    a, b = optimize(analyze(ga), w0, options(1.0)), optimize(analyze(gb), w1, options(k))
+    assert a.status is b.status is Status.OPTIMAL, (a.message, b.message)
+    moments = ga.moment_mask.any()
+    factor = {"min_torque": (k * s) ** 2, "min_force": k * k, "max_margin": k}[objective]
+    if objective == "min_force" and moments:
+        if abs(log_length) <= 1 and abs(log_load) <= 2:
+            status, value, _ = reference_solve(gb, w1, objective=objective, objective_scale=k * k)
+            assert status == "optimal" and abs(b.objective_value - value) <= 1e-6 * abs(value) + 1e-9 * k * k
+    else:
+        status, value, _ = reference_solve(ga, w0, objective=objective, max_normal=options(1.0).max_normal_force)
+        assert status == "optimal"
+        assert abs(b.objective_value - factor * value) <= 1e-6 * factor * abs(value) + 1e-9 * factor, \
+            (b.objective_value, factor * value)
+    if objective == "max_margin":
+        assert b.objective_value == pytest.approx(k * a.objective_value, rel=RTOL)
+    elif objective == "min_torque":
+        scale = k * s * np.abs(ga.J).max() * np.abs(a.f).max()  # the size torques have in this grasp
+        # optimal torques near zero (a power grasp) are resolved to NEAR_ZERO of that size at the far ends of the range
+        assert b.objective_value == pytest.approx((k * s) ** 2 * a.objective_value, rel=RTOL, abs=(NEAR_ZERO * scale) ** 2)
+        np.testing.assert_allclose(b.tau, k * s * a.tau, atol=max(RTOL * np.abs(b.tau).max(), NEAR_ZERO * scale))
+    elif not moments:
+        assert b.objective_value == pytest.approx(k * k * a.objective_value, rel=RTOL)
+        np.testing.assert_allclose(b.f, k * a.f, atol=RTOL * k * np.abs(a.f).max())
+
+
+def _parallel_jaw(half_width: float, load: float) -> dict:
+    return {"hand": {"fingers": [
+        {"name": "l", "joints": [{"name": "l", "type": "prismatic", "axis": [1, 0, 0]}]},
+        {"name": "r", "joints": [{"name": "r", "type": "prismatic", "axis": [-1, 0, 0]}]}]},
+        "contacts": [{"model": "point_friction", "mu": 0.5, "position": [-half_width, 0, 0], "normal": [1, 0, 0],
+                      "finger": "l"},
+                     {"model": "point_friction", "mu": 0.5, "position": [half_width, 0, 0], "normal": [-1, 0, 0],
+                      "finger": "r"}],
+        "wrench": [0, 0, -load, 0, 0, 0]}
+
+
+@pytest.mark.parametrize("half_width", [1e-3, 1.0, 1e3])
+def test_parallel_jaw_holds_a_box_at_every_width(half_width):
+    """0.5 kg at mu 0.5: each jaw needs fn = 4.905 N whatever the width (rank W = 5, the rotation about the jaw axis
+    is free, so the moment part of the load must be zero)."""
+    doc = _parallel_jaw(half_width, 0.5 * 9.81)
+    solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
+    assert solution.status is Status.OPTIMAL
+    np.testing.assert_allclose(solution.tau, [4.905, 4.905], rtol=1e-7)
+    assert solution.residuals["duality_gap"] < 1e-7
+
+
+def test_outside_the_supported_range_is_a_422_naming_the_field(client):
+    for doc, field in ((_parallel_jaw(1e6, 4.9), "contacts[0].position"), (_parallel_jaw(0.05, 1e20), "wrench"),
+                       (_parallel_jaw(0.05, 1e200), "wrench")):
+        r = client.post("/v1/optimize", json=doc)
+        assert r.status_code == 422, r.text
+        assert any(e["field"].startswith(field) for e in r.json()["errors"]), r.json()["errors"]
+
+
+@pytest.fixture
+def client():
+    from fastapi.testclient import TestClient
+
+    from app.main import app
+    with TestClient(app) as c:
+        yield c
+
+
+class _FeasibleButWrong:
+    """A backend that returns the optimum plus an extra squeeze: still balanced and inside the cones, not optimal."""
+
+    name = "wrong"
+    cone_types = ("exact",)
+
+    def solve(self, problem, formulation=None):
+        from solver.optimize.clarabel_ import ClarabelBackend
+        right = ClarabelBackend().solve(problem, None)
+        squeeze = problem.B[:, 0] * np.sign(problem.B[problem.analysis.grasp.friction.normal_rows[0], 0])
+        return BackendResult(Status.OPTIMAL, right.f + 0.5 * squeeze, SolverInfo(name="wrong", formulation="test"))
+
+
+def test_a_feasible_but_not_optimal_backend_is_caught(monkeypatch):
+    import solver.optimize.solve as solve_module
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    analysis = analyze(grasp_of(doc))
+    good = optimize(analysis, np.array(doc["wrench"]))
+    monkeypatch.setattr(solve_module, "resolve_backend", lambda name, cone: _FeasibleButWrong())
+    caught = optimize(analysis, np.array(doc["wrench"]), OptimizeOptions(objective=Objective.MIN_TORQUE))
+    assert "not optimal" in caught.info.attempts[0]
+    assert caught.status is Status.OPTIMAL and caught.info.name == "clarabel"  # the retry answered
+    assert caught.objective_value == pytest.approx(good.objective_value, rel=1e-9)
+
+
+def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
+    import solver.optimize.clarabel_ as clarabel_module
+    original = clarabel_module.solve_conic_result
+    calls = []
+
+    def tampered(form, time_limit):
+        result = original(form, time_limit)
+        calls.append(form.formulation)
+        if len(calls) == 1 and result.x is not None:
+            result.x = result.x * 1.01  # a primal that no longer matches its dual
+        return result
+    monkeypatch.setattr(clarabel_module, "solve_conic_result", tampered)
+    doc = fingertip_grasp(9)
+    solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
+    assert "certificate failed" in solution.info.attempts[0]
+    assert solution.status is Status.OPTIMAL and len(calls) >= 2
+
+
+def test_answers_depend_on_the_request_alone():
+    """The same grasps in different orders and interleavings through one process give identical bits."""
+    from tests.helpers import random_rotation
+    rng = np.random.default_rng(4)
+    docs = []
+    for i in range(12):
+        doc = transform_document(GRASPS[i % 4](), random_rotation(rng), rng.normal(0, 0.1, 3))
+        doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.01, 3))))
+        docs.append(doc)
+
+    def run(order):
+        out = {}
+        for i in order:
+            s = optimize(analyze(grasp_of(docs[i])), np.array(docs[i]["wrench"]))
+            out[i] = (s.status.value, None if s.f is None else s.f.tobytes(), None if s.tau is None else s.tau.tobytes())
+        return out
+    first = run(range(12))
+    for order in (list(reversed(range(12))), list(rng.permutation(12)), [i for i in range(12) for _ in (0, 1)]):
+        again = run(order)
+        assert all(again[i] == first[i] for i in range(12))
