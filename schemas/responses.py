@@ -267,3 +267,4 @@ class QualityBatchResponse(_Out):
 class Health(_Out):
     status: Literal["ok"]
     version: str
+    pid: int = Field(description="the worker process that answered (the service runs several)")

@@ -1,3 +1,5 @@
+import os
+
 from fastapi import APIRouter
 from fastapi.responses import RedirectResponse
 
@@ -11,7 +13,7 @@ router = APIRouter(tags=["health"])
 @router.get("/healthz", response_model=Health, response_class=ORJSONResponse)
 async def healthz() -> ORJSONResponse:
     """Liveness: the process answers (async: no CPU work, no thread-pool hop)."""
-    return ORJSONResponse({"status": "ok", "version": __version__})
+    return ORJSONResponse({"status": "ok", "version": __version__, "pid": os.getpid()})
 
 
 @router.get("/", include_in_schema=False)
