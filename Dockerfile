@@ -28,7 +28,8 @@ RUN python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb')
  && python -m pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
-# The application itself.
+# The application itself. app/static/node_modules holds the viewer's three.js, installed from the npm registry by
+# the Makefile (`make install`) from the pinned app/static/package-lock.json before the image is built.
 COPY app ./app
 COPY solver ./solver
 COPY schemas ./schemas

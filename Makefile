@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli load-test container-check chaos clean
+.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli load-test container-check chaos screenshots clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -28,9 +28,15 @@ $(VENV)/.installed: pyproject.toml $(VENV)/.installed-serve
 	$(BIN)/python -m pip install --quiet -e '.[dev,models,ray]'
 	touch $@
 
-install: $(VENV)/.installed
+# The viewer's three.js, pinned in app/static/package-lock.json, from the npm registry (no CDN at run time).
+THREE := app/static/node_modules/three/build/three.module.js
+$(THREE): app/static/package.json app/static/package-lock.json
+	cd app/static && npm ci --no-audit --no-fund --loglevel=error
+	touch $@
 
-install-serve: $(VENV)/.installed-serve
+install: $(VENV)/.installed $(THREE)
+
+install-serve: $(VENV)/.installed-serve $(THREE)
 
 serve: install-serve
 	$(BIN)/graspforce serve --host $(HOST) --port $(PORT) --workers $(WORKERS)
@@ -68,6 +74,10 @@ load-test: install
 
 container-check: install
 	bash .ci/container-check
+
+# Screenshots of the paper's grasps in the viewer (docs/img/), through Debian's chromium.
+screenshots: install
+	$(BIN)/python -m bench.screenshots
 
 # A worker SIGKILLed under load, then SIGTERM: 0 wrong answers, 0 5xx, back to full strength within 10 s.
 chaos: install

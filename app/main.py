@@ -6,14 +6,17 @@ import anyio.to_thread
 from fastapi_offline import FastAPIOffline
 
 from fastapi.openapi.utils import get_openapi
+from fastapi.staticfiles import StaticFiles
 
 from app import __version__, errors
 from app.config import get_settings
 from app.middleware import BodySizeLimit
-from app.routes import batch, grasps, health
+from app.routes import batch, grasps, health, viewer
+from app.routes.viewer import STATIC
 from schemas.requests import GraspRequest
 
 DESCRIPTION = """Contact-force analysis and optimization for multifingered robot hands.
+**[Open the 3-D grasp viewer](/viewer)** (`/viewer?example=fig2`, `fig3`, `fig4`).
 
 The contact-force space R^n splits into four subspaces through the null spaces of the grasp matrix W and the hand
 Jacobian J (Zhang & Gruver, IROS 1996): active fp1, passive fp2, controllable internal fh1 and uncontrollable internal
@@ -45,6 +48,8 @@ def create_app():
     application.include_router(health.router)
     application.include_router(grasps.router)
     application.include_router(batch.router)
+    application.include_router(viewer.router)
+    application.mount("/static", StaticFiles(directory=STATIC), name="static")
     application.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     def openapi() -> dict:
