@@ -106,6 +106,11 @@ def test_ray_engine_gives_the_same_bytes(dataset, reference_output):
     assert out.read_bytes() == reference_output
 
 
+def _start_run(path: Path, out: Path, workers: int) -> subprocess.Popen:
+    return subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", str(workers),
+                                   "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE)
+
+
 def _wait_for_lines(path: Path, count: int, process, limit: float = 120.0) -> None:
     deadline = time.time() + limit
     while time.time() < deadline:
@@ -120,8 +125,7 @@ def _wait_for_lines(path: Path, count: int, process, limit: float = 120.0) -> No
 def test_interrupt_then_resume_equals_an_uninterrupted_run(dataset, reference_output):
     folder, path, _, _ = dataset
     out = folder / "interrupted.jsonl"
-    process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "1",
-                                      "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE)
+    process = _start_run(path, out, workers=1)
     _wait_for_lines(out, 400, process)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
@@ -156,8 +160,7 @@ def _descendants(pid: int) -> list[int]:
 def test_a_killed_worker_loses_nothing(dataset, reference_output):
     folder, path, _, _ = dataset
     out = folder / "killed.jsonl"
-    process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "2",
-                                      "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE)
+    process = _start_run(path, out, workers=2)
     _wait_for_lines(out, 200, process)
     workers = [p for p in _descendants(process.pid) if b"forkserver" not in Path(f"/proc/{p}/cmdline").read_bytes()]
     assert workers

@@ -14,7 +14,7 @@ from solver import analyze  # noqa: E402
 from solver.errors import InvalidGraspError  # noqa: E402
 from solver.hand_models import load_hand_model  # noqa: E402
 from solver.optimize import optimize  # noqa: E402
-from tests.helpers import grasp_of, random_rotation, same_span  # noqa: E402
+from tests.helpers import grasp_of, random_rotation, rotation_log, same_span  # noqa: E402
 
 DATA = Path(__file__).parent.parent / "data"
 URDF = (DATA / "three_finger.urdf").read_text()
@@ -59,12 +59,6 @@ MIXED_URDF = """<?xml version="1.0"?>
 </robot>
 """
 
-
-def _rotation_log(R):
-    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))
-    if angle < 1e-12:
-        return np.zeros(3)
-    return angle / (2 * np.sin(angle)) * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -113,7 +107,7 @@ def test_jacobian_matches_pinocchio_finite_differences(seed):
             Rp, tp = world_placement(qp, link)
             Rm, tm = world_placement(qm, link)
             velocity = ((tp + Rp @ local) - (tm + Rm @ local)) / (2 * h)
-            omega = _rotation_log(Rp @ Rm.T) / (2 * h)
+            omega = rotation_log(Rp @ Rm.T) / (2 * h)
             forces, moments = c.component_axes()
             J_fd[s.start:s.start + len(forces), col] = forces @ velocity
             J_fd[s.start + len(forces):s.stop, col] = moments @ omega

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from tests.helpers import grasp_of, random_rotation  # noqa: E402
+from tests.helpers import grasp_of, random_rotation, rotation_log  # noqa: E402
 
 
 def _hand() -> str:
@@ -89,12 +89,6 @@ def forward_kinematics(urdf: str, q: dict[str, float]) -> dict[str, tuple[np.nda
     return placements
 
 
-def _log(R):
-    angle = np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))
-    if angle < 1e-12:
-        return np.zeros(3)
-    return angle / (2 * np.sin(angle)) * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-
 
 @pytest.mark.parametrize("seed", range(3))
 def test_four_finger_urdf_matches_independent_kinematics(seed):
@@ -134,7 +128,7 @@ def test_four_finger_urdf_matches_independent_kinematics(seed):
         for c, s, link, offset in zip(grasp.contacts, grasp.contact_slices, links, local):
             (Rp, tp), (Rm, tm) = Pp[link], Pm[link]
             velocity = R_base @ ((tp + Rp @ offset) - (tm + Rm @ offset)) / (2 * h)
-            omega = R_base @ _log(Rp @ Rm.T) / (2 * h)
+            omega = R_base @ rotation_log(Rp @ Rm.T) / (2 * h)
             forces, moments = c.component_axes()
             J_fd[s.start:s.start + len(forces), col] = forces @ velocity
             J_fd[s.start + len(forces):s.stop, col] = moments @ omega
