@@ -138,14 +138,14 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
     the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
     norms of its terms. Returns (residuals, '' or what fails)."""
-    A = form.A.to_scipy()
     P = form.P_dense
     Px = P @ x
-    Ax = A @ x
-    ATz = A.T @ z
-    primal = np.abs(Ax + s - form.b).max(initial=0.0) / max(1.0, np.abs(form.b).max(initial=0.0), np.abs(Ax).max(initial=0.0))
-    dual = np.abs(Px + form.q + ATz).max(initial=0.0) / max(1.0, np.abs(form.q).max(initial=0.0),
-                                                             np.abs(Px).max(initial=0.0), np.abs(ATz).max(initial=0.0))
+    Ax, ATz = form.A.matvecs(x, z)
+
+    def size(v: np.ndarray) -> float:
+        return float(np.abs(v).max()) if v.size else 0.0
+    primal = size(Ax + s - form.b) / max(1.0, size(form.b), size(Ax))
+    dual = size(Px + form.q + ATz) / max(1.0, size(form.q), size(Px), size(ATz))
     primal_objective = 0.5 * float(x @ Px) + float(form.q @ x)
     dual_objective = -0.5 * float(x @ Px) - float(form.b @ z)
     gap = abs(primal_objective - dual_objective) / max(1.0, abs(primal_objective), abs(dual_objective))

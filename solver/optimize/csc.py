@@ -29,6 +29,13 @@ class CscArrays:
     def nnz(self) -> int:
         return int(self.indptr[-1])
 
+    def matvecs(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A x, A^T z) straight from the CSC arrays (no scipy matrix is built: that costs more than the products)."""
+        columns = np.repeat(np.arange(self.shape[1]), np.diff(self.indptr))
+        Ax = np.bincount(self.indices, weights=self.data * x[columns], minlength=self.shape[0])
+        ATz = np.bincount(columns, weights=self.data * z[self.indices], minlength=self.shape[1])
+        return Ax, ATz
+
     def to_scipy(self) -> sparse.csc_matrix:
         return sparse.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
 
