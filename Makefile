@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli load-test container-check chaos screenshots clean
+.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli load-test container-check chaos screenshots worst-case clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -78,6 +78,10 @@ container-check: install
 # Screenshots of the paper's grasps in the viewer (docs/img/), through Debian's chromium.
 screenshots: install
 	$(BIN)/python -m bench.screenshots
+
+# The slowest request the limits allow, and /healthz while a flood of them runs.
+worst-case: install
+	$(BIN)/python -m bench.worst_case
 
 # A worker SIGKILLed under load, then SIGTERM: 0 wrong answers, 0 5xx, back to full strength within 10 s.
 chaos: install

@@ -23,7 +23,7 @@ import numpy as np
 from .clarabel_ import solve_conic
 from .csc import dense_to_csc
 from .problem import ForceProblem, Objective
-from .standard_form import ConicForm, build_conic_form
+from .standard_form import ConicForm, build_conic_form, choose_formulation
 
 #: A constraint is reported as blocking when its weighted violation exceeds this (a fraction of the force scale).
 BLOCKING_RTOL = 1e-6
@@ -36,7 +36,7 @@ def blocking_constraints(problem: ForceProblem) -> list[dict]:
     options = replace(problem.options, objective=Objective.MIN_FORCE)
     relaxed_problem = replace(problem, options=options)
     pyramid = options.pyramid_edges if options.friction_cone.value == "pyramid" else None
-    form = build_conic_form(relaxed_problem, "reduced", pyramid_edges=pyramid, labelled=True)
+    form = build_conic_form(relaxed_problem, choose_formulation(relaxed_problem), pyramid_edges=pyramid, labelled=True)
     keys = sorted({label for label in form.row_labels if label is not None})
     if not keys:
         return []

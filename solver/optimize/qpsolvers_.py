@@ -17,7 +17,7 @@ from scipy import sparse
 from ..errors import SolverFailureError, SolverNotFoundError
 from .clarabel_ import solve_conic
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
-from .standard_form import build_conic_form
+from .standard_form import build_conic_form, choose_formulation
 
 try:  # OSQP 1.x renamed its polishing option
     import osqp as _osqp
@@ -45,7 +45,10 @@ class QpsolversBackend:
         self.name = solver
 
     def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
-        form = build_conic_form(problem, formulation or "reduced", pyramid_edges=problem.options.pyramid_edges)
+        # the reduced form is dense in y: with many contacts and many facets it grows as n^2 k, so large grasps
+        # take the sparse full form, as the exact cones do
+        form = build_conic_form(problem, formulation or choose_formulation(problem),
+                                pyramid_edges=problem.options.pyramid_edges)
         A = form.A.to_scipy()
         zero = sum(dim for kind, dim in form.cones if kind == "zero")
         A_eq, b_eq = (A[:zero], form.b[:zero]) if zero else (None, None)
@@ -88,9 +91,10 @@ def certified_pyramid(problem: ForceProblem) -> BackendResult:
     against)."""
     from .clarabel_ import certificate, solve_conic_result
 
-    form = build_conic_form(problem, "reduced", pyramid_edges=problem.options.pyramid_edges)
+    form = build_conic_form(problem, choose_formulation(problem), pyramid_edges=problem.options.pyramid_edges)
     r = solve_conic_result(form, problem.options.time_limit)
-    info = SolverInfo(name="clarabel", iterations=r.iterations, solve_time=r.solve_time, formulation="pyramid-reduced")
+    info = SolverInfo(name="clarabel", iterations=r.iterations, solve_time=r.solve_time,
+                      formulation=f"pyramid-{form.formulation}")
     if r.kind != "solved":
         return BackendResult(Status.SOLVER_ERROR, None, info)
     residuals, failure = certificate(form, r.x, r.s, r.z)
