@@ -8,7 +8,7 @@ from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from .common import (
     MAX_CONTACTS, MAX_FINGERS, MAX_FORCE, MAX_JOINT_POSITION, MAX_JOINTS_PER_FINGER, MAX_MATRIX_COLUMNS, MAX_MOMENT,
-    Direction3, FiniteFloat, ForceValue, Length, MatrixEntry, MomentValue, Name, StrictModel, Stiffness, Vector3,
+    Direction3, ForceValue, Length, MatrixEntry, MomentValue, Name, StrictModel, Stiffness, Vector3,
     Wrench,
 )
 

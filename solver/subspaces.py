@@ -375,7 +375,6 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
         p2 = 0
         B_p2 = B_h2 = np.zeros((n, 0))
     r_a = r_j + p2
-    h2 = n - r_a
     p1 = r_w + r_j - r_a
     R = metric.sqrt(n)
     T = R / force_scale  # f' = T f~

@@ -41,7 +41,6 @@ class Resistance:
 def task_resistance(analysis, d: np.ndarray, *, max_normal_force: float, fh2_nominal: np.ndarray,
                     torque_limits: np.ndarray | None = None, time_limit: float = 1.0) -> Resistance:
     """The largest s >= 0 such that the load s d is held (see the module docstring)."""
-    grasp = analysis.grasp
     d = np.asarray(d, dtype=float)
     size = float(np.max(np.abs(d)))
     if size == 0.0:

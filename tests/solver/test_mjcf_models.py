@@ -33,7 +33,7 @@ def reference_jacobian(xml: str, joint_positions: dict, contacts: list[dict], R_
         data.qpos[model.jnt_qposadr[model.joint(name).id]] = value
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
-    rows, docs = [], []
+    docs = []
     rng = np.random.default_rng(3)
     for contact in contacts:
         body = model.body(contact["link"]).id
@@ -250,7 +250,7 @@ def test_four_bar_linkage_from_connect_constraints():
       <equality><connect body1="coupler" body2="rocker" anchor="0.05 0.03 0"/></equality></mujoco>"""
     # a closed configuration: crank at 0.9 rad; coupler and rocker solved so that the loop closes
     from scipy.optimize import fsolve
-    crank, l1, l2, l3, d = 0.9, 0.02, None, None, 0.05
+    crank = 0.9
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
 

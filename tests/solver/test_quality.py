@@ -10,10 +10,9 @@ from hypothesis import strategies as st
 from scipy.spatial import QhullError
 
 from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver import analyze
 from solver.quality import QualityOptions, evaluate_quality
 from solver.quality.primitives import primitive_wrenches
-from tests.helpers import analysis_of, grasp_of, random_rotation, transform_document
+from tests.helpers import analysis_of, random_rotation, transform_document
 from tests.random_grasps import random_document
 from tests.reference_quality import (
     reference_closure_margin, reference_hull, reference_primitives, reference_task_resistance,
