@@ -51,15 +51,19 @@ def main() -> None:
     for pyramid in (False, True):
         body = worst_request(pyramid)
         optimize_json(body, settings)
-        tracemalloc.start()
         start = time.perf_counter()
         doc = optimize_json(body, settings)
         elapsed = time.perf_counter() - start
+        tracemalloc.start()  # a second run for the memory: tracing slows Python code down
+        optimize_json(body, settings)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
+        timing = doc["timing"]
+        build = timing["analysis_ms"] + doc["solver"]["build_time_ms"]
         print(f"worst request ({'64-edge pyramids' if pyramid else 'exact cones'}, n = {doc['n']}, m = {doc['m']}, "
-              f"{len(body) / 1e3:.0f} kB): {elapsed * 1e3:.0f} ms, status {doc['status']}, peak Python memory "
-              f"{peak / 2**20:.1f} MiB (solver time limit {settings.solver_time_limit} s)")
+              f"{len(body) / 1e3:.0f} kB): {elapsed * 1e3:.0f} ms (analysis and build {build:.0f} ms), status "
+              f"{doc['status']}, peak Python memory {peak / 2**20:.1f} MiB (solver time limit "
+              f"{settings.solver_time_limit} s)")
     print(f"process max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     process, port = start_server(workers=2)
     body = worst_request(False)

@@ -78,8 +78,13 @@ class QpsolversBackend:
         if solution.found and solution.x is not None and np.all(np.isfinite(solution.x)):
             return BackendResult(Status.OPTIMAL, form.force_map @ solution.x + form.force_offset, info)
         info.message = str(getattr(info_obj, "status", "not found"))
-        # backends report infeasibility in their own words: let Clarabel certify it on the same QP
-        kind, _, _, _, message = solve_conic(form, problem.options.time_limit)
+        # backends report infeasibility in their own words: let Clarabel certify it on the same QP, within what
+        # is left of the time limit
+        remaining = problem.options.time_limit - elapsed
+        if remaining <= 1e-3:
+            info.attempts.append("clarabel certificate: no time left")
+            return BackendResult(Status.SOLVER_ERROR, None, info)
+        kind, _, _, _, message = solve_conic(form, remaining)
         info.attempts.append(f"clarabel certificate: {message}")
         if kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)

@@ -12,6 +12,7 @@ solver_error with the reason, never a silent wrong answer.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -86,14 +87,20 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
     if problem.h1 == 0 and not analysis.grasp.friction.lifted:
         return _explained(_fixed_force(problem))
     start = time.perf_counter()
+    deadline = start + options.time_limit  # one budget for every solve of the request: it bounds the answer's time
     result = backend.solve(problem, None)
-    solution = _accept(problem, result, backend)
+    solution = _accept(problem, result, backend, deadline)
     attempts = [_attempt(result, solution)]
     if solution is None or solution.status is Status.SOLVER_ERROR:
-        retry_backend, formulation = _fallback(backend, result)
-        retry = retry_backend.solve(problem, formulation)
-        second = _accept(problem, retry, retry_backend)
-        attempts.append(_attempt(retry, second))
+        remaining = _budgeted(problem, deadline)
+        if remaining is None:
+            attempts.append(f"no retry: the solver time limit ({options.time_limit:g} s) is spent")
+            second = None
+        else:
+            retry_backend, formulation = _fallback(backend, result)
+            retry = retry_backend.solve(remaining, formulation)
+            second = _accept(problem, retry, retry_backend, deadline)
+            attempts.append(_attempt(retry, second))
         if second is not None and second.status is not Status.SOLVER_ERROR:
             solution = second
         elif solution is None:
@@ -102,13 +109,30 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
                                      message=f"no backend produced a verified answer ({'; '.join(attempts)}) {reason}".strip())
     solution.info.attempts = attempts
     solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
-    return _explained(solution)
+    return _explained(solution, deadline)
 
 
-def _explained(solution: ForceSolution) -> ForceSolution:
-    """An infeasible answer names the constraints that make it so (one elastic solve, see diagnose.py)."""
+#: Below this many seconds left, no further solve is started (it could not finish in time).
+MIN_SOLVE_BUDGET = 1e-3
+
+
+def _budgeted(problem: ForceProblem, deadline: float) -> ForceProblem | None:
+    """The problem with its time limit cut to what is left of the request's budget; None when it is spent."""
+    remaining = deadline - time.perf_counter()
+    if remaining < MIN_SOLVE_BUDGET:
+        return None
+    return replace(problem, options=replace(problem.options, time_limit=remaining))
+
+
+def _explained(solution: ForceSolution, deadline: float | None = None) -> ForceSolution:
+    """An infeasible answer names the constraints that make it so (one elastic solve, see diagnose.py), when the
+    request's time budget still allows it."""
     if solution.status is Status.INFEASIBLE:
-        solution.blocking = blocking_constraints(solution.problem)
+        problem = solution.problem if deadline is None else _budgeted(solution.problem, deadline)
+        if problem is None:
+            solution.message += "; the time limit left no time to find the blocking constraints"
+            return solution
+        solution.blocking = blocking_constraints(problem)
         solution.message += describe_blocking(solution.blocking)
     return solution
 
@@ -126,11 +150,12 @@ def _attempt(result: BackendResult, solution: ForceSolution | None) -> str:
 OBJECTIVE_RTOL, OBJECTIVE_ATOL = 1e-6, 1e-12
 
 
-def _accept(problem: ForceProblem, result: BackendResult, backend) -> ForceSolution | None:
+def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: float) -> ForceSolution | None:
     """Verify an OPTIMAL result (feasibility, then optimality); pass INFEASIBLE through; None for a backend error.
 
     Optimality: Clarabel answers carry a KKT certificate checked in clarabel_.certificate; any other backend's
-    objective is compared with Clarabel's certified optimum of the same problem (one more solve)."""
+    objective is compared with Clarabel's certified optimum of the same problem (one more solve, within what is
+    left of the request's time budget ``deadline``; none left: solver_error rather than an uncertified answer)."""
     if result.status is Status.INFEASIBLE:
         return ForceSolution(Status.INFEASIBLE, problem, result.info,
                              message="no controllable internal force satisfies the friction cones and limits")
@@ -142,7 +167,11 @@ def _accept(problem: ForceProblem, result: BackendResult, backend) -> ForceSolut
     if result.info.certificate:
         solution.residuals.update(result.info.certificate)
         return solution
-    return _cross_certified(problem, solution)
+    remaining = _budgeted(problem, deadline)
+    if remaining is None:
+        return ForceSolution(Status.SOLVER_ERROR, problem, solution.info, residuals=solution.residuals,
+                             margins=solution.margins, message="no time left to certify the answer's optimality")
+    return _cross_certified(remaining, solution)
 
 
 def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSolution:

@@ -174,3 +174,14 @@ def test_answers_depend_on_the_request_alone():
     for order in (list(reversed(range(12))), list(rng.permutation(12)), [i for i in range(12) for _ in (0, 1)]):
         again = run(order)
         assert all(again[i] == first[i] for i in range(12))
+
+
+def test_one_time_budget_bounds_every_solve_of_a_request():
+    """A request whose solver time limit is spent by its first solve gets no retry, no cross-check and no diagnosis:
+    a solver_error that says so, never an unbounded chain of solves."""
+    doc = fingertip_grasp(40, models=["plane"] * 40)
+    analysis = analyze(grasp_of(doc))
+    solution = optimize(analysis, np.array(doc["wrench"]), OptimizeOptions(time_limit=1e-4))
+    assert solution.status is Status.SOLVER_ERROR
+    assert any("time limit" in a and "spent" in a for a in solution.info.attempts), solution.info.attempts
+    assert len([a for a in solution.info.attempts if a.startswith("clarabel/")]) == 1
