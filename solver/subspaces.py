@@ -132,7 +132,14 @@ class Analysis:
     @cached_property
     def metric_is_identity(self) -> bool:
         """True when f' = f~ = f (point contacts, Euclidean metric): no coordinate change anywhere."""
-        return self.metric.is_euclidean and not self.grasp.has_moments
+        return _metric_is_identity(self.metric, self.grasp)
+
+    @cached_property
+    def controllable_basis(self) -> np.ndarray:
+        """B_h1 (n, h1) in the coordinates of f: f = fixed + B_h1 y sweeps exactly the controllable internal forces
+        (the metric basis mapped back from f' = R f; orthonormal only for the Euclidean metric)."""
+        B = self.metric_bases["controllable_internal"]
+        return B if self.metric_is_identity else B / self.metric_sqrt[:, None]
 
     @cached_property
     def equilibrium_rows(self) -> np.ndarray:
@@ -378,24 +385,25 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
     p1 = r_w + r_j - r_a
     R = metric.sqrt(n)
     T = R / force_scale  # f' = T f~
-    identity = metric.is_euclidean and not grasp.has_moments
-    if identity:  # f' = f~: the scaled decomposition is the metric one
-        bases_m = _complements(null_w, B_p2, B_h2, range_right, p1, p2)
+    if _metric_is_identity(metric, grasp):  # f' = f~ = f: the scaled decomposition is the metric one, and Euclidean
+        bases_m = bases = _complements(null_w, B_p2, B_h2, range_right, p1, p2)
     else:
         Q_h2 = _orthonormal(T[:, None] * B_h2)
         Q_J = _orthonormal(T[:, None] * null_jt) if p2 else None
         Q_p2 = None if Q_J is None else _complement_within(Q_J, Q_h2)
         bases_m = _complements(_orthonormal(T[:, None] * null_w), Q_p2, Q_h2,
                                _orthonormal(range_right / T[:, None]) if p1 else None, p1, p2)
-    if identity:
-        bases = bases_m
-    else:  # Euclidean-orthonormal bases of f for the answer
-        bases = {name: _orthonormal(B / R[:, None]) for name, B in bases_m.items()}
+        bases = {name: _orthonormal(B / R[:, None]) for name, B in bases_m.items()}  # Euclidean-orthonormal in f
     return Analysis(
         grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, bases=bases, rank_tolerance=rank_tolerance,
         threshold=threshold, analysis_time=time.perf_counter() - start, metric_bases=bases_m, metric_sqrt=R,
         to_metric=T, W_scaled=W_s, range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
     )
+
+
+def _metric_is_identity(metric: Metric, grasp: Grasp) -> bool:
+    """f' = f~ = f: the Euclidean metric and no moment components (D_f = I)."""
+    return metric.is_euclidean and not grasp.has_moments
 
 
 def _complements(null_w: np.ndarray, B_p2: np.ndarray | None, B_h2: np.ndarray, range_right: np.ndarray | None, p1: int, p2: int) -> dict[str, np.ndarray]:

@@ -168,30 +168,30 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
 
 
 class ClarabelBackend:
-    """Exact friction cones (SOCP) through Clarabel's own API, reduced or full formulation."""
+    """Exact friction cones (SOCP) through Clarabel's own API, reduced or full formulation; with ``pyramid_edges``
+    the same on the inscribed-pyramid QP (the certified reference a QP backend's optimum is checked against)."""
 
     name = "clarabel"
     cone_types = ("exact",)
 
-    def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
-        form = build_conic_form(problem, formulation)
+    def solve(self, problem: ForceProblem, formulation: str | None = None,
+              pyramid_edges: int | None = None) -> BackendResult:
+        form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
         r = solve_conic_result(form, problem.options.time_limit)
+        label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"
         info = SolverInfo(name=self.name, iterations=r.iterations, solve_time=r.solve_time or time.perf_counter() - t0,
-                          build_time=form.build_time, formulation=form.formulation, message=r.message)
-        if r.kind == "error" and r.x is not None and np.all(np.isfinite(r.x)):
-            residuals, failure = certificate(form, r.x, r.s, r.z)
-            if not failure:  # Clarabel stopped short of its own tolerances, but the KKT conditions hold
-                info.certificate = residuals
-                info.message = f"{r.message}, certified"
-                return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
-        if r.kind == "solved":
-            residuals, failure = certificate(form, r.x, r.s, r.z)
-            info.certificate = residuals
-            if failure:
-                info.message = f"optimality certificate failed: {failure}"
-                return BackendResult(Status.SOLVER_ERROR, None, info)
-            return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
+                          build_time=form.build_time, formulation=label, message=r.message)
         if r.kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)
+        # a solved answer, or an unfinished one (numerical trouble near the tight tolerances): the certificate decides
+        if r.kind in ("solved", "error") and r.x is not None and np.all(np.isfinite(r.x)):
+            residuals, failure = certificate(form, r.x, r.s, r.z)
+            info.certificate = residuals
+            if not failure:
+                if r.kind == "error":
+                    info.message = f"{r.message}, certified"
+                return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
+            if r.kind == "solved":
+                info.message = f"optimality certificate failed: {failure}"
         return BackendResult(Status.SOLVER_ERROR, None, info)

@@ -109,30 +109,41 @@ class ForceProblem:
         wrench = np.asarray(wrench, dtype=float)
         if wrench.shape != (6,):
             raise InvalidOptionsError("must have 6 entries", field="wrench")
-        if options.torque_limits is not None and len(options.torque_limits) != grasp.z:
-            what = "one per actuator" if grasp.couplings is not None else "one per joint"
-            raise InvalidOptionsError(f"must have {grasp.z} entries ({what})", field="options.torque_limits")
-        h2 = analysis.bases["uncontrollable_internal"].shape[1]
-        if options.uncontrollable_internal is not None and len(options.uncontrollable_internal) != h2:
-            raise InvalidOptionsError(f"must have dim(Gamma_h2) = {h2} entries", field="options.uncontrollable_internal")
+        checked_torque_limits(grasp, options.torque_limits)
+        fh2 = nominal_uncontrollable(analysis, options.uncontrollable_internal)
         if options.objective is Objective.MAX_MARGIN and options.max_normal_force is None and options.torque_limits is None:
             raise InvalidOptionsError("max_margin needs max_normal_force or torque_limits (margins grow with the forces)",
                                       field="options.objective")
         if options.friction_cone is FrictionCone.PYRAMID and not 3 <= options.pyramid_edges <= 64:
             raise InvalidOptionsError("must be between 3 and 64", field="options.pyramid_edges")
         fp, unbalanced, relative = analysis.particular_force(wrench)
-        if options.uncontrollable_internal is not None:
-            fh2 = analysis.bases["uncontrollable_internal"] @ np.asarray(options.uncontrollable_internal, dtype=float)
-        else:
-            fh2 = np.zeros(grasp.n)
         fixed = fp + fh2
-        B = analysis.metric_bases["controllable_internal"]
-        if not analysis.metric_is_identity:  # from the metric coordinates f' = R f back to f
-            B = B / analysis.metric_sqrt[:, None]
+        B = analysis.controllable_basis
         J = grasp.J_act
         return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,
                    torque_offset=J.T @ fixed, torque_map=J.T @ B, unbalanced_wrench=unbalanced,
                    unbalanced_relative=relative, build_time=time.perf_counter() - start)
+
+
+def checked_torque_limits(grasp, limits) -> np.ndarray | None:
+    """``limits`` as an array (z,) [N·m or N], one per input; InvalidOptionsError naming options.torque_limits."""
+    if limits is None:
+        return None
+    if len(limits) != grasp.z:
+        what = "one per actuator" if grasp.couplings is not None else "one per joint"
+        raise InvalidOptionsError(f"must have {grasp.z} entries ({what})", field="options.torque_limits")
+    return np.asarray(limits, dtype=float)
+
+
+def nominal_uncontrollable(analysis: Analysis, coefficients) -> np.ndarray:
+    """fh2_nom (n,) [N, N·m] from its coefficients in the returned uncontrollable_internal basis (zero when None)."""
+    basis = analysis.bases["uncontrollable_internal"]
+    if coefficients is None:
+        return np.zeros(analysis.n)
+    if len(coefficients) != basis.shape[1]:
+        raise InvalidOptionsError(f"must have dim(Gamma_h2) = {basis.shape[1]} entries",
+                                  field="options.uncontrollable_internal")
+    return basis @ np.asarray(coefficients, dtype=float)
 
 
 @dataclass

@@ -15,7 +15,7 @@ import qpsolvers
 from scipy import sparse
 
 from ..errors import SolverFailureError, SolverNotFoundError
-from .clarabel_ import solve_conic
+from .clarabel_ import ClarabelBackend, solve_conic
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form, choose_formulation
 
@@ -91,19 +91,8 @@ class QpsolversBackend:
         return BackendResult(Status.SOLVER_ERROR, None, info)
 
 
+
 def certified_pyramid(problem: ForceProblem) -> BackendResult:
     """Clarabel on the same pyramid QP, with its KKT certificate (the reference a QP backend's optimum is checked
     against)."""
-    from .clarabel_ import certificate, solve_conic_result
-
-    form = build_conic_form(problem, choose_formulation(problem), pyramid_edges=problem.options.pyramid_edges)
-    r = solve_conic_result(form, problem.options.time_limit)
-    info = SolverInfo(name="clarabel", iterations=r.iterations, solve_time=r.solve_time,
-                      formulation=f"pyramid-{form.formulation}")
-    if r.kind != "solved":
-        return BackendResult(Status.SOLVER_ERROR, None, info)
-    residuals, failure = certificate(form, r.x, r.s, r.z)
-    if failure:
-        return BackendResult(Status.SOLVER_ERROR, None, info)
-    info.certificate = residuals
-    return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
+    return ClarabelBackend().solve(problem, choose_formulation(problem), pyramid_edges=problem.options.pyramid_edges)

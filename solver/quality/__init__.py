@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidOptionsError
+from ..optimize.problem import checked_torque_limits, nominal_uncontrollable
 from .closure import closure_margin
 from .hull import HullMeasures, hull_measures
 from .primitives import primitive_wrenches
@@ -96,20 +97,8 @@ def evaluate_quality(analysis, options: QualityOptions | None = None) -> Quality
     manip = manipulability(grasp.W, grasp.J_act, analysis.rank_W)
     timings["singular_ms"] = (time.perf_counter() - clock) * 1e3
     clock = time.perf_counter()
-    h2 = analysis.bases["uncontrollable_internal"]
-    if options.uncontrollable_internal is not None:
-        if len(options.uncontrollable_internal) != h2.shape[1]:
-            raise InvalidOptionsError(f"must have dim(Gamma_h2) = {h2.shape[1]} entries",
-                                      field="options.uncontrollable_internal")
-        fh2 = h2 @ np.asarray(options.uncontrollable_internal, dtype=float)
-    else:
-        fh2 = np.zeros(grasp.n)
-    limits = None
-    if options.torque_limits is not None:
-        if len(options.torque_limits) != grasp.z:
-            raise InvalidOptionsError(f"must have {grasp.z} entries (one per {'actuator' if grasp.couplings else 'joint'})",
-                                      field="options.torque_limits")
-        limits = np.asarray(options.torque_limits, dtype=float)
+    fh2 = nominal_uncontrollable(analysis, options.uncontrollable_internal)
+    limits = checked_torque_limits(grasp, options.torque_limits)
     resistance = [task_resistance(analysis, np.asarray(d, dtype=float), max_normal_force=options.max_normal_force,
                                   fh2_nominal=fh2, torque_limits=limits, time_limit=options.time_limit)
                   for d in options.task_wrenches]

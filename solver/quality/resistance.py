@@ -58,9 +58,7 @@ def _unit_resistance(analysis, d, max_normal_force, fh2_nominal, torque_limits, 
     if relative > UNBALANCED_RTOL:
         return Resistance(d, 0.0, "unbalanceable", message=f"the task wrench has a part outside R(W) (relative "
                                                            f"{relative:.2e}): no contact force balances it")
-    B = analysis.metric_bases["controllable_internal"]
-    if not analysis.metric_is_identity:
-        B = B / analysis.metric_sqrt[:, None]
+    B = analysis.controllable_basis
     n, h1 = grasp.n, B.shape[1]
     lifted_dim = sum(grasp.contact_slices[i].friction.lifted_dim for i in grasp.friction.lifted)
     s_col = h1
