@@ -278,9 +278,10 @@ def components_document(components) -> dict[str, np.ndarray]:
     return {name: np.ascontiguousarray(v) for name, v in components.as_dict().items()}
 
 
-def analysis_document(analysis, *, include_bases: bool, components=None, compliance=None) -> dict:
+def analysis_document(analysis, *, include_bases: bool, components=None, compliance=None, frames=None) -> dict:
     """JSON-ready dict (numpy arrays inside, for orjson) of an Analysis, in API.md's field names."""
     grasp = analysis.grasp
+    frames = frame_documents(grasp) if frames is None else frames
     return {
         "n": analysis.n,
         "m": grasp.m,
@@ -301,7 +302,7 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
         "couplings": None if grasp.couplings is None else grasp.couplings.source,
         "warnings": list(grasp.warnings) + analysis_warnings(analysis, grasp.origin),
         "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size,
-                            "frame": _frame(grasp, i)} for i, s in enumerate(grasp.contact_slices)],
+                            "frame": frame} for s, frame in zip(grasp.contact_slices, frames)],
         "components": None if components is None else components_document(components),
         "metric": analysis.metric.kind,
         "compliance": compliance_document(compliance),
@@ -314,9 +315,10 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
 
 def solution_document(analysis, solution, *, include_bases: bool, compliance=None) -> dict:
     """JSON-ready dict of an optimization result (the analysis fields plus the forces)."""
-    doc = analysis_document(analysis, include_bases=include_bases, components=solution.components,
-                            compliance=compliance)
     grasp = analysis.grasp
+    frames = frame_documents(grasp)
+    doc = analysis_document(analysis, include_bases=include_bases, components=solution.components,
+                            compliance=compliance, frames=frames)
     optimal = solution.f is not None
     info = solution.info
     doc.update({
@@ -324,8 +326,7 @@ def solution_document(analysis, solution, *, include_bases: bool, compliance=Non
         "objective": solution.problem.options.objective.value,
         "objective_value": solution.objective_value,
         "contact_forces": solution.f if optimal else None,
-        "contacts": [_contact_force(grasp, i, solution.f, float(solution.margins[i]))
-                     for i in range(len(grasp.contact_slices))] if optimal else None,
+        "contacts": contact_force_documents(grasp, solution.f, solution.margins, frames) if optimal else None,
         "joint_torques": grasp.J.T @ solution.f if optimal else None,
         "actuator_forces": solution.tau if optimal else None,
         "solver": {"name": info.name, "iterations": info.iterations, "solve_time_ms": info.solve_time * 1e3,
@@ -340,25 +341,35 @@ def solution_document(analysis, solution, *, include_bases: bool, compliance=Non
     return doc
 
 
-def _frame(grasp: Grasp, index: int) -> dict | None:
-    """The contact frame {n, t1, t2} (world, unit) of a geometric contact; None for raw matrices."""
-    if not grasp.contacts:
-        return None
-    c = grasp.contacts[index]
-    return {"n": c.normal, "t1": c.t1, "t2": c.t2}
+def frame_documents(grasp: Grasp) -> list[dict | None]:
+    """The contact frames {n, t1, t2} (world, unit) of a geometric grasp's contacts; None each for raw matrices."""
+    if grasp.frames is None:
+        return [None] * len(grasp.contact_slices)
+    return [{"n": n, "t1": t1, "t2": t2} for n, t1, t2 in grasp.frames.tolist()]
 
 
-def _contact_force(grasp: Grasp, index: int, f: np.ndarray, margin: float) -> dict:
-    """One contact's force in its frame, and (geometric contacts) the same force and moment in the world frame."""
-    s = grasp.contact_slices[index]
-    doc = {"name": s.name, "model": s.model.value, "force": f[s.start:s.stop], "friction_margin": margin,
-           "frame": _frame(grasp, index), "force_world": None, "moment_world": None}
-    if grasp.contacts:
-        forces, moments = grasp.contacts[index].component_axes()
-        k = forces.shape[0]
-        doc["force_world"] = forces.T @ f[s.start:s.start + k]
-        doc["moment_world"] = moments.T @ f[s.start + k:s.stop] if moments.size else np.zeros(3)
-    return doc
+def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, frames: list) -> list[dict]:
+    """Each contact's force in its frame, and (geometric contacts) the same force and moment in the world frame.
+
+    The world force of contact i is the sum of its force components along their axes, W[:3, i] f_i (moment columns
+    have no force rows); its moment about the contact point is the sum of its moment components about their axes,
+    W[3:, moments of i] f_i (a moment column of W is [0; e])."""
+    forces = f.tolist()
+    slices = grasp.contact_slices
+    world = [(None, None)] * len(slices)
+    if grasp.frames is not None:
+        structure = grasp.contact_structure
+        force_world = np.add.reduceat(grasp.W[:3] * f, structure.starts, axis=1).T.tolist()
+        if structure.has_moments:
+            moment_parts = np.zeros((3, f.size))
+            moment_parts[:, structure.moment_columns] = grasp.W[3:, structure.moment_columns] * f[structure.moment_columns]
+            moment_world = np.add.reduceat(moment_parts, structure.starts, axis=1).T.tolist()
+        else:
+            moment_world = [[0.0, 0.0, 0.0]] * len(slices)
+        world = list(zip(force_world, moment_world))
+    return [{"name": s.name, "model": s.model.value, "force": forces[s.start:s.stop], "friction_margin": margin,
+             "frame": frame, "force_world": fw, "moment_world": mw}
+            for s, margin, frame, (fw, mw) in zip(slices, margins.tolist(), frames, world)]
 
 
 def to_quality_options(request: GraspRequest, time_limit: float):

@@ -28,12 +28,10 @@ def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
                     "message": f"rank W = {analysis.rank_W} < 6: {6 - analysis.rank_W} object motion(s) are not "
                                "restrained by the contacts (indeterminacy Ni > 0). The classification and the "
                                "subspaces assume the object is held; loads along those motions cannot be balanced."})
-    if origin is not None and grasp.contacts:
-        positions = np.array([c.position for c in grasp.contacts])
-        normals = np.array([c.normal for c in grasp.contacts])
-        towards = origin[None, :] - positions
-        distance = np.linalg.norm(towards, axis=1)
-        inward = np.einsum("ij,ij->i", towards, normals)
+    if origin is not None and grasp.positions is not None:
+        towards = origin[None, :] - grasp.positions
+        distance = np.sqrt((towards * towards).sum(axis=1))
+        inward = (towards * grasp.frames[:, 0]).sum(axis=1)
         away = np.flatnonzero((inward < -1e-9 * np.maximum(distance, 1e-300)) & (distance > 0))
         if away.size:
             listed = ", ".join(f"contacts[{i}]" for i in away[:8])

@@ -303,38 +303,46 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
                    length=length_v, half_extents=extents_v, finger=finger, link=link)
 
 
+def _dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
+    """a . b for 3-vectors, summed in the order numpy's einsum uses for them, so that frames keep their last bits
+    whichever way they are computed."""
+    return (a0 * b0 + a2 * b2) + a1 * b1
+
+
 def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray, *,
                    field: str = "contacts") -> np.ndarray:
     """Frames (k, 3, 3), rows n, t1, t2, for all contacts at once.
 
     normals (k, 3) any non-zero length, into the object; directions (k, 3), used where ``has_direction``;
     elsewhere t1 comes from the world axis least aligned with n (deterministic). Errors name
-    ``{field}[i].normal`` or ``{field}[i].direction``.
+    ``{field}[i].normal`` or ``{field}[i].direction`` (every normal is checked before any direction).
+
+    Written per contact on Python floats: a contact's frame is a few dozen flops, and numpy's per-call cost on
+    3-vectors (~2 us a call, some thirty calls) is more than the whole loop for any hand size the service takes.
     """
-    k = normals.shape[0]
-    norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-    if not (norms.min() >= MIN_VECTOR_NORM and math.isfinite(float(norms.max()))):  # NaN fails the first test
-        bad = np.flatnonzero(~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms))
-        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{bad[0]}].normal")
-    n = normals / norms[:, None]
-    d = np.array(directions, dtype=float, copy=True)
-    defaults = np.flatnonzero(~has_direction)
-    if defaults.size:
-        d[defaults] = 0.0
-        d[defaults, np.argmin(np.abs(n[defaults]), axis=1)] = 1.0
-    d_norms = np.sqrt(np.einsum("ij,ij->i", d, d))
-    if not (d_norms.min() >= MIN_VECTOR_NORM and math.isfinite(float(d_norms.max()))):
-        bad = np.flatnonzero(~(d_norms >= MIN_VECTOR_NORM) | ~np.isfinite(d_norms))
-        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{bad[0]}].direction")
-    d = d / d_norms[:, None]
-    projected = d - np.einsum("ij,ij->i", d, n)[:, None] * n
-    sines = np.sqrt(np.einsum("ij,ij->i", projected, projected))
-    if not sines.min() >= PARALLEL_SINE_TOLERANCE:
-        bad = np.flatnonzero(sines < PARALLEL_SINE_TOLERANCE)
-        raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{bad[0]}].direction")
-    t1 = projected / sines[:, None]
-    frames = np.empty((k, 3, 3))
-    frames[:, 0] = n
-    frames[:, 1] = t1
-    frames[:, 2] = cross3(n, t1)
-    return frames
+    units = []
+    for i, (n0, n1, n2) in enumerate(np.asarray(normals, dtype=float).tolist()):
+        norm = math.sqrt(_dot3(n0, n1, n2, n0, n1, n2))
+        if not (norm >= MIN_VECTOR_NORM and math.isfinite(norm)):  # NaN fails the first test
+            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].normal")
+        units.append((n0 / norm, n1 / norm, n2 / norm))
+    frames = []
+    given = np.asarray(has_direction, dtype=bool).tolist()
+    for i, ((n0, n1, n2), d, has) in enumerate(zip(units, np.asarray(directions, dtype=float).tolist(), given)):
+        if has:
+            d0, d1, d2 = d
+        else:  # the world axis least aligned with n (the first one on a tie)
+            weakest = min(range(3), key=lambda j: abs((n0, n1, n2)[j]))
+            d0, d1, d2 = (1.0 if j == weakest else 0.0 for j in range(3))
+        norm = math.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
+        if not (norm >= MIN_VECTOR_NORM and math.isfinite(norm)):
+            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].direction")
+        d0, d1, d2 = d0 / norm, d1 / norm, d2 / norm
+        along = _dot3(d0, d1, d2, n0, n1, n2)
+        p0, p1, p2 = d0 - along * n0, d1 - along * n1, d2 - along * n2  # d projected on the tangent plane
+        sine = math.sqrt(_dot3(p0, p1, p2, p0, p1, p2))
+        if not sine >= PARALLEL_SINE_TOLERANCE:
+            raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{i}].direction")
+        u0, u1, u2 = p0 / sine, p1 / sine, p2 / sine
+        frames.append(((n0, n1, n2), (u0, u1, u2), (n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0)))
+    return np.array(frames, dtype=float).reshape(len(units), 3, 3)

@@ -17,26 +17,14 @@ from functools import cached_property
 
 import numpy as np
 
-from .contacts import Contact, ContactModel, FrictionSet, contact_frames, friction_set
+from .contacts import Contact, ContactModel, contact_frames
 from .couplings import Couplings
 from .errors import InvalidGraspError
-from .grasp_matrix import component_layout, grasp_matrix
-from .hand_jacobian import Finger, JointType, chain_moves, hand_jacobian, joint_twists
-
-
-@dataclass(frozen=True)
-class ContactSlice:
-    """Where one contact's components sit in f: f[start:start + size]."""
-
-    name: str
-    model: ContactModel
-    start: int
-    size: int
-    friction: FrictionSet = field(repr=False, compare=False)
-
-    @property
-    def stop(self) -> int:
-        return self.start + self.size
+from .grasp_matrix import grasp_matrix
+from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
+from .structure import (
+    ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_key, contact_structure, structure_of_slices,
+)
 
 
 @dataclass(frozen=True)
@@ -46,7 +34,8 @@ class Grasp:
     W: (6, n) [-; m]; J: (n, m); contact_slices: one per contact in column order; joint_names: (m,);
     prismatic: (m,) bool, True for prismatic joints (their columns are [-] where revolute ones are [m]);
     length_scale: L [m], the characteristic lever arm of the rank decisions (see subspaces).
-    contacts: the geometric contacts (empty for a raw-matrix grasp).
+    positions: (k, 3) [m] and frames: (k, 3, 3) (rows n, t1, t2, unit) of the contacts, world frame (None for raw
+    matrices); ``contacts`` gives them as :class:`Contact` objects.
     couplings: qdot = S zdot (solver.couplings), or None when every joint is driven on its own. The analysis and
     the optimization use the actuated Jacobian ``J_act`` = J S (n, z); J stays the joint Jacobian (n, m).
     warnings: things about the request a user should know (dicts with code, message and optionally contacts).
@@ -58,10 +47,15 @@ class Grasp:
     joint_names: tuple[str, ...]
     prismatic: np.ndarray
     length_scale: float
-    contacts: tuple[Contact, ...] = ()
+    positions: np.ndarray | None = None
+    frames: np.ndarray | None = None
+    contact_parameters: tuple[tuple[float, float, float, tuple[float, float]], ...] = ()  # (mu, torsion, length, extents)
+    contact_fingers: tuple[int | None, ...] = ()  # finger index per contact (None: palm or a model hand)
+    contact_links: tuple[int, ...] = ()
     couplings: Couplings | None = None
     warnings: tuple[dict, ...] = ()
     origin: np.ndarray | None = None  # the object origin [m] of a geometric grasp (None for raw matrices)
+    structure: ContactStructure | None = field(default=None, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -96,20 +90,44 @@ class Grasp:
                         dtype=bool)
 
     def with_couplings(self, couplings: Couplings | None) -> "Grasp":
+        if couplings is None and self.couplings is None:
+            return self
         return replace(self, couplings=couplings)
 
     def with_warnings(self, warnings) -> "Grasp":
+        if not warnings:
+            return self
         return replace(self, warnings=self.warnings + tuple(warnings))
 
     @cached_property
+    def contacts(self) -> tuple[Contact, ...]:
+        """The geometric contacts (empty for a raw-matrix grasp), built on first use from the arrays."""
+        if self.positions is None:
+            return ()
+        frames = self.frames
+        return tuple(
+            Contact(name=s.name, model=s.model, position=self.positions[i], normal=frames[i, 0], t1=frames[i, 1],
+                    t2=frames[i, 2], mu=p[0], torsion=p[1], length=p[2], half_extents=p[3],
+                    finger=self.contact_fingers[i] if self.contact_fingers else None,
+                    link=self.contact_links[i] if self.contact_links else 0)
+            for i, (s, p) in enumerate(zip(self.contact_slices, self.contact_parameters)))
+
+    @property
+    def contact_structure(self) -> ContactStructure:
+        """The slices' structure (layout, moments, friction cones): shared by every grasp with these contacts."""
+        if self.structure is not None:
+            return self.structure
+        return self.__dict__.setdefault("_structure", structure_of_slices(self.contact_slices))
+
+    @property
     def moment_mask(self) -> np.ndarray:
         """(n,) bool: True where the component is a moment [N·m] rather than a force [N]."""
-        return _moment_mask(self.contact_slices, self.n)
+        return self.contact_structure.moment_mask
 
-    @cached_property
+    @property
     def has_moments(self) -> bool:
         """True when some component is a moment (soft, line or plane contacts): then D_f is not the identity."""
-        return bool(self.moment_mask.any())
+        return self.contact_structure.has_moments
 
     @cached_property
     def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -121,10 +139,10 @@ class Grasp:
         joint_scale = np.where(self.actuated_prismatic, 1.0, 1.0 / L)
         return force_scale, wrench_scale, joint_scale
 
-    @cached_property
-    def friction(self) -> "FrictionLayout":
-        """Index arrays of every elementary friction cone (built once per grasp)."""
-        return friction_layout(self.contact_slices)
+    @property
+    def friction(self) -> FrictionLayout:
+        """Index arrays of every elementary friction cone (built once per structure)."""
+        return self.contact_structure.friction
 
     @classmethod
     def from_geometry(cls, contacts: Sequence[Contact], fingers: Sequence[Finger], origin: np.ndarray | None = None) -> "Grasp":
@@ -132,14 +150,26 @@ class Grasp:
         origin = np.zeros(3) if origin is None else np.asarray(origin, dtype=float)
         if not contacts:
             raise InvalidGraspError("a grasp needs at least one contact", field="contacts")
-        frames = np.array([[c.normal, c.t1, c.t2] for c in contacts])
+        finger_sizes = [len(f.joints) for f in fingers]
+        for i, c in enumerate(contacts):
+            if c.finger is not None:
+                if not 0 <= c.finger < len(finger_sizes):
+                    raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
+                if not 1 <= c.link <= finger_sizes[c.finger]:
+                    raise InvalidGraspError(f"must be between 1 and {finger_sizes[c.finger]} (the finger's joints)",
+                                            field=f"contacts[{i}].link")
         joints = [j for f in fingers for j in f.joints]
         return cls._assemble_chains(
-            origin=origin, contacts=tuple(contacts), frames=frames,
-            joint_axes=np.array([j.axis for j in joints]).reshape(-1, 3),
-            joint_points=np.array([j.point for j in joints]).reshape(-1, 3),
+            origin=origin, names=[c.name for c in contacts], models=[c.model for c in contacts],
+            positions=np.array([c.position for c in contacts], dtype=float),
+            frames=np.array([[c.normal, c.t1, c.t2] for c in contacts], dtype=float),
+            parameters=[(c.mu, c.torsion, c.length, c.half_extents) for c in contacts],
+            contact_finger=[-1 if c.finger is None else c.finger for c in contacts],
+            contact_link=[c.link for c in contacts],
+            joint_axes=np.array([j.axis for j in joints], dtype=float).reshape(-1, 3),
+            joint_points=np.array([j.point for j in joints], dtype=float).reshape(-1, 3),
             prismatic=np.array([j.type is JointType.PRISMATIC for j in joints], dtype=bool),
-            joint_names=tuple(j.name for j in joints), finger_sizes=[len(f.joints) for f in fingers])
+            joint_names=tuple(j.name for j in joints), finger_sizes=finger_sizes)
 
     @classmethod
     def from_arrays(cls, *, origin: np.ndarray, names: Sequence[str], models: Sequence[ContactModel],
@@ -151,23 +181,24 @@ class Grasp:
 
         positions, normals, directions: (k, 3) world frame; parameters: (mu, torsion, length, half_extents) per
         contact, already validated for the model; contact_finger: finger index or -1 (palm); contact_link: k of
-        'moved by joints 1..k'; joint_axes (m, 3) any non-zero length, joint_points (m, 3).
+        'moved by joints 1..k' (validated against finger_sizes by the caller); joint_axes (m, 3) any non-zero
+        length, joint_points (m, 3).
         """
         frames = contact_frames(normals, directions, has_direction)
-        axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes)) if joint_axes.size else np.zeros(0)
-        if axis_norms.size and not (axis_norms.min() > 0 and math.isfinite(float(axis_norms.max()))):
-            bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
-            finger, joint = _finger_joint(finger_sizes, int(bad[0]))
-            raise InvalidGraspError("must be a non-zero finite vector", field=f"hand.fingers[{finger}].joints[{joint}].axis")
-        unit_axes = joint_axes / axis_norms[:, None] if joint_axes.size else joint_axes.reshape(0, 3)
-        contacts = tuple(
-            Contact(name=names[i], model=models[i], position=positions[i], normal=frames[i, 0], t1=frames[i, 1],
-                    t2=frames[i, 2], mu=p[0], torsion=p[1], length=p[2], half_extents=p[3],
-                    finger=None if contact_finger[i] < 0 else int(contact_finger[i]), link=int(contact_link[i]))
-            for i, p in enumerate(parameters))
-        return cls._assemble_chains(origin=origin, contacts=contacts, frames=frames, joint_axes=unit_axes,
-                                    joint_points=joint_points, prismatic=prismatic, joint_names=tuple(joint_names),
-                                    finger_sizes=list(finger_sizes))
+        if joint_axes.size:
+            axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes))
+            if not (axis_norms.min() > 0 and math.isfinite(float(axis_norms.max()))):
+                bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
+                finger, joint = _finger_joint(finger_sizes, int(bad[0]))
+                raise InvalidGraspError("must be a non-zero finite vector",
+                                        field=f"hand.fingers[{finger}].joints[{joint}].axis")
+            unit_axes = joint_axes / axis_norms[:, None]
+        else:
+            unit_axes = joint_axes.reshape(0, 3)
+        return cls._assemble_chains(origin=origin, names=names, models=models, positions=positions, frames=frames,
+                                    parameters=parameters, contact_finger=contact_finger, contact_link=contact_link,
+                                    joint_axes=unit_axes, joint_points=joint_points, prismatic=prismatic,
+                                    joint_names=tuple(joint_names), finger_sizes=list(finger_sizes))
 
     @classmethod
     def from_kinematics(cls, *, origin: np.ndarray, names: Sequence[str], models: Sequence[ContactModel],
@@ -178,47 +209,40 @@ class Grasp:
         (world frame, at the current configuration) and ``moves`` (k, m), which joints move each contact's link.
         This is the form of a hand model (URDF, MJCF) evaluated by a kinematics library."""
         frames = contact_frames(normals, directions, has_direction)
-        contacts = tuple(
-            Contact(name=names[i], model=models[i], position=positions[i], normal=frames[i, 0], t1=frames[i, 1],
-                    t2=frames[i, 2], mu=p[0], torsion=p[1], length=p[2], half_extents=p[3])
-            for i, p in enumerate(parameters))
-        return cls._assemble(origin=origin, contacts=contacts, frames=frames, twists=twists, moves=moves,
-                             prismatic=prismatic, joint_names=tuple(joint_names))
+        return cls._assemble(origin=origin, names=names, models=models, positions=positions, frames=frames,
+                             parameters=parameters, twists=twists, moves=moves, prismatic=prismatic,
+                             joint_names=tuple(joint_names))
 
     @classmethod
-    def _assemble_chains(cls, *, origin, contacts, frames, joint_axes, joint_points, prismatic, joint_names,
-                         finger_sizes) -> "Grasp":
-        for i, c in enumerate(contacts):
-            if c.finger is not None:
-                if not 0 <= c.finger < len(finger_sizes):
-                    raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
-                if not 1 <= c.link <= finger_sizes[c.finger]:
-                    raise InvalidGraspError(f"must be between 1 and {finger_sizes[c.finger]} (the finger's joints)",
-                                            field=f"contacts[{i}].link")
-        moves = chain_moves(finger_sizes, [-1 if c.finger is None else c.finger for c in contacts],
-                            [c.link for c in contacts])
-        return cls._assemble(origin=origin, contacts=contacts, frames=frames, moves=moves, prismatic=prismatic,
-                             twists=joint_twists(joint_axes, joint_points, prismatic, origin), joint_names=joint_names)
+    def _assemble_chains(cls, *, origin, names, models, positions, frames, parameters, contact_finger, contact_link,
+                         joint_axes, joint_points, prismatic, joint_names, finger_sizes) -> "Grasp":
+        fingers = tuple(int(f) for f in contact_finger)
+        links = tuple(int(k) for k in contact_link)
+        moves = chain_moves(tuple(finger_sizes), fingers, links)
+        return cls._assemble(origin=origin, names=names, models=models, positions=positions, frames=frames,
+                             parameters=parameters, moves=moves, prismatic=prismatic,
+                             twists=joint_twists(joint_axes, joint_points, prismatic, origin), joint_names=joint_names,
+                             contact_fingers=tuple(None if f < 0 else f for f in fingers), contact_links=links)
 
     @classmethod
-    def _assemble(cls, *, origin, contacts, frames, twists, moves, prismatic, joint_names) -> "Grasp":
+    def _assemble(cls, *, origin, names, models, positions, frames, parameters, twists, moves, prismatic, joint_names,
+                  contact_fingers=(), contact_links=()) -> "Grasp":
         """W, J and the metadata, for contacts with frames (k, 3, 3) and joint twists/moves (see from_kinematics)."""
-        models = [c.model for c in contacts]
-        positions = np.array([c.position for c in contacts])
-        layout = component_layout(models)
-        W = grasp_matrix(origin, positions, frames, layout)
-        J = hand_jacobian(W, layout[0], twists, moves)
+        parameters = tuple(parameters)
+        structure = contact_structure(tuple(contact_key(name, model, p) for name, model, p in zip(names, models, parameters)))
+        W = grasp_matrix(origin, positions, frames, structure)
+        J = hand_jacobian(W, structure.component_contact, twists, moves)
         if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
             raise InvalidGraspError("positions or joint points so large that W or J overflow; use a smaller length "
                                     "unit or move the origin near the object", field="contacts")
-        slices = _slices([(c.name, c.model, c.friction) for c in contacts])
         offsets = positions - origin
-        rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets, offsets)) / len(contacts))
+        rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets, offsets)) / len(names))
         fallback = rms_distance if rms_distance > 0.0 else 1.0
-        force_cols = ~_moment_mask(slices, W.shape[1])
-        return cls(W=W, J=J, contact_slices=slices, joint_names=joint_names, prismatic=np.asarray(prismatic, dtype=bool),
-                   length_scale=characteristic_length(W, force_cols, fallback), contacts=contacts,
-                   origin=np.asarray(origin, dtype=float))
+        return cls(W=W, J=J, contact_slices=structure.slices, joint_names=joint_names,
+                   prismatic=np.asarray(prismatic, dtype=bool),
+                   length_scale=characteristic_length(W, structure.force_columns, fallback), positions=positions,
+                   frames=frames, contact_parameters=parameters, contact_fingers=tuple(contact_fingers),
+                   contact_links=tuple(contact_links), origin=np.asarray(origin, dtype=float), structure=structure)
 
     @classmethod
     def from_matrices(cls, W: np.ndarray, J: np.ndarray, models: Sequence[tuple[str, ContactModel, float, float, float, tuple[float, float]]],
@@ -236,18 +260,19 @@ class Grasp:
             raise InvalidGraspError(f"must have n = {n} rows (the columns of W)", field="matrices.J")
         if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
             raise InvalidGraspError("entries must be finite", field="matrices")
-        slices = _slices([(name, model, friction_set(model, mu, tors, length, ext)) for name, model, mu, tors, length, ext in models])
-        total = slices[-1].stop if slices else 0
+        structure = contact_structure(tuple((name, model, mu, tors, length, ext)
+                                            for name, model, mu, tors, length, ext in models))
+        total = structure.slices[-1].stop if structure.slices else 0
         if total != n:
             raise InvalidGraspError(f"contact sizes sum to {total} but W has {n} columns", field="contacts")
         m = J.shape[1]
         names = tuple(joint_names) if joint_names is not None else tuple(f"j{j}" for j in range(m))
-        return cls(W=W, J=J, contact_slices=slices, joint_names=names, prismatic=np.zeros(m, dtype=bool),
-                   length_scale=characteristic_length(W, ~_moment_mask(slices, n), 1.0))
+        return cls(W=W, J=J, contact_slices=structure.slices, joint_names=names, prismatic=np.zeros(m, dtype=bool),
+                   length_scale=characteristic_length(W, structure.force_columns, 1.0), structure=structure)
 
 
 def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: float) -> float:
-    """RMS lever arm [m] of the force columns: sqrt(mean ||W[3:, c]||^2) = RMS of ||(p - o) x d||.
+    """RMS lever arm [m] of the force columns (indices or a mask): sqrt(mean ||W[3:, c]||^2) = RMS of ||(p - o) x d||.
 
     It scales exactly with the length unit and is invariant under rigid motions of the scene, which is what
     makes the rank decisions unit-free. ``fallback`` when every force line passes through the origin.
@@ -255,7 +280,8 @@ def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: fl
     block = W[3:, force_columns]
     if block.size == 0:
         return fallback
-    rms = float(np.sqrt(np.mean(np.sum(block * block, axis=0))))
+    squares = np.sum(block * block, axis=0)
+    rms = math.sqrt(float(np.sum(squares)) / squares.size)  # = sqrt(mean(...)), bit for bit, without np.mean's overhead
     return rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
 
 
@@ -266,68 +292,3 @@ def _finger_joint(finger_sizes: Sequence[int], index: int) -> tuple[int, int]:
             return finger, index
         index -= size
     return len(finger_sizes), index
-
-
-def _slices(items: Sequence[tuple[str, ContactModel, FrictionSet]]) -> tuple[ContactSlice, ...]:
-    out, start = [], 0
-    for name, model, fs in items:
-        out.append(ContactSlice(name=name, model=model, start=start, size=model.size, friction=fs))
-        start += model.size
-    return tuple(out)
-
-
-def _moment_mask(slices: Sequence[ContactSlice], n: int) -> np.ndarray:
-    mask = np.zeros(n, dtype=bool)
-    for s in slices:
-        for k in s.model.moment_components:
-            mask[s.start + k] = True
-    return mask
-
-
-@dataclass(frozen=True)
-class FrictionLayout:
-    """Index arrays over f for every elementary cone of a grasp, computed once per grasp.
-
-    soc_rows: (k,) components of the non-lifted second-order contacts (hard, soft), contact by contact;
-    soc_scale: (k,) their SOC row scaling (mu, 1, 1[, mu/gamma]); soc_starts: (c,) start of each cone within
-    soc_rows; soc_dims; soc_margin_scale: (c,) sqrt(1 + mu^2); frictionless_rows: normal components of the
-    frictionless contacts; lifted: slices of line/plane contacts; normal_rows: every contact's fn.
-    """
-
-    soc_rows: np.ndarray
-    soc_scale: np.ndarray
-    soc_starts: np.ndarray
-    soc_dims: tuple[int, ...]
-    soc_margin_scale: np.ndarray
-    soc_contacts: np.ndarray  # contact index of each SOC cone
-    frictionless_rows: np.ndarray
-    frictionless_contacts: np.ndarray
-    lifted: tuple[int, ...]  # contact indices of line/plane contacts
-    normal_rows: np.ndarray
-
-
-def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
-    rows, scale, starts, dims, margin_scale, soc_contacts = [], [], [], [], [], []
-    frictionless, frictionless_contacts, lifted = [], [], []
-    for index, s in enumerate(slices):
-        fs = s.friction
-        if fs.is_lifted:
-            lifted.append(index)
-            continue
-        cone = fs.cones[0]
-        if cone.dim == 1:
-            frictionless.append(s.start)
-            frictionless_contacts.append(index)
-            continue
-        starts.append(len(rows))
-        rows.extend(range(s.start, s.stop))
-        scale.extend(cone.soc_scale())
-        dims.append(cone.dim)
-        margin_scale.append(cone.margin_scale())
-        soc_contacts.append(index)
-    return FrictionLayout(
-        soc_rows=np.array(rows, dtype=int), soc_scale=np.array(scale, dtype=float),
-        soc_starts=np.array(starts, dtype=int), soc_dims=tuple(dims), soc_margin_scale=np.array(margin_scale),
-        soc_contacts=np.array(soc_contacts, dtype=int), frictionless_rows=np.array(frictionless, dtype=int),
-        frictionless_contacts=np.array(frictionless_contacts, dtype=int), lifted=tuple(lifted),
-        normal_rows=np.array([s.start for s in slices], dtype=int))

@@ -4,51 +4,34 @@ Column for a force component along unit d at contact point p: [d; (p - o) x d]; 
 unit e: [0; e]; o is the object origin. Units: force columns [-; m], moment columns [-; -], so
 ``W @ f`` is [N; N·m] when f holds [N] and [N·m] components.
 
-Every component is described by a template (contact index, frame axis 0 = n / 1 = t1 / 2 = t2, is-moment),
-so W for all contacts is built in one vectorized pass.
+Every component is described by the grasp's structure (contact index, frame axis 0 = n / 1 = t1 / 2 = t2,
+is-moment; solver.structure), so W for all contacts is built in one vectorized pass.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
-from .contacts import ContactModel, cross3
-
-# (frame axis, is_moment) of each component of each model, normal first
-COMPONENT_TEMPLATES: dict[ContactModel, tuple[tuple[int, bool], ...]] = {
-    ContactModel.POINT_FRICTIONLESS: ((0, False),),
-    ContactModel.POINT_FRICTION: ((0, False), (1, False), (2, False)),
-    ContactModel.SOFT_FINGER: ((0, False), (1, False), (2, False), (0, True)),
-    ContactModel.LINE: ((0, False), (1, False), (2, False), (0, True), (2, True)),
-    ContactModel.PLANE: ((0, False), (1, False), (2, False), (0, True), (1, True), (2, True)),
-}
+from .structure import ContactStructure
 
 
-def component_layout(models: Sequence[ContactModel]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(contact index, frame axis, is_moment), each (n,), for the components of contacts of ``models``."""
-    contact, axis, moment = [], [], []
-    for index, model in enumerate(models):
-        for frame_axis, is_moment in COMPONENT_TEMPLATES[model]:
-            contact.append(index)
-            axis.append(frame_axis)
-            moment.append(is_moment)
-    return np.array(contact, dtype=int), np.array(axis, dtype=int), np.array(moment, dtype=bool)
-
-
-def grasp_matrix(origin: np.ndarray, positions: np.ndarray, frames: np.ndarray,
-                 layout: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-    """W: (6, n) for contacts at ``positions`` (k, 3) [m] with ``frames`` (k, 3, 3) whose rows are n, t1, t2;
-    ``layout`` is :func:`component_layout` of the contacts' models."""
-    contact, axis, moment = layout
-    n = contact.size
-    W = np.zeros((6, n))
+def grasp_matrix(origin: np.ndarray, positions: np.ndarray, frames: np.ndarray, structure: ContactStructure) -> np.ndarray:
+    """W: (6, n) for contacts at ``positions`` (k, 3) [m] with ``frames`` (k, 3, 3) whose rows are n, t1, t2, laid out
+    by ``structure`` (which component is which frame axis of which contact, and which are moments)."""
+    n = structure.n
+    W = np.empty((6, n))
     if n == 0:
         return W
-    axes = frames[contact, axis]  # (n, 3): the unit direction of each component
-    force = ~moment
-    W[:3, force] = axes[force].T
-    W[3:, force] = cross3(positions[contact[force]] - origin, axes[force]).T
-    W[3:, moment] = axes[moment].T
+    contact = structure.component_contact
+    axes = frames[contact, structure.component_axis]  # (n, 3): the unit direction of each component
+    d0, d1, d2 = axes.T
+    r0, r1, r2 = (positions[contact] - origin).T
+    W[0], W[1], W[2] = d0, d1, d2
+    W[3] = r1 * d2 - r2 * d1  # (p - o) x d
+    W[4] = r2 * d0 - r0 * d2
+    W[5] = r0 * d1 - r1 * d0
+    if structure.has_moments:
+        moments = structure.moment_columns
+        W[:3, moments] = 0.0
+        W[3:, moments] = axes[moments].T
     return W

@@ -13,13 +13,12 @@ component r's contact. This is the definition above, since d . (v_o + omega x (p
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
 
-from .contacts import cross3, normalize
+from .contacts import normalize
 from .errors import InvalidGraspError
 
 
@@ -49,25 +48,19 @@ class Finger:
 def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, origin: np.ndarray) -> np.ndarray:
     """T: (6, m) twists [v_o; omega] per unit joint rate, referred to ``origin``; axes (m, 3) unit, points (m, 3)."""
     m = axes.shape[0]
-    T = np.zeros((6, m))
+    T = np.empty((6, m))
     if m == 0:
         return T
-    revolute = ~prismatic
-    T[:3, revolute] = cross3(axes[revolute], origin - points[revolute]).T
-    T[3:, revolute] = axes[revolute].T
-    T[:3, prismatic] = axes[prismatic].T
+    a0, a1, a2 = axes.T
+    b0, b1, b2 = (origin - points).T
+    T[0] = a1 * b2 - a2 * b1  # a x (o - o_j)
+    T[1] = a2 * b0 - a0 * b2
+    T[2] = a0 * b1 - a1 * b0
+    T[3:] = axes.T
+    if prismatic.any():
+        T[:3, prismatic] = axes[prismatic].T
+        T[3:, prismatic] = 0.0
     return T
-
-
-def chain_moves(finger_sizes: Sequence[int], contact_finger: Sequence[int], contact_link: Sequence[int]) -> np.ndarray:
-    """moves (k, m): contact c's link is moved by joint j (joints 1..link of its finger; none for the palm)."""
-    m = int(sum(finger_sizes))
-    offsets = np.concatenate(([0], np.cumsum(finger_sizes))).astype(int)
-    moves = np.zeros((len(contact_finger), m), dtype=bool)
-    for c, (finger, link) in enumerate(zip(contact_finger, contact_link)):
-        if finger is not None and finger >= 0:
-            moves[c, offsets[finger]:offsets[finger] + link] = True
-    return moves
 
 
 def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, moves: np.ndarray) -> np.ndarray:

@@ -138,33 +138,64 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
     the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
     norms of its terms. Returns (residuals, '' or what fails)."""
-    P = form.P_dense
-    Px = P @ x
-    Ax, ATz = form.A.matvecs(x, z)
-
-    def size(v: np.ndarray) -> float:
-        return float(np.abs(v).max()) if v.size else 0.0
-    primal = size(Ax + s - form.b) / max(1.0, size(form.b), size(Ax))
-    dual = size(Px + form.q + ATz) / max(1.0, size(form.q), size(Px), size(ATz))
-    primal_objective = 0.5 * float(x @ Px) + float(form.q @ x)
-    dual_objective = -0.5 * float(x @ Px) - float(form.b @ z)
+    Px = form.P_dense @ x
+    if form.A_dense is not None:
+        Ax, ATz = form.A_dense @ x, z @ form.A_dense
+    else:
+        Ax, ATz = form.A.matvecs(x, z)
+    primal = _size(Ax + s - form.b) / max(1.0, _size(form.b), _size(Ax))
+    dual = _size(Px + form.q + ATz) / max(1.0, _size(form.q), _size(Px), _size(ATz))
+    xPx = float(x @ Px)
+    primal_objective = 0.5 * xPx + float(form.q @ x)
+    dual_objective = -0.5 * xPx - float(form.b @ z)
     gap = abs(primal_objective - dual_objective) / max(1.0, abs(primal_objective), abs(dual_objective))
+    cones = _cone_indices(tuple(form.cones))
     cone = 0.0
-    start = 0
-    for kind, dim in form.cones:
-        zs, ss = z[start:start + dim], s[start:start + dim]
-        if kind == "nonneg":
-            cone = max(cone, float(-zs.min(initial=0.0)), float(-ss.min(initial=0.0)))
-        elif kind == "soc":
-            cone = max(cone, float(np.linalg.norm(zs[1:]) - zs[0]), float(np.linalg.norm(ss[1:]) - ss[0]))
-        elif kind == "zero":
-            cone = max(cone, float(np.abs(ss).max(initial=0.0)))
-        start += dim
-    cone /= max(1.0, np.abs(z).max(initial=0.0), np.abs(s).max(initial=0.0))
+    if cones.zero.size:
+        cone = float(np.abs(s[cones.zero]).max())
+    if cones.nonneg.size:
+        cone = max(cone, -float(z[cones.nonneg].min()), -float(s[cones.nonneg].min()))
+    if cones.soc_heads.size:
+        for v in (z, s):  # ||v[1:]|| - v[0] per second-order cone
+            tails = v[cones.soc_tails]
+            outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts)) - v[cones.soc_heads]
+            cone = max(cone, float(outside.max()))
+    cone /= max(1.0, _size(z), _size(s))
     residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
                  "cone_residual": float(cone)}
     failures = [f"{name} {value:.1e}" for name, value in residuals.items() if value > CERTIFICATE_RTOL]
     return residuals, "; ".join(failures)
+
+
+def _size(v: np.ndarray) -> float:
+    return float(np.abs(v).max()) if v.size else 0.0
+
+
+@dataclass(frozen=True)
+class _ConeIndices:
+    zero: np.ndarray  # rows of zero cones
+    nonneg: np.ndarray  # rows of orthants
+    soc_heads: np.ndarray  # first row of each second-order cone
+    soc_tails: np.ndarray  # the other rows, cone after cone
+    soc_tail_starts: np.ndarray  # where each cone's tail starts in soc_tails
+
+
+@lru_cache(maxsize=256)
+def _cone_indices(cones: tuple[tuple[str, int], ...]) -> _ConeIndices:
+    """Row indices of each cone kind of a form (cached: forms of one structure share their cones)."""
+    zero, nonneg, heads, tails, starts = [], [], [], [], []
+    row = 0
+    for kind, dim in cones:
+        if kind == "zero":
+            zero.extend(range(row, row + dim))
+        elif kind == "nonneg" or (kind == "soc" and dim == 1):  # a one-row second-order cone is s0 >= 0
+            nonneg.extend(range(row, row + dim))
+        elif kind == "soc":
+            heads.append(row)
+            starts.append(len(tails))
+            tails.extend(range(row + 1, row + dim))
+        row += dim
+    return _ConeIndices(*(np.array(v, dtype=np.intp) for v in (zero, nonneg, heads, tails, starts)))
 
 
 class ClarabelBackend:

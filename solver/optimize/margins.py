@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from ..contacts import ContactModel
-from ..grasp import ContactSlice
+from ..structure import ContactSlice
 from .clarabel_ import solve_conic
 from .csc import dense_to_csc
 from .standard_form import ConicForm

@@ -56,6 +56,7 @@ class ConicForm:
     variable_scale: float = 1.0  # F_ref [N]: the form's variables are the problem's divided by it
     row_labels: list | None = None  # (kind, index) or None per row, when built ``labelled``
     relax_coef: np.ndarray | None = None  # slack added per unit relaxation of the row's constraint
+    A_dense: np.ndarray | None = None  # A itself when the form is small and dense (reduced): cheaper products
 
     @property
     def structure_key(self) -> tuple | None:
@@ -370,6 +371,7 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     # reduced form, point contacts only: A = -S B with B orthonormal, mu-scaled rows and an O(1) objective
     well_scaled = formulation == "reduced" and analysis.metric_is_identity and pyramid_edges is None
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
+                     A_dense=A if formulation == "reduced" else None,
                      cones=cones, force_map=F, force_offset=f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs,
                      variable_scale=F_ref)

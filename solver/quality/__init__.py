@@ -66,10 +66,9 @@ class QualityReport:
 
 def default_torque_scale(grasp) -> float | None:
     """The largest distance [m] from the object origin to a contact (None for raw matrices or all at the origin)."""
-    if not grasp.contacts or grasp.origin is None:
+    if grasp.positions is None or grasp.origin is None:
         return None
-    positions = np.array([c.position for c in grasp.contacts])
-    rho = float(np.max(np.linalg.norm(positions - grasp.origin, axis=1)))
+    rho = float(np.max(np.linalg.norm(grasp.positions - grasp.origin, axis=1)))
     return rho if rho > 0.0 else None
 
 
