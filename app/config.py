@@ -19,6 +19,12 @@ class Settings(BaseSettings):
     solver_time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit [s]")
     workers: int = Field(default=2, gt=0)
     threads: int = Field(default=4, gt=0, description="thread-pool size per worker for the CPU-bound handlers")
+    inline_max_work: int = Field(
+        default=2500, ge=0, description="analyze and optimize requests with n x m up to this (a 16-fingertip hand: "
+                                        "about 2 ms of work) are answered on the event loop, without the thread-pool "
+                                        "hop; larger ones, model hands and quality requests go to the thread pool")
+    inline_max_body_bytes: int = Field(default=64 * 1024, ge=0, description="bodies up to this size are validated "
+                                                                            "on the event loop")
 
 
 @lru_cache

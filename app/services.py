@@ -2,6 +2,8 @@
 process pool or Ray tasks) all call these, so one code path computes every answer.
 
     analyze_json / optimize_json / quality_json   raw JSON body -> response document (raises domain errors)
+    parse_request, answer_request, inline_work    the same in two steps, for the routes' inline path (see
+                                                  routes/dispatch.py): validate, size the work, then answer
     run_item(operation, item)                     one batch item or JSON line -> {"index", "ok", "result"|"error"}
                                                   (never raises for a bad item: the error is data)
 """
@@ -21,6 +23,7 @@ from schemas.convert import (
 )
 from schemas.requests import GraspRequest
 from solver import analyze
+from solver.contacts import ContactModel
 from solver.errors import GraspError, InvalidGraspError
 from solver.optimize import optimize
 from solver.quality import evaluate_quality
@@ -106,9 +109,33 @@ OPERATIONS = {"analyze": analyze_document, "optimize": optimize_document, "quali
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
 
 
+def parse_request(body: bytes | str) -> GraspRequest:
+    """Validate a raw JSON body (pydantic's parser: NaN, infinities and bad JSON are 422s)."""
+    return GraspRequest.model_validate_json(body)
+
+
+def answer_request(operation: str, request: GraspRequest, settings: Settings) -> dict[str, Any]:
+    """The response document of a validated request (raises domain errors)."""
+    return _guarded(OPERATIONS[operation], request, settings)
+
+
 def run_json(operation: str, body: bytes | str, settings: Settings) -> dict[str, Any]:
-    """Validate a raw JSON body (pydantic's parser: NaN, infinities and bad JSON are 422s) and answer it."""
-    return _guarded(OPERATIONS[operation], GraspRequest.model_validate_json(body), settings)
+    """Validate a raw JSON body and answer it."""
+    return answer_request(operation, parse_request(body), settings)
+
+
+def inline_work(request: GraspRequest) -> float:
+    """An upper estimate of n x m, the size that bounds the work of a joint-chain or raw-matrix request (n: force
+    components, m: joints); infinite for model hands, whose first parse costs milliseconds."""
+    if request.hand.urdf is not None or request.hand.mjcf is not None:
+        return float("inf")
+    n = sum(ContactModel(c.model).size for c in request.contacts)
+    if request.matrices is not None:
+        m = len(request.matrices.J[0]) if request.matrices.J else 0
+    else:
+        m = sum(len(f.joints) for f in request.hand.fingers)
+    return float(n * max(m, 1))
+
 
 
 def analyze_json(body: bytes, settings: Settings) -> dict[str, Any]:

@@ -1,20 +1,19 @@
 """POST /v1/analyze and /v1/optimize.
 
-The body is read once and validated by pydantic's JSON parser together with the computation, in one thread-pool
-hop: FastAPI's own body handling (json.loads, then validation through its model field) cost about three times as
-much. The request schema is still the contract: it is declared below and injected into the OpenAPI components.
+The body is read once and validated by pydantic's JSON parser: FastAPI's own body handling (json.loads, then
+validation through its model field) cost about three times as much. Small requests are answered on the event loop,
+the others in the thread pool (app/dispatch.py). The request schema is still the contract: it is declared below and
+injected into the OpenAPI components.
 """
 
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
-from starlette.concurrency import run_in_threadpool
-
 from app.config import Settings, settings_dependency
 from app.encoding import ORJSONResponse
 from app.errors import json_body
 from app.routes.common import ERROR_RESPONSES, paper_examples
-from app.services import analyze_json, optimize_json, quality_json
+from app.dispatch import answer_body
 from schemas.responses import AnalyzeResponse, OptimizeResponse, QualityResponse
 
 router = APIRouter(prefix="/v1", tags=["grasps"])
@@ -37,7 +36,7 @@ def grasp_body(objective: bool, quality: bool = False) -> dict[str, Any]:
              openapi_extra=grasp_body(objective=False))
 async def analyze_grasp(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Build W and J, split R^n into the four subspaces, classify the grasp; optionally split a given force."""
-    return ORJSONResponse(await run_in_threadpool(analyze_json, await json_body(request), settings))
+    return ORJSONResponse(await answer_body("analyze", await json_body(request), settings))
 
 
 @router.post("/optimize", response_model=OptimizeResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
@@ -46,7 +45,7 @@ async def analyze_grasp(request: Request, settings: Annotated[Settings, Depends(
              openapi_extra=grasp_body(objective=True))
 async def optimize_grasp(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Everything /v1/analyze returns, plus the verified optimal force distribution and joint torques."""
-    return ORJSONResponse(await run_in_threadpool(optimize_json, await json_body(request), settings))
+    return ORJSONResponse(await answer_body("optimize", await json_body(request), settings))
 
 
 @router.post("/quality", response_model=QualityResponse, response_class=ORJSONResponse, responses=ERROR_RESPONSES,
@@ -56,4 +55,4 @@ async def optimize_grasp(request: Request, settings: Annotated[Settings, Depends
              "task wrench (options.quality).", openapi_extra=grasp_body(objective=False, quality=True))
 async def grasp_quality(request: Request, settings: Annotated[Settings, Depends(settings_dependency)]) -> ORJSONResponse:
     """Every quality measure of one grasp; a flat hull (rank W < 6) is an answer (epsilon 0, volume 0)."""
-    return ORJSONResponse(await run_in_threadpool(quality_json, await json_body(request), settings))
+    return ORJSONResponse(await answer_body("quality", await json_body(request), settings))
