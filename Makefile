@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli load-test container-check chaos screenshots worst-case clean
+.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets load-test container-check chaos screenshots worst-case clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -49,7 +49,7 @@ test: install
 fuzz: install
 	GRASPFORCE_FUZZ_EXAMPLES=$${GRASPFORCE_FUZZ_EXAMPLES:-1000} $(BIN)/python -m pytest tests/api/test_fuzz.py -q
 
-bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli
+bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets
 
 bench-analysis: install
 	$(BIN)/python -m bench.bench_analysis
@@ -59,6 +59,10 @@ bench-optimize: install
 
 bench-http: install
 	$(BIN)/python -m bench.bench_http
+
+# The request-path targets, each printed with its measured value and PASS/MISS (wrk: apt-get install wrk).
+bench-targets: install
+	$(BIN)/python -m bench.targets
 
 bench-models: install
 	$(BIN)/python -m bench.bench_models

@@ -1,16 +1,21 @@
-"""HTTP round trip of /v1/optimize (Fig. 2) beside a naive in-process cvxpy solve, and throughput under load.
+"""The request path a planner pays for: /v1/optimize over HTTP, batches, throughput, beside baselines of the same run.
 
-1. p50/p99 over one keep-alive connection to a 1-worker server, with and without bases in the response;
-2. the naive in-process cvxpy build-and-solve of the same grasp (the baseline), same run;
-3. throughput with 2 workers: wrk on loopback, 16 connections, bounded in time (skipped when wrk is missing).
+1. the naive in-process cvxpy build-and-solve of Fig. 2 (the baseline of the HTTP ratio);
+2. in-process, raw JSON body to response bytes (services.optimize_json + orjson): the per-grasp reference;
+3. p50/p99 over one keep-alive connection to a 1-worker server, with two clients: httpx (what a Python planner
+   uses) and a lean client (a raw socket writing prebuilt requests, so that the client costs next to nothing);
+4. one /v1/batch/optimize call of 64 grasps, per grasp, against the in-process per-grasp cost;
+5. throughput with the default 2 workers: wrk on loopback, 16 connections (skipped when wrk is missing).
 
-Run: make bench-http  (or: python -m bench.bench_http [--seconds 10])
+Every body differs from the last (the load's fz steps by 1 mN over 16 variants), so nothing can answer from a cache
+of bodies; the structure cache and the solver reuse are what a planner's stream of candidate grasps gets too.
+
+Run: make bench-http  (or: python -m bench.bench_http [--seconds 10] [--count 2000])
 """
 
 from __future__ import annotations
 
 import argparse
-import http.client
 import json
 import os
 import shutil
@@ -20,14 +25,33 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 
+import httpx
 import numpy as np
+import orjson
 
+from app.config import Settings
+from app.services import optimize_json
 from bench.bench_optimize import naive
 from bench.timing import median_seconds
 from schemas.convert import to_grasp
 from schemas.examples import fig2_dexterous
 from schemas.requests import GraspRequest
+
+VARIANTS = 16
+BATCH_SIZE = 64
+
+
+def fig2_bodies(count: int = VARIANTS, include_bases: bool = False) -> list[bytes]:
+    """Fig. 2 requests that differ in their load (fz = -2 N - i mN)."""
+    bodies = []
+    for i in range(count):
+        doc = fig2_dexterous()
+        doc["wrench"] = [0.0, 0.0, -2.0 - 1e-3 * i, 0.0, 0.0, 0.0]
+        doc["options"] = {"objective": "min_torque", "include_bases": include_bases}
+        bodies.append(json.dumps(doc).encode())
+    return bodies
 
 
 def free_port() -> int:
@@ -39,13 +63,14 @@ def free_port() -> int:
 def start_server(workers: int) -> tuple[subprocess.Popen, int]:
     port = free_port()
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1", "--port", str(port),
-                             "--workers", str(workers), "--no-access-log", "--log-level", "warning"], env=env)
-    for _ in range(200):
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
+                             "--workers", str(workers)], env=env, stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
         try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+            if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=0.5).status_code == 200:
                 break
-        except OSError:
+        except httpx.HTTPError:
             time.sleep(0.1)
     time.sleep(1.0 if workers > 1 else 0.3)
     return proc, port
@@ -59,44 +84,200 @@ def stop_server(proc: subprocess.Popen) -> None:
         proc.kill()
 
 
-def latencies(port: int, body: bytes, count: int) -> tuple[np.ndarray, int]:
-    conn = http.client.HTTPConnection("127.0.0.1", port)
+@dataclass
+class Latency:
+    p50: float
+    p99: float
+    size: int
+
+
+def _latency(samples: list[float], size: int) -> Latency:
+    a = np.array(samples)
+    return Latency(float(np.percentile(a, 50)), float(np.percentile(a, 99)), size)
+
+
+def httpx_latency(port: int, bodies: list[bytes], count: int, path: str = "/v1/optimize") -> Latency:
     samples, size = [], 0
-    for i in range(count + 100):
-        t0 = time.perf_counter()
-        conn.request("POST", "/v1/optimize", body, {"content-type": "application/json"})
-        response = conn.getresponse()
-        data = response.read()
-        elapsed = time.perf_counter() - t0
-        assert response.status == 200 and b'"optimal"' in data, data[:200]
-        if i >= 100:
-            samples.append(elapsed)
-        size = len(data)
-    conn.close()
-    return np.array(samples), size
+    with httpx.Client(base_url=f"http://127.0.0.1:{port}", headers={"content-type": "application/json"}) as client:
+        for i in range(count + 100):
+            t0 = time.perf_counter()
+            response = client.post(path, content=bodies[i % len(bodies)])
+            data = response.content
+            elapsed = time.perf_counter() - t0
+            assert response.status_code == 200 and b'"optimal"' in data, data[:200]
+            if i >= 100:
+                samples.append(elapsed)
+            size = len(data)
+    return _latency(samples, size)
+
+
+class LeanClient:
+    """HTTP/1.1 keep-alive over a raw socket: prebuilt request bytes out, Content-Length framed bytes in."""
+
+    def __init__(self, port: int) -> None:
+        self.sock = socket.create_connection(("127.0.0.1", port))
+        self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.buffer = b""
+
+    @staticmethod
+    def request(path: str, body: bytes) -> bytes:
+        return (f"POST {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+                f"Content-Length: {len(body)}\r\n\r\n").encode() + body
+
+    def exchange(self, raw: bytes) -> tuple[int, bytes]:
+        self.sock.sendall(raw)
+        while b"\r\n\r\n" not in self.buffer:
+            self.buffer += self.sock.recv(65536)
+        head, self.buffer = self.buffer.split(b"\r\n\r\n", 1)
+        status = int(head.split(b" ", 2)[1])
+        length = next(int(line.split(b":", 1)[1]) for line in head.split(b"\r\n")
+                      if line.lower().startswith(b"content-length:"))
+        while len(self.buffer) < length:
+            self.buffer += self.sock.recv(65536)
+        body, self.buffer = self.buffer[:length], self.buffer[length:]
+        return status, body
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def lean_latency(port: int, bodies: list[bytes], count: int, path: str = "/v1/optimize") -> Latency:
+    client = LeanClient(port)
+    raws = [LeanClient.request(path, b) for b in bodies]
+    samples, size = [], 0
+    try:
+        for i in range(count + 100):
+            t0 = time.perf_counter()
+            status, data = client.exchange(raws[i % len(raws)])
+            elapsed = time.perf_counter() - t0
+            assert status == 200 and b'"optimal"' in data, data[:200]
+            if i >= 100:
+                samples.append(elapsed)
+            size = len(data)
+    finally:
+        client.close()
+    return _latency(samples, size)
+
+
+def batch_per_grasp(port: int, rounds: int = 30) -> float:
+    """Median time of one /v1/batch/optimize call of BATCH_SIZE Fig. 2 grasps (lean client), per grasp."""
+    items = [json.loads(b) for b in fig2_bodies(BATCH_SIZE)]
+    body = orjson.dumps({"requests": items})
+    client = LeanClient(port)
+    raw = LeanClient.request("/v1/batch/optimize", body)
+    samples = []
+    try:
+        for i in range(rounds + 3):
+            t0 = time.perf_counter()
+            status, data = client.exchange(raw)
+            elapsed = time.perf_counter() - t0
+            assert status == 200 and data.count(b'"optimal"') == BATCH_SIZE, data[:300]
+            if i >= 3:
+                samples.append(elapsed)
+    finally:
+        client.close()
+    return float(np.median(samples)) / BATCH_SIZE
+
+
+def in_process_per_grasp(bodies: list[bytes]) -> float:
+    """Raw body -> response bytes in this process, median over the variants."""
+    settings = Settings()
+    state = {"i": 0}
+
+    def once():
+        state["i"] += 1
+        return orjson.dumps(optimize_json(bodies[state["i"] % len(bodies)], settings), option=orjson.OPT_SERIALIZE_NUMPY)
+
+    return median_seconds(once, min_time=1.0)
+
+
+def naive_baseline() -> float:
+    doc = fig2_dexterous()
+    grasp = to_grasp(GraspRequest.model_validate(doc))
+    wrench = np.array(doc["wrench"])
+    return median_seconds(lambda: naive(grasp, wrench), min_time=1.0, min_runs=20)
 
 
 WRK_SCRIPT = """
-wrk.method = "POST"
-wrk.headers["Content-Type"] = "application/json"
-wrk.body = io.open("{body}"):read("*a")
+local bodies = {}
+for i = 0, %(count)d - 1 do
+  local f = io.open("%(dir)s/body" .. i .. ".json", "rb"); bodies[i] = f:read("*a"); f:close()
+end
+local n = 0
+request = function()
+  n = n + 1
+  return wrk.format("POST", "/v1/optimize", {["Content-Type"] = "application/json"}, bodies[n %% %(count)d])
+end
 """
 
 
-def throughput(port: int, body: bytes, seconds: int) -> str:
+@dataclass
+class Throughput:
+    requests_per_second: float | None
+    summary: str
+
+
+def throughput(port: int, bodies: list[bytes], seconds: int, connections: int = 16) -> Throughput:
     if shutil.which("wrk") is None:
-        return "wrk not installed (apt-get install wrk): throughput skipped"
+        return Throughput(None, "wrk not installed (apt-get install wrk): throughput skipped")
     with tempfile.TemporaryDirectory() as tmp:
-        body_path = os.path.join(tmp, "body.json")
-        with open(body_path, "wb") as f:
-            f.write(body)
+        for i, body in enumerate(bodies):
+            with open(os.path.join(tmp, f"body{i}.json"), "wb") as f:
+                f.write(body)
         script = os.path.join(tmp, "post.lua")
         with open(script, "w") as f:
-            f.write(WRK_SCRIPT.replace("{body}", body_path))
-        out = subprocess.run(["wrk", "-t2", "-c16", f"-d{seconds}s", "--latency", "-s", script,
-                              f"http://127.0.0.1:{port}/v1/optimize"], capture_output=True, text=True, timeout=seconds + 30)
-    lines = [l for l in out.stdout.splitlines() if "Requests/sec" in l or "50%" in l or "99%" in l or "Non-2xx" in l]
-    return " | ".join(l.strip() for l in lines)
+            f.write(WRK_SCRIPT % {"count": len(bodies), "dir": tmp})
+        out = subprocess.run(["wrk", "-t2", f"-c{connections}", f"-d{seconds}s", "--latency", "-s", script,
+                              f"http://127.0.0.1:{port}/v1/optimize"], capture_output=True, text=True,
+                             timeout=seconds + 30)
+    lines = [l.strip() for l in out.stdout.splitlines()
+             if "Requests/sec" in l or "50%" in l or "99%" in l or "Non-2xx" in l or "errors" in l]
+    rate = next((float(l.split()[-1]) for l in lines if l.startswith("Requests/sec")), None)
+    return Throughput(rate, " | ".join(lines))
+
+
+@dataclass
+class HttpResults:
+    naive: float
+    in_process: float
+    httpx: Latency
+    lean: Latency
+    lean_with_bases: Latency
+    batch: float
+    wrk: Throughput
+
+
+def measure(seconds: int = 10, count: int = 2000) -> HttpResults:
+    bodies = fig2_bodies()
+    baseline = naive_baseline()
+    local = in_process_per_grasp(bodies)
+    proc, port = start_server(1)
+    try:
+        client = httpx_latency(port, bodies, count)
+        lean = lean_latency(port, bodies, count)
+        lean_bases = lean_latency(port, fig2_bodies(include_bases=True), count // 2)
+        batch = batch_per_grasp(port)
+    finally:
+        stop_server(proc)
+    proc, port = start_server(2)
+    try:
+        rate = throughput(port, bodies, seconds)
+    finally:
+        stop_server(proc)
+    return HttpResults(baseline, local, client, lean, lean_bases, batch, rate)
+
+
+def report(r: HttpResults) -> None:
+    print(f"naive in-process cvxpy build-and-solve (Fig. 2): median {r.naive * 1e6:.0f} us")
+    print(f"in-process, raw body -> response bytes (Fig. 2, no bases): median {r.in_process * 1e6:.0f} us")
+    print(f"\n{'HTTP /v1/optimize, 1 worker, keep-alive':44s} {'p50':>9s} {'p99':>9s} {'p99/p50':>8s} {'naive/p50':>10s}")
+    for label, lat in (("httpx client, no bases", r.httpx), ("lean client, no bases", r.lean),
+                       ("lean client, with bases", r.lean_with_bases)):
+        print(f"{label + f' ({lat.size} B)':44s} {lat.p50 * 1e6:7.0f}us {lat.p99 * 1e6:7.0f}us {lat.p99 / lat.p50:8.2f} "
+              f"{r.naive / lat.p50:9.1f}x")
+    print(f"{'batch of 64 in one call, per grasp':44s} {r.batch * 1e6:7.0f}us  "
+          f"({r.batch / r.in_process:.2f}x the in-process per-grasp cost)")
+    print(f"\n2 workers, wrk 16 connections: {r.wrk.summary}")
 
 
 def main() -> None:
@@ -104,28 +285,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=int, default=10)
     parser.add_argument("--count", type=int, default=2000)
     args = parser.parse_args()
-    doc = fig2_dexterous()
-    grasp = to_grasp(GraspRequest.model_validate(doc))
-    wrench = np.array(doc["wrench"])
-    baseline = median_seconds(lambda: naive(grasp, wrench), min_time=1.0, min_runs=20)
-    bodies = {"with bases": json.dumps(doc).encode()}
-    lean = dict(doc, options={"objective": "min_torque", "include_bases": False})
-    bodies["without bases"] = json.dumps(lean).encode()
-    proc, port = start_server(1)
-    try:
-        print(f"naive in-process cvxpy build-and-solve (Fig. 2): median {baseline * 1e6:.0f} us")
-        for label, body in bodies.items():
-            lat, size = latencies(port, body, args.count)
-            p50, p99 = np.percentile(lat, 50), np.percentile(lat, 99)
-            print(f"HTTP /v1/optimize, 1 worker, keep-alive, {label:13s} ({size} B): p50 {p50 * 1e6:.0f} us, "
-                  f"p99 {p99 * 1e6:.0f} us, p99/p50 {p99 / p50:.2f}, naive/p50 {baseline / p50:.1f}x")
-    finally:
-        stop_server(proc)
-    proc, port = start_server(2)
-    try:
-        print(f"2 workers, wrk 16 connections, {args.seconds} s: {throughput(port, bodies['with bases'], args.seconds)}")
-    finally:
-        stop_server(proc)
+    report(measure(args.seconds, args.count))
 
 
 if __name__ == "__main__":

@@ -92,18 +92,19 @@ def force_reference(problem: ForceProblem) -> float:
     return reference if reference > 0.0 else 1.0
 
 
-def objective_scale(problem: ForceProblem) -> float:
+def objective_scale(problem: ForceProblem, F_ref: float | None = None) -> float:
     """Divisor that makes the quadratic objective of order one: (F_ref l)^2 for torques, F_ref^2 for forces, with l
     the RMS lever of the inputs (L for revolute ones, 1 for prismatic ones, whose "torques" are forces).
 
     Interior-point tolerances are absolute as well as relative; ||tau||^2 in [N²·m²] is ~1e-4 for a typical
     grasp and ~0 for an unloaded one, where unscaled tolerances would leave forces of ~1e-4 N at the apex.
     """
-    F_ref = force_reference(problem)
+    F_ref = force_reference(problem) if F_ref is None else F_ref
     if problem.options.objective is Objective.MIN_TORQUE:
         grasp = problem.analysis.grasp
         lever = np.where(grasp.actuated_prismatic, 1.0, grasp.length_scale) if grasp.z else np.ones(1)
-        scale = F_ref * F_ref * float(np.mean(lever * lever))
+        squares = lever * lever
+        scale = F_ref * F_ref * (float(np.sum(squares)) / squares.size)  # the mean, bit for bit
     else:
         scale = F_ref ** 2
     # only conditioning depends on it: keep it a normal float whatever the (valid but extreme) bounds
@@ -303,6 +304,7 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
             T[:, :n] = J.T
             f_offset, t_offset = np.zeros(n), np.zeros(m)
 
+    F_ref = force_reference(problem)
     rows = ConeRows(nx, labelled)
     if formulation == "full":
         E = analysis.equilibrium_rows  # U_r^T D_w W: rank W independent rows
@@ -349,7 +351,7 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
         P = np.zeros((nx, nx))
         q[t0] = -1.0
     else:
-        scale = objective_scale(problem)
+        scale = objective_scale(problem, F_ref)
         P = np.zeros((nx, nx))
         if formulation == "full":  # ||tau||^2 = f^T J J^T f (block-sparse) or ||f||^2, on the f variables
             P[:n, :n] = (2.0 / scale) * (J @ J.T if options.objective is Objective.MIN_TORQUE else np.eye(n))
@@ -360,7 +362,6 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     # Nondimensionalization: every row reads in newtons (torque rows were divided by the lever L) and every variable
     # is a force or moment, so x = F_ref x' makes the problem one of order one whatever the load and the length unit:
     # A x' + s' = b / F_ref, objective (F_ref^2 P, F_ref q) (already divided by its own scale). f = (F_ref F) x' + f_0.
-    F_ref = force_reference(problem)
     b = b / F_ref
     if options.objective is not Objective.MAX_MARGIN:
         P = P * (F_ref * F_ref)

@@ -1,0 +1,90 @@
+"""The request-path targets, each with its measured value and PASS or MISS (run last by `make bench`).
+
+In-process rows time the whole path a library user or a worker pays: raw JSON body -> validated request -> grasp
+-> analysis -> certified optimum -> response document -> JSON bytes, bases left out (a planner's inner loop does
+not read them), over 16 bodies that differ in their load. HTTP rows come from bench_http (same definitions).
+
+Run: make bench-targets  (or: python -m bench.targets [--seconds 10])
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+
+import orjson
+
+from app.config import Settings
+from app.services import optimize_json
+from bench import bench_http
+from bench.scenes import benchmark_documents
+from bench.timing import median_seconds
+
+#: (grasp, target [s]) of the in-process path.
+IN_PROCESS_TARGETS = (("fig2_dexterous", 250e-6), ("fig3_intermediate", 350e-6), ("fig4_power", 350e-6),
+                      ("50_contacts", 2e-3))
+HTTP_RATIO_TARGET = 12.0  # naive in-process cvxpy / HTTP p50
+TAIL_TARGET = 3.0  # p99 / p50
+THROUGHPUT_TARGET = 2500.0  # req/s, wrk 16 connections, 2 workers
+BATCH_TARGET = 1.3  # batch per grasp / in-process per grasp
+
+
+def variants(doc: dict, count: int = bench_http.VARIANTS) -> list[bytes]:
+    out = []
+    for i in range(count):
+        d = copy.deepcopy(doc)
+        d["wrench"] = list(d["wrench"])
+        d["wrench"][2] -= 1e-3 * i
+        d.setdefault("options", {})["include_bases"] = False
+        out.append(json.dumps(d).encode())
+    return out
+
+
+def in_process(bodies: list[bytes]) -> float:
+    settings = Settings()
+    state = {"i": 0}
+
+    def once():
+        state["i"] += 1
+        return orjson.dumps(optimize_json(bodies[state["i"] % len(bodies)], settings), option=orjson.OPT_SERIALIZE_NUMPY)
+
+    return median_seconds(once, min_time=1.0)
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "MISS"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seconds", type=int, default=10, help="wrk duration")
+    args = parser.parse_args()
+    docs = benchmark_documents()
+    rows = []
+    for name, target in IN_PROCESS_TARGETS:
+        t = in_process(variants(docs[name]))
+        rows.append((f"in-process JSON -> JSON, {name}", f"{t * 1e6:.0f} us", f"<= {target * 1e6:.0f} us", t <= target))
+    r = bench_http.measure(args.seconds)
+    ratio = r.naive / r.lean.p50
+    rows.append(("HTTP /v1/optimize Fig. 2, lean client: naive cvxpy / p50",
+                 f"{ratio:.1f}x (p50 {r.lean.p50 * 1e6:.0f} us, naive {r.naive * 1e6:.0f} us)",
+                 f">= {HTTP_RATIO_TARGET:g}x", ratio >= HTTP_RATIO_TARGET))
+    tail = r.lean.p99 / r.lean.p50
+    rows.append(("HTTP /v1/optimize Fig. 2, lean client: p99 / p50", f"{tail:.2f} (p99 {r.lean.p99 * 1e6:.0f} us)",
+                 f"<= {TAIL_TARGET:g}", tail <= TAIL_TARGET))
+    rate = r.wrk.requests_per_second
+    rows.append(("wrk, 16 connections, 2 workers, Fig. 2", "not measured (no wrk)" if rate is None else f"{rate:.0f} req/s",
+                 f">= {THROUGHPUT_TARGET:g} req/s", rate is not None and rate >= THROUGHPUT_TARGET))
+    batch = r.batch / r.in_process
+    rows.append(("batch of 64 in one call, per grasp / in-process per grasp",
+                 f"{batch:.2f}x ({r.batch * 1e6:.0f} us against {r.in_process * 1e6:.0f} us)",
+                 f"<= {BATCH_TARGET:g}x", batch <= BATCH_TARGET))
+    bench_http.report(r)
+    print(f"\n{'target':62s} {'measured':48s} {'wanted':>16s}")
+    for label, measured, wanted, ok in rows:
+        print(f"{label:62s} {measured:48s} {wanted:>16s}  {verdict(ok)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+"""The fast request path against plain statements of the same definitions.
+
+Frames on Python floats against a vectorized numpy statement; the shared grasp structure against fresh builds;
+world contact forces from W's columns against each contact's own axes; the vectorized KKT cone residual against
+a per-cone loop.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from schemas.convert import solution_document
+from schemas.examples import PAPER_GRASPS, fingertip_grasp
+from solver import analyze
+from solver.contacts import MIN_VECTOR_NORM, contact_frames
+from solver.errors import InvalidGraspError
+from solver.optimize import optimize
+from solver.optimize.clarabel_ import certificate
+from solver.optimize.standard_form import build_conic_form
+from solver.optimize.problem import ForceProblem, OptimizeOptions
+from solver.structure import contact_structure
+from tests.helpers import assert_close, grasp_of
+
+MODELS = ["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
+
+
+def numpy_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray) -> np.ndarray:
+    """The frame definition written with numpy over all contacts: n = normal/|normal|, t1 = the direction (or the
+    world axis least aligned with n) projected on the tangent plane and normalized, t2 = n x t1."""
+    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    d = directions.copy()
+    weakest = np.argmin(np.abs(n), axis=1)
+    for i in np.flatnonzero(~has_direction):
+        d[i] = 0.0
+        d[i, weakest[i]] = 1.0
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    p = d - np.sum(d * n, axis=1, keepdims=True) * n
+    t1 = p / np.linalg.norm(p, axis=1, keepdims=True)
+    return np.stack((n, t1, np.cross(n, t1)), axis=1)
+
+
+def test_frames_match_the_vectorized_definition():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        k = int(rng.integers(1, 40))
+        normals = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 3, size=(k, 1))
+        directions = rng.normal(size=(k, 3))
+        has = rng.random(k) < 0.5
+        frames = contact_frames(normals, directions, has)
+        assert_close(frames, numpy_frames(normals, directions, has), rtol=1e-13, atol=1e-13)
+        assert_close(np.einsum("kij,klj->kil", frames, frames), np.broadcast_to(np.eye(3), (k, 3, 3)), atol=1e-13)
+        assert np.all(np.linalg.det(frames) > 0.999999)
+
+
+def test_frames_default_axis_and_errors_name_the_contact():
+    # n along z: x is the first least-aligned axis, so t1 = x and t2 = z x x = y
+    frame = contact_frames(np.array([[0.0, 0.0, 2.0]]), np.zeros((1, 3)), np.array([False]))[0]
+    assert_close(frame, [[0, 0, 1], [1, 0, 0], [0, 1, 0]], atol=0)
+    with pytest.raises(InvalidGraspError) as bad_normal:
+        contact_frames(np.array([[1.0, 0, 0], [0, 0, MIN_VECTOR_NORM / 10]]), np.zeros((2, 3)), np.zeros(2, bool))
+    assert bad_normal.value.field == "contacts[1].normal"
+    with pytest.raises(InvalidGraspError) as parallel:
+        contact_frames(np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.array([[0, 1.0, 0], [0, 3.0, 0]]), np.ones(2, bool))
+    assert parallel.value.field == "contacts[1].direction"
+    with pytest.raises(InvalidGraspError) as nan_normal:  # every normal is checked before any direction
+        contact_frames(np.array([[1.0, 0, 0], [np.nan, 0, 0]]), np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.ones(2, bool))
+    assert nan_normal.value.field == "contacts[1].normal"
+
+
+def _mixed(k: int, seed: int, mu: float = 0.8) -> dict:
+    rng = np.random.default_rng(seed)
+    return fingertip_grasp(k, mu=mu, models=[MODELS[i] for i in rng.integers(0, 5, size=k)],
+                           wrench=list(rng.normal(size=6) * [1, 1, 1, 0.01, 0.01, 0.01]))
+
+
+def test_structure_is_shared_read_only_and_keyed_by_every_parameter():
+    a, b = grasp_of(_mixed(6, 1)), grasp_of(_mixed(6, 1))
+    assert a.structure is b.structure  # the second grasp of a structure builds nothing
+    for array in (a.moment_mask, a.friction.soc_rows, a.friction.soc_scale, a.structure.component_contact):
+        with pytest.raises(ValueError):
+            array[...] = 0
+    other_mu = grasp_of(_mixed(6, 1, mu=0.3))
+    assert other_mu.structure is not a.structure
+    assert not np.allclose(other_mu.friction.soc_scale, a.friction.soc_scale)
+
+
+def test_answers_do_not_depend_on_what_the_cache_holds():
+    """Solve a grasp after others of other structures (cached), then again with every cache cleared."""
+    docs = [_mixed(k, seed) for k, seed in ((4, 2), (5, 3), (4, 2))] + [PAPER_GRASPS["fig4_power"]()]
+    warm = [optimize(analyze(grasp_of(d)), np.array(d["wrench"])) for d in docs]
+    for doc, solution in zip(docs, warm):
+        contact_structure.cache_clear()
+        cold = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
+        assert cold.status is solution.status
+        assert np.array_equal(cold.f, solution.f)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_world_forces_match_each_contacts_axes(seed):
+    doc = _mixed(5, 10 + seed)
+    doc["wrench"] = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
+    analysis = analyze(grasp_of(doc))
+    solution = optimize(analysis, np.array(doc["wrench"]))
+    f = np.random.default_rng(seed).normal(size=analysis.n)  # any force: the document maps it the same way
+    solution.f = f
+    solution.margins = np.zeros(len(analysis.grasp.contact_slices))
+    document = solution_document(analysis, solution, include_bases=False)
+    for c, s, entry in zip(analysis.grasp.contacts, analysis.grasp.contact_slices, document["contacts"]):
+        forces, moments = c.component_axes()
+        k = forces.shape[0]
+        assert_close(entry["force_world"], forces.T @ f[s.start:s.start + k], rtol=1e-12, atol=1e-14)
+        expected_moment = moments.T @ f[s.start + k:s.stop] if moments.size else np.zeros(3)
+        assert_close(entry["moment_world"], expected_moment, rtol=1e-12, atol=1e-14)
+        assert_close(entry["force"], f[s.start:s.stop], atol=0)
+        assert entry["frame"] == {"n": c.normal.tolist(), "t1": c.t1.tolist(), "t2": c.t2.tolist()}
+
+
+def loop_cone_residual(form, s: np.ndarray, z: np.ndarray) -> float:
+    """The cone part of the certificate, one cone at a time."""
+    worst, start = 0.0, 0
+    for kind, dim in form.cones:
+        zs, ss = z[start:start + dim], s[start:start + dim]
+        if kind == "nonneg":
+            worst = max(worst, -zs.min(), -ss.min())
+        elif kind == "soc":
+            worst = max(worst, np.linalg.norm(zs[1:]) - zs[0], np.linalg.norm(ss[1:]) - ss[0])
+        else:
+            worst = max(worst, np.abs(ss).max())
+        start += dim
+    return worst / max(1.0, np.abs(z).max(), np.abs(s).max())
+
+
+@pytest.mark.parametrize("formulation", ["reduced", "full"])
+def test_certificate_cone_residual_matches_a_per_cone_loop(formulation):
+    doc = _mixed(4, 21)
+    analysis = analyze(grasp_of(doc))
+    options = OptimizeOptions(min_normal_force=0.1, max_normal_force=30.0)
+    form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), options), formulation)
+    rng = np.random.default_rng(5)
+    rows = form.b.size
+    for _ in range(20):
+        x, s, z = rng.normal(size=form.q.size), rng.normal(size=rows), rng.normal(size=rows)
+        residuals, _ = certificate(form, x, s, z)
+        assert residuals["cone_residual"] == pytest.approx(loop_cone_residual(form, s, z), rel=1e-12, abs=1e-15)
+        dense = form.A.to_scipy().toarray()
+        primal = np.abs(dense @ x + s - form.b).max() / max(1.0, np.abs(form.b).max(), np.abs(dense @ x).max())
+        assert residuals["primal_residual"] == pytest.approx(primal, rel=1e-9)
+
+
+def test_the_fast_path_keeps_a_copy_safe_grasp():
+    """Grasps built from the cached structure do not share mutable state: changing one's W changes no other."""
+    doc = copy.deepcopy(PAPER_GRASPS["fig2_dexterous"]())
+    a, b = grasp_of(doc), grasp_of(doc)
+    a.W[0, 0] += 1.0
+    assert a.W[0, 0] != b.W[0, 0]
