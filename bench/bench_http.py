@@ -24,6 +24,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 
@@ -215,6 +216,22 @@ end
 class Throughput:
     requests_per_second: float | None
     summary: str
+    healthz_p50: float | None = None  # [s] /healthz latency measured while wrk runs
+    healthz_p99: float | None = None
+
+
+def probe_healthz(port: int, stop: threading.Event, samples: list[float]) -> None:
+    """/healthz every 20 ms on its own connection, until ``stop``."""
+    client = LeanClient(port)
+    raw = b"GET /healthz HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n"
+    try:
+        while not stop.is_set():
+            t0 = time.perf_counter()
+            client.exchange(raw)
+            samples.append(time.perf_counter() - t0)
+            stop.wait(0.02)
+    finally:
+        client.close()
 
 
 def throughput(port: int, bodies: list[bytes], seconds: int, connections: int = 16) -> Throughput:
@@ -227,13 +244,22 @@ def throughput(port: int, bodies: list[bytes], seconds: int, connections: int = 
         script = os.path.join(tmp, "post.lua")
         with open(script, "w") as f:
             f.write(WRK_SCRIPT % {"count": len(bodies), "dir": tmp})
-        out = subprocess.run(["wrk", "-t2", f"-c{connections}", f"-d{seconds}s", "--latency", "-s", script,
-                              f"http://127.0.0.1:{port}/v1/optimize"], capture_output=True, text=True,
-                             timeout=seconds + 30)
+        stop, health = threading.Event(), []
+        prober = threading.Thread(target=probe_healthz, args=(port, stop, health), daemon=True)
+        prober.start()
+        try:
+            out = subprocess.run(["wrk", "-t2", f"-c{connections}", f"-d{seconds}s", "--latency", "-s", script,
+                                  f"http://127.0.0.1:{port}/v1/optimize"], capture_output=True, text=True,
+                                 timeout=seconds + 30)
+        finally:
+            stop.set()
+            prober.join(timeout=5)
     lines = [l.strip() for l in out.stdout.splitlines()
              if "Requests/sec" in l or "50%" in l or "99%" in l or "Non-2xx" in l or "errors" in l]
     rate = next((float(l.split()[-1]) for l in lines if l.startswith("Requests/sec")), None)
-    return Throughput(rate, " | ".join(lines))
+    h = np.array(health) if health else None
+    return Throughput(rate, " | ".join(lines), None if h is None else float(np.percentile(h, 50)),
+                      None if h is None else float(np.percentile(h, 99)))
 
 
 @dataclass
@@ -278,6 +304,8 @@ def report(r: HttpResults) -> None:
     print(f"{'batch of 64 in one call, per grasp':44s} {r.batch * 1e6:7.0f}us  "
           f"({r.batch / r.in_process:.2f}x the in-process per-grasp cost)")
     print(f"\n2 workers, wrk 16 connections: {r.wrk.summary}")
+    if r.wrk.healthz_p99 is not None:
+        print(f"/healthz meanwhile: p50 {r.wrk.healthz_p50 * 1e3:.1f} ms, p99 {r.wrk.healthz_p99 * 1e3:.1f} ms")
 
 
 def main() -> None:

@@ -28,6 +28,7 @@ HTTP_RATIO_TARGET = 12.0  # naive in-process cvxpy / HTTP p50
 TAIL_TARGET = 3.0  # p99 / p50
 THROUGHPUT_TARGET = 2500.0  # req/s, wrk 16 connections, 2 workers
 BATCH_TARGET = 1.3  # batch per grasp / in-process per grasp
+HEALTHZ_TARGET = 50e-3  # [s] /healthz p99 while the workers are loaded
 
 
 def variants(doc: dict, count: int = bench_http.VARIANTS) -> list[bytes]:
@@ -76,6 +77,9 @@ def main() -> None:
     rate = r.wrk.requests_per_second
     rows.append(("wrk, 16 connections, 2 workers, Fig. 2", "not measured (no wrk)" if rate is None else f"{rate:.0f} req/s",
                  f">= {THROUGHPUT_TARGET:g} req/s", rate is not None and rate >= THROUGHPUT_TARGET))
+    health = r.wrk.healthz_p99
+    rows.append(("/healthz p99 during the wrk run", "not measured" if health is None else f"{health * 1e3:.1f} ms",
+                 f"< {HEALTHZ_TARGET * 1e3:g} ms", health is not None and health < HEALTHZ_TARGET))
     batch = r.batch / r.in_process
     rows.append(("batch of 64 in one call, per grasp / in-process per grasp",
                  f"{batch:.2f}x ({r.batch * 1e6:.0f} us against {r.in_process * 1e6:.0f} us)",
