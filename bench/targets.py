@@ -13,13 +13,8 @@ import argparse
 import copy
 import json
 
-import orjson
-
-from app.config import Settings
-from app.services import optimize_json
 from bench import bench_http
 from bench.scenes import benchmark_documents
-from bench.timing import median_seconds
 
 #: (grasp, target [s]) of the in-process path.
 IN_PROCESS_TARGETS = (("fig2_dexterous", 250e-6), ("fig3_intermediate", 350e-6), ("fig4_power", 350e-6),
@@ -42,17 +37,6 @@ def variants(doc: dict, count: int = bench_http.VARIANTS) -> list[bytes]:
     return out
 
 
-def in_process(bodies: list[bytes]) -> float:
-    settings = Settings()
-    state = {"i": 0}
-
-    def once():
-        state["i"] += 1
-        return orjson.dumps(optimize_json(bodies[state["i"] % len(bodies)], settings), option=orjson.OPT_SERIALIZE_NUMPY)
-
-    return median_seconds(once, min_time=1.0)
-
-
 def verdict(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
@@ -64,7 +48,7 @@ def main() -> None:
     docs = benchmark_documents()
     rows = []
     for name, target in IN_PROCESS_TARGETS:
-        t = in_process(variants(docs[name]))
+        t = bench_http.in_process_per_grasp(variants(docs[name]))
         rows.append((f"in-process JSON -> JSON, {name}", f"{t * 1e6:.0f} us", f"<= {target * 1e6:.0f} us", t <= target))
     r = bench_http.measure(args.seconds)
     ratio = r.naive / r.lean.p50
