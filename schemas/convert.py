@@ -358,7 +358,7 @@ def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, fr
     slices = grasp.contact_slices
     world = [(None, None)] * len(slices)
     if grasp.frames is not None:
-        structure = grasp.contact_structure
+        structure = grasp.structure
         force_world = np.add.reduceat(grasp.W[:3] * f, structure.starts, axis=1).T.tolist()
         if structure.has_moments:
             moment_parts = np.zeros((3, f.size))

@@ -22,16 +22,16 @@ from .couplings import Couplings
 from .errors import InvalidGraspError
 from .grasp_matrix import grasp_matrix
 from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
-from .structure import (
-    ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_key, contact_structure, structure_of_slices,
-)
+from .structure import ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_structure
 
 
 @dataclass(frozen=True)
 class Grasp:
     """Contacts, grasp matrix and hand Jacobian of one grasp.
 
-    W: (6, n) [-; m]; J: (n, m); contact_slices: one per contact in column order; joint_names: (m,);
+    W: (6, n) [-; m]; J: (n, m); structure: the contacts' slices of f (``contact_slices``, one per contact in column
+    order), W's layout and the friction cones, shared by every grasp of that structure (solver.structure);
+    joint_names: (m,);
     prismatic: (m,) bool, True for prismatic joints (their columns are [-] where revolute ones are [m]);
     length_scale: L [m], the characteristic lever arm of the rank decisions (see subspaces).
     positions: (k, 3) [m] and frames: (k, 3, 3) (rows n, t1, t2, unit) of the contacts, world frame (None for raw
@@ -43,7 +43,7 @@ class Grasp:
 
     W: np.ndarray
     J: np.ndarray
-    contact_slices: tuple[ContactSlice, ...]
+    structure: ContactStructure = field(repr=False, compare=False)
     joint_names: tuple[str, ...]
     prismatic: np.ndarray
     length_scale: float
@@ -55,7 +55,6 @@ class Grasp:
     couplings: Couplings | None = None
     warnings: tuple[dict, ...] = ()
     origin: np.ndarray | None = None  # the object origin [m] of a geometric grasp (None for raw matrices)
-    structure: ContactStructure | None = field(default=None, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -113,21 +112,18 @@ class Grasp:
             for i, (s, p) in enumerate(zip(self.contact_slices, self.contact_parameters)))
 
     @property
-    def contact_structure(self) -> ContactStructure:
-        """The slices' structure (layout, moments, friction cones): shared by every grasp with these contacts."""
-        if self.structure is not None:
-            return self.structure
-        return self.__dict__.setdefault("_structure", structure_of_slices(self.contact_slices))
+    def contact_slices(self) -> tuple[ContactSlice, ...]:
+        return self.structure.slices
 
     @property
     def moment_mask(self) -> np.ndarray:
         """(n,) bool: True where the component is a moment [N·m] rather than a force [N]."""
-        return self.contact_structure.moment_mask
+        return self.structure.moment_mask
 
     @property
     def has_moments(self) -> bool:
         """True when some component is a moment (soft, line or plane contacts): then D_f is not the identity."""
-        return self.contact_structure.has_moments
+        return self.structure.has_moments
 
     @cached_property
     def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -142,7 +138,7 @@ class Grasp:
     @property
     def friction(self) -> FrictionLayout:
         """Index arrays of every elementary friction cone (built once per structure)."""
-        return self.contact_structure.friction
+        return self.structure.friction
 
     @classmethod
     def from_geometry(cls, contacts: Sequence[Contact], fingers: Sequence[Finger], origin: np.ndarray | None = None) -> "Grasp":
@@ -151,13 +147,6 @@ class Grasp:
         if not contacts:
             raise InvalidGraspError("a grasp needs at least one contact", field="contacts")
         finger_sizes = [len(f.joints) for f in fingers]
-        for i, c in enumerate(contacts):
-            if c.finger is not None:
-                if not 0 <= c.finger < len(finger_sizes):
-                    raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
-                if not 1 <= c.link <= finger_sizes[c.finger]:
-                    raise InvalidGraspError(f"must be between 1 and {finger_sizes[c.finger]} (the finger's joints)",
-                                            field=f"contacts[{i}].link")
         joints = [j for f in fingers for j in f.joints]
         return cls._assemble_chains(
             origin=origin, names=[c.name for c in contacts], models=[c.model for c in contacts],
@@ -181,8 +170,7 @@ class Grasp:
 
         positions, normals, directions: (k, 3) world frame; parameters: (mu, torsion, length, half_extents) per
         contact, already validated for the model; contact_finger: finger index or -1 (palm); contact_link: k of
-        'moved by joints 1..k' (validated against finger_sizes by the caller); joint_axes (m, 3) any non-zero
-        length, joint_points (m, 3).
+        'moved by joints 1..k'; joint_axes (m, 3) any non-zero length, joint_points (m, 3).
         """
         frames = contact_frames(normals, directions, has_direction)
         if joint_axes.size:
@@ -218,6 +206,13 @@ class Grasp:
                          joint_axes, joint_points, prismatic, joint_names, finger_sizes) -> "Grasp":
         fingers = tuple(int(f) for f in contact_finger)
         links = tuple(int(k) for k in contact_link)
+        for i, (finger, link) in enumerate(zip(fingers, links)):
+            if finger >= 0:
+                if finger >= len(finger_sizes):
+                    raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
+                if not 1 <= link <= finger_sizes[finger]:
+                    raise InvalidGraspError(f"must be between 1 and {finger_sizes[finger]} (the finger's joints)",
+                                            field=f"contacts[{i}].link")
         moves = chain_moves(tuple(finger_sizes), fingers, links)
         return cls._assemble(origin=origin, names=names, models=models, positions=positions, frames=frames,
                              parameters=parameters, moves=moves, prismatic=prismatic,
@@ -229,7 +224,7 @@ class Grasp:
                   contact_fingers=(), contact_links=()) -> "Grasp":
         """W, J and the metadata, for contacts with frames (k, 3, 3) and joint twists/moves (see from_kinematics)."""
         parameters = tuple(parameters)
-        structure = contact_structure(tuple(contact_key(name, model, p) for name, model, p in zip(names, models, parameters)))
+        structure = contact_structure(tuple((name, model, *p) for name, model, p in zip(names, models, parameters)))
         W = grasp_matrix(origin, positions, frames, structure)
         J = hand_jacobian(W, structure.component_contact, twists, moves)
         if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
@@ -238,11 +233,11 @@ class Grasp:
         offsets = positions - origin
         rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets, offsets)) / len(names))
         fallback = rms_distance if rms_distance > 0.0 else 1.0
-        return cls(W=W, J=J, contact_slices=structure.slices, joint_names=joint_names,
+        return cls(W=W, J=J, structure=structure, joint_names=joint_names,
                    prismatic=np.asarray(prismatic, dtype=bool),
                    length_scale=characteristic_length(W, structure.force_columns, fallback), positions=positions,
                    frames=frames, contact_parameters=parameters, contact_fingers=tuple(contact_fingers),
-                   contact_links=tuple(contact_links), origin=np.asarray(origin, dtype=float), structure=structure)
+                   contact_links=tuple(contact_links), origin=np.asarray(origin, dtype=float))
 
     @classmethod
     def from_matrices(cls, W: np.ndarray, J: np.ndarray, models: Sequence[tuple[str, ContactModel, float, float, float, tuple[float, float]]],
@@ -267,8 +262,8 @@ class Grasp:
             raise InvalidGraspError(f"contact sizes sum to {total} but W has {n} columns", field="contacts")
         m = J.shape[1]
         names = tuple(joint_names) if joint_names is not None else tuple(f"j{j}" for j in range(m))
-        return cls(W=W, J=J, contact_slices=structure.slices, joint_names=names, prismatic=np.zeros(m, dtype=bool),
-                   length_scale=characteristic_length(W, structure.force_columns, 1.0), structure=structure)
+        return cls(W=W, J=J, structure=structure, joint_names=names, prismatic=np.zeros(m, dtype=bool),
+                   length_scale=characteristic_length(W, structure.force_columns, 1.0))
 
 
 def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: float) -> float:

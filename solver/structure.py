@@ -100,28 +100,15 @@ class ContactStructure:
         return bool(self.moment_columns.size)
 
 
-def contact_key(name: str, model: ContactModel, parameters: tuple[float, float, float, tuple[float, float]]) -> ContactKey:
-    mu, torsion, length, extents = parameters
-    return (name, model, mu, torsion, length, extents)
-
-
 @lru_cache(maxsize=STRUCTURE_CACHE_SIZE)
 def contact_structure(contacts: tuple[ContactKey, ...]) -> ContactStructure:
     """The :class:`ContactStructure` of contacts given as (name, model, mu, torsion, length, half_extents)."""
-    slices = slices_of([(name, model, friction_set(model, mu, torsion, length, extents))
-                        for name, model, mu, torsion, length, extents in contacts])
-    return structure_of_slices(slices)
-
-
-def slices_of(items: Sequence[tuple[str, ContactModel, FrictionSet]]) -> tuple[ContactSlice, ...]:
-    out, start = [], 0
-    for name, model, fs in items:
-        out.append(ContactSlice(name=name, model=model, start=start, size=model.size, friction=fs))
+    slices, start = [], 0
+    for name, model, mu, torsion, length, extents in contacts:
+        fs = friction_set(model, mu, torsion, length, extents)
+        slices.append(ContactSlice(name=name, model=model, start=start, size=model.size, friction=fs))
         start += model.size
-    return tuple(out)
-
-
-def structure_of_slices(slices: tuple[ContactSlice, ...]) -> ContactStructure:
+    slices = tuple(slices)
     contact, axis, moment = [], [], []
     for index, s in enumerate(slices):
         for frame_axis, is_moment in COMPONENT_TEMPLATES[s.model]:
