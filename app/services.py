@@ -3,7 +3,7 @@ process pool or Ray tasks) all call these, so one code path computes every answe
 
     analyze_json / optimize_json / quality_json   raw JSON body -> response document (raises domain errors)
     parse_request, answer_request, inline_work    the same in two steps, for the routes' inline path (see
-                                                  routes/dispatch.py): validate, size the work, then answer
+                                                  app/dispatch.py): validate, size the work, then answer
     run_item(operation, item)                     one batch item or JSON line -> {"index", "ok", "result"|"error"}
                                                   (never raises for a bad item: the error is data)
 """
@@ -34,17 +34,22 @@ from .problems import grasp_error_problem, problem, validation_errors, validatio
 log = logging.getLogger("graspforce")
 
 
+def requested_joints(request: GraspRequest) -> int:
+    """The joints a joint-chain or raw-matrix request names (model hands: 0 until their model is parsed)."""
+    if request.matrices is not None:
+        return len(request.matrices.J[0]) if request.matrices.J else 0
+    return sum(len(f.joints) for f in request.hand.fingers)
+
+
 def check_limits(request: GraspRequest, settings: Settings) -> None:
     """Bound the work of one request by the configured sizes (422 naming the field)."""
     if len(request.contacts) > settings.max_contacts:
         raise InvalidGraspError(f"at most {settings.max_contacts} contacts per request (GRASPFORCE_MAX_CONTACTS)",
                                 field="contacts")
-    joints = sum(len(f.joints) for f in request.hand.fingers)
-    if request.matrices is not None:
-        joints = len(request.matrices.J[0]) if request.matrices.J else 0
-        if len(request.matrices.W[0]) > settings.max_components:
-            raise InvalidGraspError(f"at most {settings.max_components} columns (GRASPFORCE_MAX_COMPONENTS)",
-                                    field="matrices.W")
+    joints = requested_joints(request)
+    if request.matrices is not None and len(request.matrices.W[0]) > settings.max_components:
+        raise InvalidGraspError(f"at most {settings.max_components} columns (GRASPFORCE_MAX_COMPONENTS)",
+                                field="matrices.W")
     if joints > settings.max_joints:
         raise InvalidGraspError(f"at most {settings.max_joints} joints per request (GRASPFORCE_MAX_JOINTS)",
                                 field="matrices.J" if request.matrices is not None else "hand.fingers")
@@ -130,11 +135,7 @@ def inline_work(request: GraspRequest) -> float:
     if request.hand.urdf is not None or request.hand.mjcf is not None:
         return float("inf")
     n = sum(ContactModel(c.model).size for c in request.contacts)
-    if request.matrices is not None:
-        m = len(request.matrices.J[0]) if request.matrices.J else 0
-    else:
-        m = sum(len(f.joints) for f in request.hand.fingers)
-    return float(n * max(m, 1))
+    return float(n * max(requested_joints(request), 1))
 
 
 

@@ -22,7 +22,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -39,6 +38,7 @@ from bench.timing import median_seconds
 from schemas.convert import to_grasp
 from schemas.examples import fig2_dexterous
 from schemas.requests import GraspRequest
+from tests.server.conftest import start_server as start_test_server
 
 VARIANTS = 16
 BATCH_SIZE = 64
@@ -55,26 +55,11 @@ def fig2_bodies(count: int = VARIANTS, include_bases: bool = False) -> list[byte
     return bodies
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def start_server(workers: int) -> tuple[subprocess.Popen, int]:
-    port = free_port()
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
-                             "--workers", str(workers)], env=env, stdout=subprocess.DEVNULL)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=0.5).status_code == 200:
-                break
-        except httpx.HTTPError:
-            time.sleep(0.1)
+    """`graspforce serve` (the tests' server), once every worker has had time to start."""
+    process, port = start_test_server(workers)
     time.sleep(1.0 if workers > 1 else 0.3)
-    return proc, port
+    return process, port
 
 
 def stop_server(proc: subprocess.Popen) -> None:
