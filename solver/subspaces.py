@@ -59,6 +59,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
+from .linalg import q_factor, svd_full
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -267,17 +268,6 @@ class Analysis:
                           uncontrollable_internal=fh2 * inv)
 
 
-def _svd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Full SVD through LAPACK gesdd (less call overhead than numpy for small matrices); handles empty shapes."""
-    rows, cols = a.shape
-    if rows == 0 or cols == 0:
-        return np.eye(rows), np.zeros(0), np.eye(cols)
-    u, s, vt, info = lapack.dgesdd(a, compute_uv=1, full_matrices=1)
-    if info != 0:  # gesdd's rare non-convergence: fall back to the slower, more robust driver
-        u, s, vt = np.linalg.svd(a, full_matrices=True)
-    return u, s, vt
-
-
 def _rank(s: np.ndarray, threshold: float) -> int:
     return int(np.count_nonzero(s > threshold))
 
@@ -340,10 +330,10 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
     W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
     J_s = grasp.J_act * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
 
-    U_w, s_w, Vt_w = _svd(W_s)
+    U_w, s_w, Vt_w = svd_full(W_s)
     # J~: one SVD, or one per finger block for large grasps (same singular values, same null space)
     if n < BLOCK_SVD_MIN_ROWS or m == 0:
-        U_j, s_j, _ = _svd(J_s)
+        U_j, s_j, _ = svd_full(J_s)
         blocks = None
     else:
         blocks = _block_svds(J_s, _jacobian_blocks(J_s))
@@ -372,7 +362,7 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
 
     # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
     if null_jt.shape[1]:
-        _, s_g, Vt_g = _svd(W_s @ null_jt)
+        _, s_g, Vt_g = svd_full(W_s @ null_jt)
         p2 = _rank(s_g, threshold)
         # exact arithmetic has max(rW, rJ) <= rank A <= rW + rJ; keep the derived dimensions consistent with it
         p2 = min(max(p2, r_w - r_j, 0), r_w, n - r_j)
@@ -418,7 +408,7 @@ def _complements(null_w: np.ndarray, B_p2: np.ndarray | None, B_h2: np.ndarray, 
     if p1 == 0:
         B_p1 = np.zeros((n, 0))
     elif p2 > 0:
-        U_m, _, _ = _svd(range_right.T @ B_p2)
+        U_m, _, _ = svd_full(range_right.T @ B_p2)
         B_p1 = range_right @ U_m[:, p2:]
     else:
         B_p1 = range_right
@@ -431,13 +421,11 @@ def _complement_within(Q_big: np.ndarray, Q_small: np.ndarray) -> np.ndarray:
     if s == 0:
         return Q_big
     coords = Q_big.T @ Q_small  # (k, s) orthonormal columns up to round-off
-    q, _ = np.linalg.qr(coords, mode="complete")
-    return Q_big @ q[:, s:]
+    return Q_big @ q_factor(coords, complete=True)[:, s:]
 
 
 def _orthonormal(B: np.ndarray) -> np.ndarray:
     """Orthonormal basis (Euclidean) of the column span of full-column-rank ``B``."""
     if B.shape[1] == 0:
         return B
-    q, _ = np.linalg.qr(B)
-    return q
+    return q_factor(B)
