@@ -21,11 +21,15 @@ class MissingBody(Exception):
 
 
 async def json_body(request: Request) -> bytes:
-    """The raw body of a grasp route: 422 when it is missing, 415 when it does not declare JSON."""
-    body = await request.body()
+    """The raw body of a grasp route (see :func:`check_json_body`)."""
+    return check_json_body(await request.body(), request.headers.get("content-type", ""))
+
+
+def check_json_body(body: bytes, content_type: str) -> bytes:
+    """``body`` when it is there and declared JSON: 422 when it is missing, 415 for another content type."""
     if not body:
         raise MissingBody()
-    media = request.headers.get("content-type", "").split(";", 1)[0].strip().lower()
+    media = content_type.split(";", 1)[0].strip().lower()
     if media != "application/json" and not media.endswith("+json"):
         raise StarletteHTTPException(415, f"expected an application/json body, got {media or 'no content type'!r}")
     return body

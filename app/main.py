@@ -10,6 +10,7 @@ from fastapi.staticfiles import StaticFiles
 
 from app import __version__, errors
 from app.config import get_settings
+from app.direct import DirectGraspRoutes
 from app.middleware import BodySizeLimit
 from app.routes import batch, grasps, health, viewer
 from app.routes.viewer import STATIC
@@ -41,7 +42,8 @@ async def lifespan(_app):
     yield
 
 
-def create_app():
+def create_app(direct_routes: bool = True):
+    """The application; ``direct_routes=False`` leaves the grasp routes to FastAPI alone (tests compare the two)."""
     settings = get_settings()
     application = FastAPIOffline(title="graspforce", version=__version__, description=DESCRIPTION, lifespan=lifespan)
     errors.install(application)
@@ -50,6 +52,8 @@ def create_app():
     application.include_router(batch.router)
     application.include_router(viewer.router)
     application.mount("/static", StaticFiles(directory=STATIC), name="static")
+    if direct_routes:  # inside the body-size limit (added last: the outermost of the two)
+        application.add_middleware(DirectGraspRoutes, application=application)
     application.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     def openapi() -> dict:
