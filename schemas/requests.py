@@ -29,7 +29,7 @@ ContactModelName = Literal["point_frictionless", "point_friction", "soft_finger"
 
 
 def _nonzero(v: list[float] | None) -> list[float] | None:
-    if v is not None and all(x == 0.0 for x in v):
+    if v is not None and not any(v):  # finite floats (NaN is refused before): falsy exactly when == 0.0
         raise ValueError("must be a non-zero vector")
     return v
 
@@ -210,7 +210,7 @@ class BasePose(StrictModel):
     @field_validator("quaternion")
     @classmethod
     def _nonzero_quaternion(cls, q: list[float] | None) -> list[float] | None:
-        if q is not None and all(x == 0.0 for x in q):
+        if q is not None and not any(q):
             raise ValueError("must be a non-zero quaternion")
         return q
 

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .linalg import abs_max
+
 #: A contact is "at its friction limit" when its margin is below this fraction of the largest normal force.
 FRICTION_LIMIT_RTOL = 1e-3
 
@@ -47,7 +49,7 @@ def solution_warnings(solution) -> list[dict]:
         return []
     grasp = solution.problem.analysis.grasp
     normals = solution.f[grasp.friction.normal_rows]
-    scale = max(float(np.abs(normals).max()), 1e-300)
+    scale = max(abs_max(normals), 1e-300)
     threshold = FRICTION_LIMIT_RTOL * scale
     tight = np.flatnonzero(solution.margins < threshold)
     if not tight.size:

@@ -22,6 +22,7 @@ from .couplings import Couplings
 from .errors import InvalidGraspError
 from .grasp_matrix import grasp_matrix
 from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
+from .linalg import amax, amin
 from .structure import ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_structure
 
 
@@ -175,7 +176,7 @@ class Grasp:
         frames = contact_frames(normals, directions, has_direction)
         if joint_axes.size:
             axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes))
-            if not (axis_norms.min() > 0 and math.isfinite(float(axis_norms.max()))):
+            if not (amin(axis_norms) > 0 and math.isfinite(amax(axis_norms))):
                 bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
                 finger, joint = _finger_joint(finger_sizes, int(bad[0]))
                 raise InvalidGraspError("must be a non-zero finite vector",

@@ -57,7 +57,7 @@ def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, or
     T[1] = a2 * b0 - a0 * b2
     T[2] = a0 * b1 - a1 * b0
     T[3:] = axes.T
-    if prismatic.any():
+    if np.count_nonzero(prismatic):
         T[:3, prismatic] = axes[prismatic].T
         T[3:, prismatic] = 0.0
     return T

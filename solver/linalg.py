@@ -1,4 +1,5 @@
-"""Small dense factorizations with less call overhead than numpy's wrappers, and the same results bit for bit.
+"""Small dense factorizations and reductions with less call overhead than numpy's wrappers, and the same results
+bit for bit.
 
 The grasps the service answers are a few dozen components wide: an SVD or a QR of them is a few microseconds of
 LAPACK, and numpy's Python wrapper (type promotion, error-state contexts, the triangular R it always forms) costs
@@ -9,6 +10,13 @@ several times that. The analysis calls them up to a dozen times per request, so 
 
 ``q_factor`` runs exactly the LAPACK routines ``np.linalg.qr`` runs, on the same copy of the input, so its Q is
 numpy's to the last bit (tests/solver/test_linalg.py checks it); it skips R, which the analysis never reads.
+
+    abs_max(v), amax(v), amin(v)   max |v_i|, max v_i, min v_i of a 1-D float array
+
+A numpy reduction costs about 2 us of setup on this class of machine whatever the size; a verified answer takes
+some forty of them on vectors of a few dozen entries. Up to SMALL_REDUCTION entries these reduce a Python list
+instead. Maxima and minima are exact, so the value is numpy's; NaN is numpy's too (any NaN entry gives NaN), and so
+is the sign of a zero result (numpy keeps the last of equal entries, Python the first: zeros go to numpy).
 """
 
 from __future__ import annotations
@@ -21,6 +29,46 @@ try:  # numpy's LAPACK gufuncs: the fast path, when this numpy exposes them as n
     _QR_GUFUNCS = all(hasattr(_umath_linalg, name) for name in ("qr_r_raw", "qr_reduced", "qr_complete"))
 except ImportError:  # pragma: no cover - depends on the numpy build
     _QR_GUFUNCS = False
+
+
+#: 1-D arrays up to this many entries are reduced in Python (numpy beyond: its setup cost is then amortized).
+SMALL_REDUCTION = 64
+
+
+def abs_max(v: np.ndarray) -> float:
+    """max_i |v_i| of a 1-D array (0.0 when empty): ``float(np.abs(v).max())``, NaN when an entry is NaN."""
+    if v.ndim != 1 or v.size > SMALL_REDUCTION:
+        return float(np.abs(v).max()) if v.size else 0.0
+    values = v.tolist()
+    if not values:
+        return 0.0
+    result = max(map(abs, values))
+    return result if result and _no_nan(values) else float(np.abs(v).max())
+
+
+def amax(v: np.ndarray) -> float:
+    """max_i v_i of a non-empty 1-D array: ``float(v.max())``."""
+    if v.ndim != 1 or v.size > SMALL_REDUCTION or not v.size:
+        return float(v.max())
+    values = v.tolist()
+    result = max(values)
+    return result if result and _no_nan(values) else float(v.max())
+
+
+def amin(v: np.ndarray) -> float:
+    """min_i v_i of a non-empty 1-D array: ``float(v.min())``."""
+    if v.ndim != 1 or v.size > SMALL_REDUCTION or not v.size:
+        return float(v.min())
+    values = v.tolist()
+    result = min(values)
+    return result if result and _no_nan(values) else float(v.min())
+
+
+def _no_nan(values: list[float]) -> bool:
+    """True when no entry is NaN (Python's max and min skip NaN depending on its place; numpy propagates it). A sum
+    is NaN when an entry is (or for inf - inf: then numpy decides, which is only slower)."""
+    total = sum(values)
+    return total == total
 
 
 def svd_full(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

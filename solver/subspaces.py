@@ -59,7 +59,7 @@ from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
-from .linalg import q_factor, svd_full
+from .linalg import amax, q_factor, svd_full
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -338,7 +338,7 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
     else:
         blocks = _block_svds(J_s, _jacobian_blocks(J_s))
         s_j = np.concatenate([b[3] for b in blocks]) if blocks else np.zeros(0)
-    sigma_j = float(s_j.max()) if s_j.size else 0.0
+    sigma_j = amax(s_j) if s_j.size else 0.0
     scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)
     threshold = rank_tolerance * scale if scale > 0 else rank_tolerance
     r_w = _rank(s_w, threshold)

@@ -12,6 +12,7 @@ import clarabel
 import numpy as np
 
 from ..errors import SolverFailureError
+from ..linalg import abs_max, amax, amin
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import ConicForm, build_conic_form
 
@@ -143,8 +144,8 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
         Ax, ATz = form.A_dense @ x, z @ form.A_dense
     else:
         Ax, ATz = form.A.matvecs(x, z)
-    primal = _size(Ax + s - form.b) / max(1.0, _size(form.b), _size(Ax))
-    dual = _size(Px + form.q + ATz) / max(1.0, _size(form.q), _size(Px), _size(ATz))
+    primal = abs_max(Ax + s - form.b) / max(1.0, abs_max(form.b), abs_max(Ax))
+    dual = abs_max(Px + form.q + ATz) / max(1.0, abs_max(form.q), abs_max(Px), abs_max(ATz))
     xPx = float(x @ Px)
     primal_objective = 0.5 * xPx + float(form.q @ x)
     dual_objective = -0.5 * xPx - float(form.b @ z)
@@ -152,23 +153,19 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     cones = _cone_indices(tuple(form.cones))
     cone = 0.0
     if cones.zero.size:
-        cone = float(np.abs(s[cones.zero]).max())
+        cone = abs_max(s[cones.zero])
     if cones.nonneg.size:
-        cone = max(cone, -float(z[cones.nonneg].min()), -float(s[cones.nonneg].min()))
+        cone = max(cone, -amin(z[cones.nonneg]), -amin(s[cones.nonneg]))
     if cones.soc_heads.size:
         for v in (z, s):  # ||v[1:]|| - v[0] per second-order cone
             tails = v[cones.soc_tails]
             outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts)) - v[cones.soc_heads]
-            cone = max(cone, float(outside.max()))
-    cone /= max(1.0, _size(z), _size(s))
+            cone = max(cone, amax(outside))
+    cone /= max(1.0, abs_max(z), abs_max(s))
     residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
                  "cone_residual": float(cone)}
     failures = [f"{name} {value:.1e}" for name, value in residuals.items() if value > CERTIFICATE_RTOL]
     return residuals, "; ".join(failures)
-
-
-def _size(v: np.ndarray) -> float:
-    return float(np.abs(v).max()) if v.size else 0.0
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..linalg import abs_max, amin
 from .margins import friction_margins
 from ..subspaces import Components
 from .problem import ForceProblem
@@ -26,7 +27,7 @@ def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool,
     torques ``tau`` = J^T f (m,) that would be returned with them."""
     analysis, options = problem.analysis, problem.options
     grasp = analysis.grasp
-    force_scale = max(float(np.abs(f).max()) if f.size else 0.0, float(np.abs(problem.fp).max()) if f.size else 0.0, 1e-12)
+    force_scale = max(abs_max(f), abs_max(problem.fp) if f.size else 0.0, 1e-12)
     w_scaled = analysis.wrench_scale * problem.wrench
     produced = analysis.W_scaled @ (analysis.force_scale * f)  # = D_w W f
     residual = produced + w_scaled  # = D_w (W f + w)
@@ -36,7 +37,7 @@ def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool,
     deviation = components.uncontrollable_internal - problem.fh2_nominal
     nominal = math.sqrt(float(deviation @ deviation)) / force_scale
     margins = friction_margins(grasp, f, options.time_limit)
-    worst_margin = float(margins.min()) if margins.size else 0.0
+    worst_margin = amin(margins) if margins.size else 0.0
     friction_violation = max(0.0, options.min_friction_margin - worst_margin) / force_scale
     bound = 0.0
     if options.min_normal_force > 0 or options.max_normal_force is not None:

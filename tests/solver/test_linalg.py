@@ -44,3 +44,43 @@ def test_svd_full_reconstructs_and_handles_empty_shapes():
     assert np.allclose((u * s) @ vt[:6], a, atol=1e-13)
     u, s, vt = svd_full(np.zeros((4, 0)))
     assert np.array_equal(u, np.eye(4)) and s.size == 0 and vt.shape == (0, 0)
+
+
+def _vectors(seed: int):
+    rng = np.random.default_rng(seed)
+    for size in (1, 2, 3, 9, 40, 64, 65, 300):
+        for _ in range(20):
+            v = rng.normal(size=size) * 10.0 ** rng.integers(-300, 300)
+            yield v
+            special = v.copy()
+            special[rng.integers(0, size)] = rng.choice([np.nan, np.inf, -np.inf, -0.0, 0.0])
+            yield special
+            if size > 1:
+                special = special.copy()
+                special[rng.integers(0, size)] = rng.choice([np.nan, np.inf, -np.inf])
+                yield special
+            yield v[::2]  # a strided view
+
+
+def _same_float(a: float, b: float) -> bool:
+    return (a != a and b != b) or (a == b and np.signbit(a) == np.signbit(b))
+
+
+def test_reductions_are_numpys():
+    from solver.linalg import abs_max, amax, amin
+
+    count = 0
+    for v in _vectors(2):
+        assert _same_float(abs_max(v), float(np.abs(v).max())), v
+        assert _same_float(amax(v), float(v.max())), v
+        assert _same_float(amin(v), float(v.min())), v
+        count += 1
+    assert count > 400
+    for zeros in ([-0.0, 0.0], [0.0, -0.0], [-0.0, 1.0, 0.0]):  # which zero numpy keeps
+        v = np.array(zeros)
+        assert _same_float(amax(-np.abs(v)), float((-np.abs(v)).max()))
+        assert _same_float(amin(np.abs(v)), float(np.abs(v).min())) and _same_float(amin(v), float(v.min()))
+        assert _same_float(amax(v[:2]), float(v[:2].max()))
+    assert abs_max(np.zeros(0)) == 0.0
+    grid = np.array([[1.0, -7.0], [3.0, 2.0]])  # not 1-D: numpy's own reduction over every entry
+    assert abs_max(grid) == 7.0 and amax(grid) == 3.0 and amin(grid) == -7.0
