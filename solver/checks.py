@@ -32,8 +32,8 @@ def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
                                "subspaces assume the object is held; loads along those motions cannot be balanced."})
     if origin is not None and grasp.positions is not None:
         towards = origin[None, :] - grasp.positions
-        distance = np.sqrt((towards * towards).sum(axis=1))
-        inward = (towards * grasp.frames[:, 0]).sum(axis=1)
+        distance = np.sqrt(np.add.reduce(towards * towards, axis=1))
+        inward = np.add.reduce(towards * grasp.frames[:, 0], axis=1)
         away = np.flatnonzero((inward < -1e-9 * np.maximum(distance, 1e-300)) & (distance > 0))
         if away.size:
             listed = ", ".join(f"contacts[{i}]" for i in away[:8])

@@ -228,7 +228,7 @@ class Grasp:
         structure = contact_structure(tuple((name, model, *p) for name, model, p in zip(names, models, parameters)))
         W = grasp_matrix(origin, positions, frames, structure)
         J = hand_jacobian(W, structure.component_contact, twists, moves)
-        if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
+        if not _sums_finite(W, J):
             raise InvalidGraspError("positions or joint points so large that W or J overflow; use a smaller length "
                                     "unit or move the origin near the object", field="contacts")
         offsets = positions - origin
@@ -254,7 +254,7 @@ class Grasp:
         n = W.shape[1]
         if J.ndim != 2 or J.shape[0] != n:
             raise InvalidGraspError(f"must have n = {n} rows (the columns of W)", field="matrices.J")
-        if not (math.isfinite(float(W.sum())) and math.isfinite(float(J.sum()))):  # NaN/inf propagate into the sums
+        if not _sums_finite(W, J):
             raise InvalidGraspError("entries must be finite", field="matrices")
         structure = contact_structure(tuple((name, model, mu, tors, length, ext)
                                             for name, model, mu, tors, length, ext in models))
@@ -267,6 +267,12 @@ class Grasp:
                    length_scale=characteristic_length(W, structure.force_columns, 1.0))
 
 
+def _sums_finite(*arrays: np.ndarray) -> bool:
+    """True when every entry is finite, or (overflow) the arrays are absurdly large: NaN and inf propagate into a sum.
+    np.add.reduce is what ndarray.sum runs, without its wrappers."""
+    return all(math.isfinite(float(np.add.reduce(a, axis=None))) for a in arrays)
+
+
 def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: float) -> float:
     """RMS lever arm [m] of the force columns (indices or a mask): sqrt(mean ||W[3:, c]||^2) = RMS of ||(p - o) x d||.
 
@@ -276,8 +282,8 @@ def characteristic_length(W: np.ndarray, force_columns: np.ndarray, fallback: fl
     block = W[3:, force_columns]
     if block.size == 0:
         return fallback
-    squares = np.sum(block * block, axis=0)
-    rms = math.sqrt(float(np.sum(squares)) / squares.size)  # = sqrt(mean(...)), bit for bit, without np.mean's overhead
+    squares = np.add.reduce(block * block, axis=0)  # np.sum's reduction, without its wrappers
+    rms = math.sqrt(float(np.add.reduce(squares, axis=None)) / squares.size)  # = sqrt(mean(...)), bit for bit
     return rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
 
 

@@ -213,7 +213,7 @@ class ClarabelBackend:
         if r.kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)
         # a solved answer, or an unfinished one (numerical trouble near the tight tolerances): the certificate decides
-        if r.kind in ("solved", "error") and r.x is not None and np.all(np.isfinite(r.x)):
+        if r.kind in ("solved", "error") and r.x is not None and np.logical_and.reduce(np.isfinite(r.x), axis=None):
             residuals, failure = certificate(form, r.x, r.s, r.z)
             info.certificate = residuals
             if not failure:

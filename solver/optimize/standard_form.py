@@ -104,7 +104,7 @@ def objective_scale(problem: ForceProblem, F_ref: float | None = None) -> float:
         grasp = problem.analysis.grasp
         lever = np.where(grasp.actuated_prismatic, 1.0, grasp.length_scale) if grasp.z else np.ones(1)
         squares = lever * lever
-        scale = F_ref * F_ref * (float(np.sum(squares)) / squares.size)  # the mean, bit for bit
+        scale = F_ref * F_ref * (float(np.add.reduce(squares, axis=None)) / squares.size)  # the mean, bit for bit
     else:
         scale = F_ref ** 2
     # only conditioning depends on it: keep it a normal float whatever the (valid but extreme) bounds
