@@ -50,7 +50,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy import sparse
@@ -276,11 +276,24 @@ def _rank(s: np.ndarray, threshold: float) -> int:
 BLOCK_SVD_MIN_ROWS = 48
 
 
-def _jacobian_blocks(J: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+#: Block layouts kept, keyed by J's non-zero pattern (a hand's topology: requests of one hand share it).
+BLOCK_CACHE_SIZE = 256
+
+
+def _jacobian_blocks(J: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """(rows, cols) index sets of the diagonal blocks of J: connected components of its non-zero pattern
-    (rows and columns as the two sides of a bipartite graph). All-zero rows (palm contacts) belong to no block."""
-    n, m = J.shape
-    rows, cols = np.nonzero(J)
+    (rows and columns as the two sides of a bipartite graph). All-zero rows (palm contacts) belong to no block.
+
+    A function of the pattern alone, so it is computed once per pattern (the graph search costs about 1 ms for
+    50 contacts); the index arrays are shared and read-only."""
+    return _blocks_of_pattern(J.shape, np.packbits(J != 0, axis=None).tobytes())
+
+
+@lru_cache(maxsize=BLOCK_CACHE_SIZE)
+def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    n, m = shape
+    bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8), count=n * m).reshape(n, m)
+    rows, cols = np.nonzero(bits)
     graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
     _, labels = connected_components(graph, directed=False)
     row_labels, col_labels = labels[:n], labels[n:]
@@ -295,7 +308,12 @@ def _jacobian_blocks(J: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     sorted_row_labels = row_labels[row_order]
     starts = np.searchsorted(sorted_row_labels, labels_of_blocks, side="left")
     stops = np.searchsorted(sorted_row_labels, labels_of_blocks, side="right")
-    return [(row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols)]
+    blocks = tuple((row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols))
+    for index_arrays in blocks:
+        for array in index_arrays:
+            array.flags.writeable = False
+    return blocks
+
 
 
 def _block_svds(J_s: np.ndarray, blocks) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:

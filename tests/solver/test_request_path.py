@@ -156,3 +156,40 @@ def test_the_fast_path_keeps_a_copy_safe_grasp():
     a, b = grasp_of(doc), grasp_of(doc)
     a.W[0, 0] += 1.0
     assert a.W[0, 0] != b.W[0, 0]
+
+
+def _components_by_search(J: np.ndarray) -> set[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """Connected components of J's bipartite row/column graph by a plain breadth-first search (rows with no
+    non-zero entry belong to no block)."""
+    n, m = J.shape
+    unseen_cols = set(range(m))
+    out = set()
+    while unseen_cols:
+        frontier_cols, rows, cols = {unseen_cols.pop()}, set(), set()
+        while frontier_cols:
+            cols |= frontier_cols
+            new_rows = {r for c in frontier_cols for r in range(n) if J[r, c] != 0} - rows
+            rows |= new_rows
+            frontier_cols = {c for r in new_rows for c in range(m) if J[r, c] != 0} - cols
+        unseen_cols -= cols
+        out.add((tuple(sorted(rows)), tuple(sorted(cols))))
+    return out
+
+
+def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
+    import solver.subspaces as sub
+
+    rng = np.random.default_rng(4)
+    for trial in range(20):
+        n, m = int(rng.integers(1, 30)), int(rng.integers(1, 30))
+        J = rng.normal(size=(n, m)) * (rng.random((n, m)) < rng.uniform(0.02, 0.3))
+        sub._blocks_of_pattern.cache_clear()
+        blocks = sub._jacobian_blocks(J)
+        assert {(tuple(r.tolist()), tuple(c.tolist())) for r, c in blocks} == _components_by_search(J)
+        assert all(not r.flags.writeable and not c.flags.writeable for r, c in blocks)
+        scaled = J * rng.uniform(0.5, 2.0, size=(n, m))  # same pattern, other values: the cached layout
+        assert sub._jacobian_blocks(scaled) is blocks
+        if J.any():  # another pattern of the same shape: its own layout
+            other = J.copy()
+            other[np.argwhere(J != 0)[0][0], :] = 0.0
+            assert sub._jacobian_blocks(other) is not blocks
