@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from enum import Enum
 
 import numpy as np
@@ -70,7 +71,8 @@ class ForceProblem:
     """The problem of the module docstring, with every array it needs precomputed.
 
     fixed: fp + fh2_nom (n,) [N, N·m]; B: (n, h1) map from y to fh1 (raw units);
-    torque_offset: J^T fixed (m,); torque_map: J^T B (m, h1).
+    torque_offset: J^T fixed (m,) and torque_map: J^T B (m, h1), formed on first use (only the reduced formulation
+    reads them: for a full one of 50 contacts they are a third of a millisecond of matrix products).
     """
 
     analysis: Analysis
@@ -80,11 +82,17 @@ class ForceProblem:
     fh2_nominal: np.ndarray
     fixed: np.ndarray
     B: np.ndarray
-    torque_offset: np.ndarray
-    torque_map: np.ndarray
     unbalanced_wrench: np.ndarray
     unbalanced_relative: float
     build_time: float
+
+    @cached_property
+    def torque_offset(self) -> np.ndarray:
+        return self.analysis.grasp.J_act.T @ self.fixed
+
+    @cached_property
+    def torque_map(self) -> np.ndarray:
+        return self.analysis.grasp.J_act.T @ self.B
 
     @property
     def balanceable(self) -> bool:
@@ -118,11 +126,9 @@ class ForceProblem:
             raise InvalidOptionsError("must be between 3 and 64", field="options.pyramid_edges")
         fp, unbalanced, relative = analysis.particular_force(wrench)
         fixed = fp + fh2
-        B = analysis.controllable_basis
-        J = grasp.J_act
-        return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed, B=B,
-                   torque_offset=J.T @ fixed, torque_map=J.T @ B, unbalanced_wrench=unbalanced,
-                   unbalanced_relative=relative, build_time=time.perf_counter() - start)
+        return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed,
+                   B=analysis.controllable_basis, unbalanced_wrench=unbalanced, unbalanced_relative=relative,
+                   build_time=time.perf_counter() - start)
 
 
 def checked_torque_limits(grasp, limits) -> np.ndarray | None:
