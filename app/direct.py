@@ -9,7 +9,7 @@ installed inside the body-size limit, answers them directly with the same pieces
     the answer               app.dispatch.answer_body (inline or in the thread pool, as for the routes)
     the settings             settings_dependency, or the application's override of it (tests override it)
     errors                   the handler the application registered for the exception's class
-    the response             app.encoding.ORJSONResponse
+    the response             app.encoding.encode, with ORJSONResponse's status line and headers
 
 Everything else (other paths and methods, unexpected exceptions, which go to the server-error handler) passes
 through to FastAPI. The routes stay declared there, so the OpenAPI contract is unchanged, and they answer exactly
@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import inspect
 
-from starlette.requests import Request
+from starlette.requests import ClientDisconnect, Request
 
 from .config import settings_dependency
 from .dispatch import answer_body
-from .encoding import ORJSONResponse
+from .encoding import encode
 from .errors import check_json_body
 
 #: path -> operation of the routes answered here.
@@ -40,19 +40,21 @@ class DirectGraspRoutes:
         operation = DIRECT_ROUTES.get(scope.get("path", "")) if scope["type"] == "http" else None
         if operation is None or scope["method"] != "POST":
             return await self.app(scope, receive, send)
-        request = Request(scope, receive)
         try:
-            body = check_json_body(await request.body(), request.headers.get("content-type", ""))
+            body = check_json_body(await _read_body(receive), _content_type(scope))
             settings = await self._settings()
-            document = await answer_body(operation, body, settings)
+            content = encode(await answer_body(operation, body, settings))
         except Exception as exc:
             handler = self._handler(exc)
             if handler is None:  # a bug: the server-error handler answers 500, as for any route
                 raise
-            response = await handler(request, exc)
-        else:
-            response = ORJSONResponse(document)
-        await response(scope, receive, send)
+            response = await handler(Request(scope), exc)
+            return await response(scope, receive, send)
+        # what ORJSONResponse sends, without building one (the tests compare the two byte for byte)
+        await send({"type": "http.response.start", "status": 200,
+                    "headers": [(b"content-length", str(len(content)).encode("latin-1")),
+                                (b"content-type", b"application/json")]})
+        await send({"type": "http.response.body", "body": content})
 
     async def _settings(self):
         dependency = self.application.dependency_overrides.get(settings_dependency, settings_dependency)
@@ -68,3 +70,22 @@ class DirectGraspRoutes:
             if cls in handlers:
                 return handlers[cls]
         return None
+
+
+async def _read_body(receive) -> bytes:
+    """The whole request body (as Request.body() reads it: a disconnect mid-body is ClientDisconnect)."""
+    chunks = []
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            raise ClientDisconnect()
+        chunks.append(message.get("body", b""))
+        if not message.get("more_body", False):
+            return b"".join(chunks)
+
+
+def _content_type(scope) -> str:
+    for name, value in scope["headers"]:
+        if name == b"content-type":
+            return value.decode("latin-1")
+    return ""

@@ -10,13 +10,18 @@ from fastapi.responses import JSONResponse
 _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
+def encode(content: Any) -> bytes:
+    """A response document as JSON bytes (numpy arrays included)."""
+    return orjson.dumps(content, option=_OPTIONS)
+
+
 class ORJSONResponse(JSONResponse):
     """JSONResponse (so FastAPI documents the response model) rendered by orjson."""
 
     media_type = "application/json"
 
     def render(self, content: Any) -> bytes:
-        return orjson.dumps(content, option=_OPTIONS)
+        return encode(content)
 
 
 class ProblemResponse(ORJSONResponse):

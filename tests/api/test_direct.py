@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 
 import pytest
@@ -51,6 +52,8 @@ def direct_calls(monkeypatch):
 def _same(fast_response, routed_response, compare_timings=False):
     assert fast_response.status_code == routed_response.status_code
     assert fast_response.headers["content-type"] == routed_response.headers["content-type"]
+    assert [name for name, _ in fast_response.headers.raw] == [name for name, _ in routed_response.headers.raw]
+    assert int(fast_response.headers["content-length"]) == len(fast_response.content)
     a, b = fast_response.json(), routed_response.json()
     assert (a == b) if compare_timings else (_without_timings(a) == _without_timings(b))
 
@@ -63,7 +66,6 @@ def test_answers_are_the_routes_answers(fast, routed, direct_calls, operation, n
     assert response.status_code == 200
     assert direct_calls == [operation]
     _same(response, routed.post(f"/v1/{operation}", json=doc))
-    assert int(response.headers["content-length"]) == len(response.content)
 
 
 def _bad_requests():
@@ -141,3 +143,29 @@ def test_unexpected_errors_are_500_problems(fast, monkeypatch):
     assert response.status_code == 500
     assert response.headers["content-type"] == "application/problem+json"
     assert response.json()["detail"] == "internal error"
+
+
+def _asgi_post(application, chunks: list[bytes]) -> tuple[int, bytes]:
+    """POST /v1/optimize straight through ASGI, the body in ``chunks`` (more_body on all but the last)."""
+    messages = [{"type": "http.request", "body": c, "more_body": i < len(chunks) - 1} for i, c in enumerate(chunks)]
+    sent = []
+
+    async def receive():
+        return messages.pop(0) if messages else {"type": "http.disconnect"}
+
+    async def send(message):
+        sent.append(message)
+
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST", "scheme": "http",
+             "path": "/v1/optimize", "raw_path": b"/v1/optimize", "query_string": b"", "root_path": "",
+             "headers": [(b"content-type", b"application/json")], "client": ("127.0.0.1", 1),
+             "server": ("127.0.0.1", 80), "state": {}}
+    asyncio.run(application(scope, receive, send))
+    return sent[0]["status"], b"".join(m.get("body", b"") for m in sent[1:])
+
+
+def test_a_body_sent_in_chunks_is_read_whole(direct_calls):
+    body = json.dumps(PAPER_GRASPS["fig2_dexterous"]()).encode()
+    status, content = _asgi_post(app, [body[:100], body[100:1000], b"", body[1000:]])
+    assert status == 200 and direct_calls == ["optimize"]
+    assert json.loads(content)["status"] == "optimal"
