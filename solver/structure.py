@@ -71,6 +71,12 @@ class FrictionLayout:
     frictionless_contacts: np.ndarray
     lifted: tuple[int, ...]  # contact indices of line/plane contacts
     normal_rows: np.ndarray
+    # the corner cones of the lifted contacts, in the order of their lifted variables g (one block of rows):
+    lifted_soc_scale: np.ndarray  # (sum of their dims,) the SOC row scaling of each corner cone, cone after cone
+    lifted_cone_starts: np.ndarray  # (cones,) first row of each corner cone in that block
+    lifted_cone_dims: tuple[int, ...]
+    lifted_margin_scale: np.ndarray  # (cones,)
+    lifted_cone_contacts: np.ndarray  # (cones,) contact index of each corner cone
 
 
 @dataclass(frozen=True)
@@ -128,10 +134,17 @@ def contact_structure(contacts: tuple[ContactKey, ...]) -> ContactStructure:
 def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
     rows, scale, starts, dims, margin_scale, soc_contacts = [], [], [], [], [], []
     frictionless, frictionless_contacts, lifted = [], [], []
+    corner_scale, corner_starts, corner_dims, corner_margin, corner_contacts = [], [], [], [], []
     for index, s in enumerate(slices):
         fs = s.friction
         if fs.is_lifted:
             lifted.append(index)
+            for cone in fs.cones:
+                corner_starts.append(len(corner_scale))
+                corner_scale.extend(cone.soc_scale())
+                corner_dims.append(cone.dim)
+                corner_margin.append(cone.margin_scale())
+                corner_contacts.append(index)
             continue
         cone = fs.cones[0]
         if cone.dim == 1:
@@ -149,7 +162,10 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
         soc_starts=np.array(starts, dtype=np.intp), soc_dims=tuple(dims), soc_margin_scale=np.array(margin_scale),
         soc_contacts=np.array(soc_contacts, dtype=np.intp), frictionless_rows=np.array(frictionless, dtype=np.intp),
         frictionless_contacts=np.array(frictionless_contacts, dtype=np.intp), lifted=tuple(lifted),
-        normal_rows=np.array([s.start for s in slices], dtype=np.intp))
+        normal_rows=np.array([s.start for s in slices], dtype=np.intp),
+        lifted_soc_scale=np.array(corner_scale, dtype=float), lifted_cone_starts=np.array(corner_starts, dtype=np.intp),
+        lifted_cone_dims=tuple(corner_dims), lifted_margin_scale=np.array(corner_margin, dtype=float),
+        lifted_cone_contacts=np.array(corner_contacts, dtype=np.intp))
 
 
 @lru_cache(maxsize=STRUCTURE_CACHE_SIZE)

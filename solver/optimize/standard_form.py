@@ -188,6 +188,34 @@ def pyramid_facets(cone, edges: int) -> np.ndarray:
     return np.vstack((np.column_stack((ring, np.full(edges, c))), np.column_stack((ring, np.full(edges, -c)))))
 
 
+def _add_corner_cones(rows: "ConeRows", layout, g0: int, margin_column: int | None, min_margin: float) -> None:
+    """The round corner cones of the lifted contacts, one block: cone e keeps s_e * g_e in the standard SOC.
+
+    The corner variables g are x[g0:g0 + r] in the order of the cones, so row i of the block is -s_i x[g0 + i]
+    (b = 0), then the margin t (column ``margin_column``) or the minimum margin as for any round cone. Written as
+    -(s_i * selection) would write it, signed zeros included, so the form is the per-cone one bit for bit.
+    """
+    scale = layout.lifted_soc_scale
+    count = scale.size
+    A = np.full((count, rows.nx), -0.0)  # -(s * 0.0): every entry off the diagonal is a negative zero
+    diagonal = np.arange(count)
+    A[diagonal, g0 + diagonal] = -scale
+    b = np.zeros(count)
+    starts, c = layout.lifted_cone_starts, layout.lifted_margin_scale
+    if margin_column is not None:
+        A[starts, margin_column] += c
+    elif min_margin > 0.0:
+        b[starts] -= c * min_margin
+    labels = coefs = None
+    if rows.labelled:
+        labels = [None] * count
+        coefs = np.zeros(count)
+        for start, contact, factor in zip(starts, layout.lifted_cone_contacts, c):
+            labels[start] = ("friction", int(contact))
+            coefs[start] = factor
+    rows.add_socs(A, b, layout.lifted_cone_dims, labels, coefs)
+
+
 def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarray, g0: int, *,
                       margin_column: int | None = None, min_margin: float = 0.0,
                       pyramid_edges: int | None = None) -> int:
@@ -213,10 +241,11 @@ def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarr
         sel = np.zeros((k, nx))
         sel[:, g:g + k] = np.eye(k)
         rows.add("zero", fs.lifting @ sel - Fi, hi)  # L g - f = 0  ->  (L G - F) x + s = f_offset
-        offset = 0
-        for cone in fs.cones:
-            cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim), index))
-            offset += cone.dim
+        if pyramid_edges is not None:
+            offset = 0
+            for cone in fs.cones:
+                cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim), index))
+                offset += cone.dim
         g += k
     if layout.frictionless_rows.size:
         A = -F[layout.frictionless_rows]
@@ -244,6 +273,8 @@ def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarr
             for index in layout.soc_contacts:
                 s = slices[index]
                 cone_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop], int(index)))
+    if layout.lifted and pyramid_edges is None:
+        _add_corner_cones(rows, layout, g0, t0 if margin else None, m0)
     for cone, G, h, contact in cone_sources:
         if pyramid_edges is None:
             scale = cone.soc_scale()

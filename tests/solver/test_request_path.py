@@ -20,7 +20,7 @@ from solver.errors import InvalidGraspError
 from solver.optimize import optimize
 from solver.optimize.clarabel_ import certificate
 from solver.optimize.standard_form import build_conic_form
-from solver.optimize.problem import ForceProblem, OptimizeOptions
+from solver.optimize.problem import ForceProblem, Objective, OptimizeOptions
 from solver.structure import contact_structure
 from tests.helpers import assert_close, grasp_of
 
@@ -193,3 +193,58 @@ def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
             other = J.copy()
             other[np.argwhere(J != 0)[0][0], :] = 0.0
             assert sub._jacobian_blocks(other) is not blocks
+
+
+def _per_cone_corner_rows(grasp):
+    """The corner cones of the lifted contacts stated one cone at a time, as -(s * G) x with G the selection of
+    that cone's variables (the statement the one-block version must reproduce, signed zeros included)."""
+    from solver.optimize import standard_form
+
+    def add(rows, layout, g0, margin_column, min_margin):
+        g = g0
+        for index in layout.lifted:
+            for cone in grasp.contact_slices[index].friction.cones:
+                G = np.zeros((cone.dim, rows.nx))
+                G[:, g:g + cone.dim] = np.eye(cone.dim)
+                scale = cone.soc_scale()
+                A, b, c = -(scale[:, None] * G), scale * np.zeros(cone.dim), cone.margin_scale()
+                if margin_column is not None:
+                    A[0, margin_column] += c
+                elif min_margin > 0.0:
+                    b[0] -= c * min_margin
+                rows.add("soc", A, b, [("friction", index)] + [None] * (cone.dim - 1),
+                         np.concatenate(([c], np.zeros(cone.dim - 1))))
+                g += cone.dim
+
+    return standard_form, add
+
+
+def _bitwise_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+@pytest.mark.parametrize("seed", [3, 8, 13])
+def test_corner_cones_in_one_block_are_the_per_cone_rows(monkeypatch, seed):
+    rng = np.random.default_rng(seed)
+    doc = fingertip_grasp(4, models=[["line", "plane", "point_friction", "soft_finger"][i] for i in rng.permutation(4)],
+                          wrench=[0.1, -0.2, -1.0, 0.01, 0.0, 0.02])
+    grasp = grasp_of(doc)
+    analysis = analyze(grasp)
+    assert grasp.friction.lifted
+    module, reference = _per_cone_corner_rows(grasp)
+    for options in (OptimizeOptions(), OptimizeOptions(min_friction_margin=0.05),
+                    OptimizeOptions(objective=Objective.MAX_MARGIN, max_normal_force=20.0)):
+        problem = ForceProblem.build(analysis, np.array(doc["wrench"]), options)
+        for formulation in ("reduced", "full"):
+            for labelled in (False, True):
+                new = build_conic_form(problem, formulation, labelled=labelled)
+                with monkeypatch.context() as patch:
+                    patch.setattr(module, "_add_corner_cones", reference)
+                    old = build_conic_form(problem, formulation, labelled=labelled)
+                assert new.cones == old.cones and new.row_labels == old.row_labels
+                assert _bitwise_equal(new.b, old.b)
+                assert _bitwise_equal(new.A.to_scipy().toarray(), old.A.to_scipy().toarray())
+                if formulation == "reduced":
+                    assert _bitwise_equal(new.A_dense, old.A_dense)
+                if labelled:
+                    assert _bitwise_equal(new.relax_coef, old.relax_coef)
