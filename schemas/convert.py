@@ -293,8 +293,8 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
         "connectivity": analysis.connectivity,
         "grasp_type": analysis.grasp_type.value,
         "classes": analysis.classes,
-        "subspaces": {name: {"dim": int(B.shape[1]), "basis": _rows(B) if include_bases else None}
-                      for name, B in analysis.bases.items()},
+        "subspaces": {name: {"dim": dim, "basis": _rows(analysis.bases[name]) if include_bases else None}
+                      for name, dim in analysis.dims.items()},
         "matrices": {"W": np.ascontiguousarray(grasp.W), "J": np.ascontiguousarray(grasp.J),
                      "S": None if grasp.couplings is None else np.ascontiguousarray(grasp.couplings.S)},
         "joint_names": list(grasp.joint_names),

@@ -98,7 +98,9 @@ class Analysis:
     indeterminacy Ni = 6 - rank W; redundancy Nr = m - rank J; mobility M = m + 6 - rank A (eq. 17);
     connectivity Nc = M - Nr.
     bases: name -> (n, dim) orthonormal columns (Euclidean sense of f) spanning active (Gamma_p1), passive
-    (Gamma_p2), controllable_internal (Gamma_h1), uncontrollable_internal (Gamma_h2) of the analysis' metric.
+    (Gamma_p2), controllable_internal (Gamma_h1), uncontrollable_internal (Gamma_h2) of the analysis' metric
+    (formed on first use: for a non-Euclidean analysis they are four more QR factorizations, which an answer
+    without bases never needs; the split and the optimizer use ``metric_bases``).
     threshold: the absolute singular-value threshold used on the rank-decision matrices W~, J~.
     """
 
@@ -107,7 +109,6 @@ class Analysis:
     rank_W: int
     rank_J: int
     rank_A: int
-    bases: dict[str, np.ndarray]
     rank_tolerance: float
     threshold: float
     analysis_time: float
@@ -129,6 +130,13 @@ class Analysis:
     def wrench_scale(self) -> np.ndarray:
         """D_w diagonal (6,): (1, 1, 1, 1/L, 1/L, 1/L) (rank decisions only)."""
         return self.grasp.scalings[1]
+
+    @cached_property
+    def bases(self) -> dict[str, np.ndarray]:
+        if self.metric_is_identity:  # the scaled decomposition is the metric one, and Euclidean
+            return self.metric_bases
+        R = self.metric_sqrt
+        return {name: _orthonormal(B / R[:, None]) for name, B in self.metric_bases.items()}  # orthonormal in f
 
     @cached_property
     def metric_is_identity(self) -> bool:
@@ -176,7 +184,7 @@ class Analysis:
 
     @property
     def dims(self) -> dict[str, int]:
-        return {name: int(self.bases[name].shape[1]) for name in SUBSPACE_NAMES}
+        return {name: int(self.metric_bases[name].shape[1]) for name in SUBSPACE_NAMES}
 
     @property
     def grasp_type(self) -> GraspType:
@@ -394,16 +402,15 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
     R = metric.sqrt(n)
     T = R / force_scale  # f' = T f~
     if _metric_is_identity(metric, grasp):  # f' = f~ = f: the scaled decomposition is the metric one, and Euclidean
-        bases_m = bases = _complements(null_w, B_p2, B_h2, range_right, p1, p2)
+        bases_m = _complements(null_w, B_p2, B_h2, range_right, p1, p2)
     else:
         Q_h2 = _orthonormal(T[:, None] * B_h2)
         Q_J = _orthonormal(T[:, None] * null_jt) if p2 else None
         Q_p2 = None if Q_J is None else _complement_within(Q_J, Q_h2)
         bases_m = _complements(_orthonormal(T[:, None] * null_w), Q_p2, Q_h2,
                                _orthonormal(range_right / T[:, None]) if p1 else None, p1, p2)
-        bases = {name: _orthonormal(B / R[:, None]) for name, B in bases_m.items()}  # Euclidean-orthonormal in f
     return Analysis(
-        grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, bases=bases, rank_tolerance=rank_tolerance,
+        grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, rank_tolerance=rank_tolerance,
         threshold=threshold, analysis_time=time.perf_counter() - start, metric_bases=bases_m, metric_sqrt=R,
         to_metric=T, W_scaled=W_s, range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
     )

@@ -143,13 +143,12 @@ def checked_torque_limits(grasp, limits) -> np.ndarray | None:
 
 def nominal_uncontrollable(analysis: Analysis, coefficients) -> np.ndarray:
     """fh2_nom (n,) [N, N·m] from its coefficients in the returned uncontrollable_internal basis (zero when None)."""
-    basis = analysis.bases["uncontrollable_internal"]
     if coefficients is None:
         return np.zeros(analysis.n)
-    if len(coefficients) != basis.shape[1]:
-        raise InvalidOptionsError(f"must have dim(Gamma_h2) = {basis.shape[1]} entries",
-                                  field="options.uncontrollable_internal")
-    return basis @ np.asarray(coefficients, dtype=float)
+    dim = analysis.dims["uncontrollable_internal"]
+    if len(coefficients) != dim:
+        raise InvalidOptionsError(f"must have dim(Gamma_h2) = {dim} entries", field="options.uncontrollable_internal")
+    return analysis.bases["uncontrollable_internal"] @ np.asarray(coefficients, dtype=float)
 
 
 @dataclass
