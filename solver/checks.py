@@ -34,10 +34,12 @@ def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
         towards = origin[None, :] - grasp.positions
         distance = np.sqrt(np.add.reduce(towards * towards, axis=1))
         inward = np.add.reduce(towards * grasp.frames[:, 0], axis=1)
-        away = np.flatnonzero((inward < -1e-9 * np.maximum(distance, 1e-300)) & (distance > 0))
-        if away.size:
+        # per contact on Python floats (a few of them: cheaper than four more numpy calls)
+        away = [i for i, (d, a) in enumerate(zip(distance.tolist(), inward.tolist()))
+                if a < -1e-9 * max(d, 1e-300) and d > 0]
+        if away:
             listed = ", ".join(f"contacts[{i}]" for i in away[:8])
-            out.append({"code": "normal_points_away", "contacts": [int(i) for i in away],
+            out.append({"code": "normal_points_away", "contacts": away,
                         "message": f"the normal of {listed} points away from object.origin: normals point INTO the "
                                    "object (the direction in which the hand pushes); check for a flipped normal"})
     return out
@@ -51,11 +53,11 @@ def solution_warnings(solution) -> list[dict]:
     normals = solution.f[grasp.friction.normal_rows]
     scale = max(abs_max(normals), 1e-300)
     threshold = FRICTION_LIMIT_RTOL * scale
-    tight = np.flatnonzero(solution.margins < threshold)
-    if not tight.size:
+    tight = [i for i, margin in enumerate(solution.margins.tolist()) if margin < threshold]
+    if not tight:
         return []
     listed = ", ".join(f"contacts[{i}]" for i in tight[:8])
-    return [{"code": "at_friction_limit", "contacts": [int(i) for i in tight],
-             "message": f"{listed} {'is' if tight.size == 1 else 'are'} at the friction limit (margin below "
+    return [{"code": "at_friction_limit", "contacts": tight,
+             "message": f"{listed} {'is' if len(tight) == 1 else 'are'} at the friction limit (margin below "
                         f"{FRICTION_LIMIT_RTOL:g} x the largest normal force): a small disturbance makes them slip. "
                         "Ask for options.min_friction_margin [N] or the max_margin objective."}]
