@@ -50,7 +50,18 @@ SOLVER_CACHE_SIZE = 32
 _local = threading.local()
 
 
-def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
+@lru_cache(maxsize=256)
+def _clarabel_cones(cones: tuple[tuple[str, int], ...]) -> tuple:
+    """Clarabel's cone objects for a form's (kind, dim) list (about 10 us each to create; forms of one structure
+    share them, and Clarabel only reads them when it builds a solver)."""
+    return tuple(_CONES[kind](dim) for kind, dim in cones)
+
+
+def _new_solver(form: ConicForm, settings):
+    return clarabel.DefaultSolver(form.P, form.q, form.A, form.b, list(_clarabel_cones(tuple(form.cones))), settings)
+
+
+def _cached_solver(form: ConicForm, settings, time_limit: float):
     """A Clarabel solver for ``form``: updated in place when this thread has one of the same structure.
 
     Only forms solved without equilibration are reused: their answer is a function of the data alone, bit for bit,
@@ -60,7 +71,7 @@ def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
     """
     key = form.structure_key
     if key is None or not form.well_scaled:
-        return clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
+        return _new_solver(form, settings)
     cache = getattr(_local, "solvers", None)
     if cache is None:
         cache = _local.solvers = OrderedDict()
@@ -70,7 +81,7 @@ def _cached_solver(form: ConicForm, cones, settings, time_limit: float):
         solver.update(P=form.P.data, q=form.q, A=form.A.data, b=form.b)
         cache.move_to_end(key)
         return solver
-    solver = clarabel.DefaultSolver(form.P, form.q, form.A, form.b, cones, settings)
+    solver = _new_solver(form, settings)
     cache[key] = solver
     if len(cache) > SOLVER_CACHE_SIZE:
         cache.popitem(last=False)
@@ -93,13 +104,13 @@ class ConicResult:
 
 def solve_conic_result(form: ConicForm, time_limit: float) -> ConicResult:
     """Solve a :class:`ConicForm` with Clarabel, keeping the duals (for :func:`certificate`)."""
-    cones = [_CONES[kind](dim) for kind, dim in form.cones]
     settings = _settings(time_limit, not form.well_scaled)
     try:
         try:
-            solver = _cached_solver(form, cones, settings, time_limit)
+            solver = _cached_solver(form, settings, time_limit)
         except (TypeError, AttributeError):  # a binding that wants real scipy matrices
-            solver = clarabel.DefaultSolver(form.P.to_scipy(), form.q, form.A.to_scipy(), form.b, cones, settings)
+            solver = clarabel.DefaultSolver(form.P.to_scipy(), form.q, form.A.to_scipy(), form.b,
+                                            list(_clarabel_cones(tuple(form.cones))), settings)
         solution = solver.solve()
     except BaseException as exc:  # Clarabel raises PanicException (a BaseException) on bad data
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
