@@ -288,9 +288,23 @@ BLOCK_SVD_MIN_ROWS = 48
 BLOCK_CACHE_SIZE = 256
 
 
-def _jacobian_blocks(J: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """(rows, cols) index sets of the diagonal blocks of J: connected components of its non-zero pattern
-    (rows and columns as the two sides of a bipartite graph). All-zero rows (palm contacts) belong to no block.
+@dataclass(frozen=True)
+class BlockLayout:
+    """The diagonal blocks of J~ (a function of its non-zero pattern, shared read-only by the grasps of a hand).
+
+    blocks: (rows, cols) index arrays per block; groups: blocks of one shape (identical fingers), as
+    (shape, block numbers, rows (b, r), cols (b, c)) so that one gather and one batched SVD serve them all;
+    free_rows: rows in no block (palm contacts: all-zero rows of J).
+    """
+
+    blocks: tuple[tuple[np.ndarray, np.ndarray], ...]
+    groups: tuple[tuple[tuple[int, int], tuple[int, ...], np.ndarray, np.ndarray], ...]
+    free_rows: np.ndarray
+
+
+def _jacobian_blocks(J: np.ndarray) -> BlockLayout:
+    """The diagonal blocks of J: connected components of its non-zero pattern (rows and columns as the two sides
+    of a bipartite graph). All-zero rows (palm contacts) belong to no block.
 
     A function of the pattern alone, so it is computed once per pattern (the graph search costs about 1 ms for
     50 contacts); the index arrays are shared and read-only."""
@@ -298,7 +312,7 @@ def _jacobian_blocks(J: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray], ...]
 
 
 @lru_cache(maxsize=BLOCK_CACHE_SIZE)
-def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     n, m = shape
     bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8), count=n * m).reshape(n, m)
     rows, cols = np.nonzero(bits)
@@ -317,25 +331,29 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> tuple[tuple[np.
     starts = np.searchsorted(sorted_row_labels, labels_of_blocks, side="left")
     stops = np.searchsorted(sorted_row_labels, labels_of_blocks, side="right")
     blocks = tuple((row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols))
-    for index_arrays in blocks:
-        for array in index_arrays:
-            array.flags.writeable = False
-    return blocks
-
-
-
-def _block_svds(J_s: np.ndarray, blocks) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(rows, cols, U, s) per block; blocks of one shape (identical fingers) share one batched SVD."""
     by_shape: dict[tuple[int, int], list[int]] = {}
-    for index, (rows, cols) in enumerate(blocks):
-        by_shape.setdefault((rows.size, cols.size), []).append(index)
+    for index, (block_rows, block_columns) in enumerate(blocks):
+        by_shape.setdefault((block_rows.size, block_columns.size), []).append(index)
+    groups = tuple(
+        ((r, c), tuple(indices), np.array([blocks[i][0] for i in indices], dtype=np.intp).reshape(len(indices), r),
+         np.array([blocks[i][1] for i in indices], dtype=np.intp).reshape(len(indices), c))
+        for (r, c), indices in by_shape.items())
+    layout = BlockLayout(blocks=blocks, groups=groups, free_rows=np.flatnonzero(~used))
+    for array in (layout.free_rows, *(a for b in blocks for a in b), *(a for g in groups for a in g[2:])):
+        array.flags.writeable = False
+    return layout
+
+
+def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """(rows, cols, U, s) per block; blocks of one shape (identical fingers) share one gather and one batched SVD."""
+    blocks = layout.blocks
     out: list = [None] * len(blocks)
-    for (r, c), indices in by_shape.items():
+    for (r, c), indices, group_rows, group_cols in layout.groups:
         if r == 0 or c == 0:
             for i in indices:
                 out[i] = (blocks[i][0], blocks[i][1], np.eye(r), np.zeros(0))
             continue
-        stack = np.stack([J_s[blocks[i][0][:, None], blocks[i][1]] for i in indices])
+        stack = J_s[group_rows[:, :, None], group_cols[:, None, :]]  # (b, r, c): each block of the group
         U, sv, _ = np.linalg.svd(stack, full_matrices=True)
         for k, i in enumerate(indices):
             out[i] = (blocks[i][0], blocks[i][1], U[k], sv[k])
@@ -362,7 +380,8 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
         U_j, s_j, _ = svd_full(J_s)
         blocks = None
     else:
-        blocks = _block_svds(J_s, _jacobian_blocks(J_s))
+        layout = _jacobian_blocks(J_s)
+        blocks = _block_svds(J_s, layout)
         s_j = np.concatenate([b[3] for b in blocks]) if blocks else np.zeros(0)
     sigma_j = amax(s_j) if s_j.size else 0.0
     scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)
@@ -373,15 +392,14 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
         null_jt = U_j[:, r_j:]
     else:
         null_jt = np.zeros((n, n - r_j))
-        covered = np.zeros(n, dtype=bool)
         col = 0
         for rows, _cols, U_b, s_b in blocks:
             k = _rank(s_b, threshold)
             extra = rows.size - k
-            null_jt[rows, col:col + extra] = U_b[:, k:]
-            covered[rows] = True
+            if extra:
+                null_jt[rows, col:col + extra] = U_b[:, k:]
             col += extra
-        free = np.flatnonzero(~covered)
+        free = layout.free_rows
         null_jt[free, col + np.arange(free.size)] = 1.0
     V_w = Vt_w.T
     range_right, null_w = V_w[:, :r_w], V_w[:, r_w:]

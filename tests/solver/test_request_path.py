@@ -184,15 +184,22 @@ def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
         n, m = int(rng.integers(1, 30)), int(rng.integers(1, 30))
         J = rng.normal(size=(n, m)) * (rng.random((n, m)) < rng.uniform(0.02, 0.3))
         sub._blocks_of_pattern.cache_clear()
-        blocks = sub._jacobian_blocks(J)
+        layout = sub._jacobian_blocks(J)
+        blocks = layout.blocks
         assert {(tuple(r.tolist()), tuple(c.tolist())) for r, c in blocks} == _components_by_search(J)
         assert all(not r.flags.writeable and not c.flags.writeable for r, c in blocks)
+        assert layout.free_rows.tolist() == [r for r in range(n) if not J[r].any()]
+        for (r, c), indices, rows, cols in layout.groups:  # each group: its blocks' own index arrays
+            assert rows.shape == (len(indices), r) and cols.shape == (len(indices), c)
+            for k, i in enumerate(indices):
+                assert np.array_equal(rows[k], blocks[i][0]) and np.array_equal(cols[k], blocks[i][1])
+        assert sorted(i for group in layout.groups for i in group[1]) == list(range(len(blocks)))
         scaled = J * rng.uniform(0.5, 2.0, size=(n, m))  # same pattern, other values: the cached layout
-        assert sub._jacobian_blocks(scaled) is blocks
+        assert sub._jacobian_blocks(scaled) is layout
         if J.any():  # another pattern of the same shape: its own layout
             other = J.copy()
             other[np.argwhere(J != 0)[0][0], :] = 0.0
-            assert sub._jacobian_blocks(other) is not blocks
+            assert sub._jacobian_blocks(other) is not layout
 
 
 def _per_cone_corner_rows(grasp):
