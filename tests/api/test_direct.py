@@ -169,3 +169,13 @@ def test_a_body_sent_in_chunks_is_read_whole(direct_calls):
     status, content = _asgi_post(app, [body[:100], body[100:1000], b"", body[1000:]])
     assert status == 200 and direct_calls == ["optimize"]
     assert json.loads(content)["status"] == "optimal"
+
+
+def test_workers_keep_their_startup_objects_out_of_the_collector():
+    import gc
+
+    from app.main import GC_YOUNG_THRESHOLD
+
+    with TestClient(app):
+        assert gc.get_threshold()[0] == GC_YOUNG_THRESHOLD
+        assert gc.get_freeze_count() > 10_000  # numpy, scipy, pydantic, FastAPI and the service itself
