@@ -4,6 +4,11 @@ In-process rows time the whole path a library user or a worker pays: raw JSON bo
 -> analysis -> certified optimum -> response document -> JSON bytes, bases left out (a planner's inner loop does
 not read them), over 16 bodies that differ in their load. HTTP rows come from bench_http (same definitions).
 
+The in-process targets are absolute times, set on the machine the request-path work was planned on. That machine
+ran the naive cvxpy build-and-solve of Fig. 2 in about NAIVE_AT_TARGETS (its HTTP p50 of 1.32 ms was 7.5x faster
+than it); each run also prints the same targets scaled by this run's own naive time, so a slower or faster machine
+reads them on its own scale. The verdict stays the absolute one.
+
 Run: make bench-targets  (or: python -m bench.targets [--seconds 10])
 """
 
@@ -19,6 +24,8 @@ from bench.scenes import benchmark_documents
 #: (grasp, target [s]) of the in-process path.
 IN_PROCESS_TARGETS = (("fig2_dexterous", 250e-6), ("fig3_intermediate", 350e-6), ("fig4_power", 350e-6),
                       ("50_contacts", 2e-3))
+#: [s] the naive cvxpy Fig. 2 solve on the machine the absolute targets were set on (1.32 ms x 7.5).
+NAIVE_AT_TARGETS = 9.9e-3
 HTTP_RATIO_TARGET = 12.0  # naive in-process cvxpy / HTTP p50
 TAIL_TARGET = 3.0  # p99 / p50
 THROUGHPUT_TARGET = 2500.0  # req/s, wrk 16 connections, 2 workers
@@ -47,10 +54,14 @@ def main() -> None:
     args = parser.parse_args()
     docs = benchmark_documents()
     rows = []
+    r = bench_http.measure(args.seconds)
+    machine = r.naive / NAIVE_AT_TARGETS  # > 1: this machine is slower than the one the targets were set on
     for name, target in IN_PROCESS_TARGETS:
         t = bench_http.in_process_per_grasp(variants(docs[name]))
-        rows.append((f"in-process JSON -> JSON, {name}", f"{t * 1e6:.0f} us", f"<= {target * 1e6:.0f} us", t <= target))
-    r = bench_http.measure(args.seconds)
+        scaled = target * machine
+        rows.append((f"in-process JSON -> JSON, {name}",
+                     f"{t * 1e6:.0f} us (scaled target {scaled * 1e6:.0f} us: {verdict(t <= scaled)})",
+                     f"<= {target * 1e6:.0f} us", t <= target))
     ratio = r.naive / r.lean.p50
     rows.append(("HTTP /v1/optimize Fig. 2, lean client: naive cvxpy / p50",
                  f"{ratio:.1f}x (p50 {r.lean.p50 * 1e6:.0f} us, naive {r.naive * 1e6:.0f} us)",
@@ -69,6 +80,8 @@ def main() -> None:
                  f"{batch:.2f}x ({r.batch * 1e6:.0f} us against {r.in_process * 1e6:.0f} us)",
                  f"<= {BATCH_TARGET:g}x", batch <= BATCH_TARGET))
     bench_http.report(r)
+    print(f"\nthis machine's naive cvxpy Fig. 2: {r.naive * 1e3:.1f} ms, {machine:.2f}x the {NAIVE_AT_TARGETS * 1e3:.1f} ms "
+          "of the machine the absolute targets were set on (scaled targets: target x that factor)")
     print(f"\n{'target':62s} {'measured':48s} {'wanted':>16s}")
     for label, measured, wanted, ok in rows:
         print(f"{label:62s} {measured:48s} {wanted:>16s}  {verdict(ok)}")
