@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from solver.contacts import ContactModel, validate_parameters
@@ -104,27 +106,41 @@ def _grasp_from_chains(request: GraspRequest, names: list[str]) -> Grasp:
     return grasp.with_warnings(warnings)
 
 
+_MODELS = {model.value: model for model in ContactModel}
+_NO_DIRECTION = (0.0, 0.0, 0.0)
+
+
 def _contact_geometry(request: GraspRequest):
-    """Positions, normals, directions, has_direction, models and parameters of geometric contacts."""
+    """Positions, normals, directions (k, 3), has_direction (k,), models and parameters of geometric contacts."""
     k = len(request.contacts)
-    positions, normals, directions = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros((k, 3))
-    has_direction = np.zeros(k, dtype=bool)
-    models, parameters = [], []
+    positions, normals, directions, has_direction, models, parameters = [], [], [], [], [], []
     for i, c in enumerate(request.contacts):
-        field = f"contacts[{i}]"
         if c.position is None or c.normal is None:
-            raise InvalidGraspError("a geometric contact needs 'position' and 'normal' (or give 'matrices')", field=field)
-        model = ContactModel(c.model)
+            raise InvalidGraspError("a geometric contact needs 'position' and 'normal' (or give 'matrices')",
+                                    field=f"contacts[{i}]")
+        model = _MODELS[c.model]
         if model in (ContactModel.LINE, ContactModel.PLANE) and c.direction is None:
-            raise InvalidGraspError(f"is required for a {c.model} contact", field=f"{field}.direction")
-        positions[i], normals[i] = c.position, c.normal
-        if c.direction is not None:
-            directions[i] = c.direction
-            has_direction[i] = True
+            raise InvalidGraspError(f"is required for a {c.model} contact", field=f"contacts[{i}].direction")
+        positions.append(c.position)
+        normals.append(c.normal)
+        directions.append(_NO_DIRECTION if c.direction is None else c.direction)
+        has_direction.append(c.direction is not None)
         models.append(model)
-        parameters.append(validate_parameters(model, c.mu, c.torsion, c.length,
-                                              None if c.half_extents is None else tuple(c.half_extents), field=field))
-    return positions, normals, directions, has_direction, models, parameters
+        extents = None if c.half_extents is None else tuple(c.half_extents)
+        try:
+            parameters.append(_checked_parameters(model, c.mu, c.torsion, c.length, extents))
+        except InvalidGraspError:  # the same check again, to name this contact's field
+            validate_parameters(model, c.mu, c.torsion, c.length, extents, field=f"contacts[{i}]")
+            raise
+    # one conversion per array (the same float64 values as filling them row by row)
+    return (np.array(positions, dtype=float).reshape(k, 3), np.array(normals, dtype=float).reshape(k, 3),
+            np.array(directions, dtype=float).reshape(k, 3), np.array(has_direction, dtype=bool), models, parameters)
+
+
+@lru_cache(maxsize=4096)
+def _checked_parameters(model: ContactModel, mu, torsion, length, extents):
+    """validate_parameters, once per distinct parameter set (a hand's contacts share a few)."""
+    return validate_parameters(model, mu, torsion, length, extents, field="contacts")
 
 
 #: A base_pose.rotation is accepted when R^T R = I and det R = 1 within this tolerance.

@@ -325,14 +325,15 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
         T, t_offset = problem.torque_map, problem.torque_offset
     else:
         F = np.zeros((n, nx))
-        T = np.zeros((m, nx))
         if formulation == "reduced":
+            T = np.zeros((m, nx))
             F[:, :nf] = problem.B
             T[:, :nf] = problem.torque_map
             f_offset, t_offset = problem.fixed, problem.torque_offset
-        else:
-            F[:, :n] = np.eye(n)
-            T[:, :n] = J.T
+        else:  # f = x: F = [I 0]; T = [J^T 0] is formed below if torque limits read it (P uses J J^T directly)
+            diagonal = np.arange(n)
+            F[diagonal, diagonal] = 1.0
+            T = None
             f_offset, t_offset = np.zeros(n), np.zeros(m)
 
     F_ref = force_reference(problem)
@@ -371,6 +372,9 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
         # revolute rows in N·m divided by L: every row then reads in newtons (see nondimensionalization below)
         lever = np.where(grasp.actuated_prismatic, 1.0, grasp.length_scale)
         limits = np.asarray(options.torque_limits, dtype=float)
+        if T is None:
+            T = np.zeros((m, nx))
+            T[:, :n] = J.T
         T_rows = T / lever[:, None]
         labels = [("torque_limits", j) for j in range(m)]
         rows.add("nonneg", T_rows, (limits - t_offset) / lever, labels, 1.0 / lever)
