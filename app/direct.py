@@ -37,7 +37,7 @@ class DirectGraspRoutes:
         self.application = application  # the FastAPI application: its exception handlers and dependency overrides
 
     async def __call__(self, scope, receive, send):
-        operation = DIRECT_ROUTES.get(scope.get("path", "")) if scope["type"] == "http" else None
+        operation = DIRECT_ROUTES.get(_route_path(scope)) if scope["type"] == "http" else None
         if operation is None or scope["method"] != "POST":
             return await self.app(scope, receive, send)
         try:
@@ -89,3 +89,11 @@ def _content_type(scope) -> str:
         if name == b"content-type":
             return value.decode("latin-1")
     return ""
+
+
+def _route_path(scope) -> str:
+    """The path the router matches: scope["path"] without the application's root_path (as Starlette strips it)."""
+    path, root = scope.get("path", ""), scope.get("root_path", "")
+    if root and path.startswith(root) and path[len(root):len(root) + 1] == "/":
+        return path[len(root):]
+    return path

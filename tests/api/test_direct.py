@@ -179,3 +179,10 @@ def test_workers_keep_their_startup_objects_out_of_the_collector():
     with TestClient(app):
         assert gc.get_threshold()[0] == GC_YOUNG_THRESHOLD
         assert gc.get_freeze_count() > 10_000  # numpy, scipy, pydantic, FastAPI and the service itself
+
+
+def test_routes_under_a_root_path_are_answered_directly(direct_calls):
+    """Behind a proxy prefix (uvicorn --root-path /graspforce) the paths carry it; the router strips it, so do we."""
+    with TestClient(app, root_path="/graspforce") as prefixed:
+        response = prefixed.post("/v1/optimize", json=PAPER_GRASPS["fig2_dexterous"]())
+    assert response.status_code == 200 and direct_calls == ["optimize"]
