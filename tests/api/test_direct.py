@@ -145,8 +145,9 @@ def test_unexpected_errors_are_500_problems(fast, monkeypatch):
     assert response.json()["detail"] == "internal error"
 
 
-def _asgi_post(application, chunks: list[bytes]) -> tuple[int, bytes]:
-    """POST /v1/optimize straight through ASGI, the body in ``chunks`` (more_body on all but the last)."""
+def _asgi_post(application, chunks: list[bytes], root_path: str = "") -> tuple[int, bytes]:
+    """POST /v1/optimize straight through ASGI, the body in ``chunks`` (more_body on all but the last); with a
+    ``root_path`` the path carries it, as uvicorn --root-path sends it."""
     messages = [{"type": "http.request", "body": c, "more_body": i < len(chunks) - 1} for i, c in enumerate(chunks)]
     sent = []
 
@@ -157,7 +158,8 @@ def _asgi_post(application, chunks: list[bytes]) -> tuple[int, bytes]:
         sent.append(message)
 
     scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "POST", "scheme": "http",
-             "path": "/v1/optimize", "raw_path": b"/v1/optimize", "query_string": b"", "root_path": "",
+             "path": root_path + "/v1/optimize", "raw_path": (root_path + "/v1/optimize").encode(), "query_string": b"",
+             "root_path": root_path,
              "headers": [(b"content-type", b"application/json")], "client": ("127.0.0.1", 1),
              "server": ("127.0.0.1", 80), "state": {}}
     asyncio.run(application(scope, receive, send))
@@ -183,6 +185,7 @@ def test_workers_keep_their_startup_objects_out_of_the_collector():
 
 def test_routes_under_a_root_path_are_answered_directly(direct_calls):
     """Behind a proxy prefix (uvicorn --root-path /graspforce) the paths carry it; the router strips it, so do we."""
-    with TestClient(app, root_path="/graspforce") as prefixed:
-        response = prefixed.post("/v1/optimize", json=PAPER_GRASPS["fig2_dexterous"]())
-    assert response.status_code == 200 and direct_calls == ["optimize"]
+    body = json.dumps(PAPER_GRASPS["fig2_dexterous"]()).encode()
+    status, content = _asgi_post(app, [body], root_path="/graspforce")
+    assert status == 200 and direct_calls == ["optimize"]
+    assert json.loads(content)["status"] == "optimal"
