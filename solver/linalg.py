@@ -48,20 +48,21 @@ def abs_max(v: np.ndarray) -> float:
 
 def amax(v: np.ndarray) -> float:
     """max_i v_i of a non-empty 1-D array: ``float(v.max())``."""
-    if v.ndim != 1 or v.size > SMALL_REDUCTION or not v.size:
-        return float(v.max())
-    values = v.tolist()
-    result = max(values)
-    return result if result and _no_nan(values) else float(v.max())
+    return _extreme(v, max, np.ndarray.max)
 
 
 def amin(v: np.ndarray) -> float:
     """min_i v_i of a non-empty 1-D array: ``float(v.min())``."""
+    return _extreme(v, min, np.ndarray.min)
+
+
+def _extreme(v: np.ndarray, pick, reduce) -> float:
+    """``pick`` (max or min) of a short vector's list, else (and for NaN or a zero result) numpy's ``reduce``."""
     if v.ndim != 1 or v.size > SMALL_REDUCTION or not v.size:
-        return float(v.min())
+        return float(reduce(v))
     values = v.tolist()
-    result = min(values)
-    return result if result and _no_nan(values) else float(v.min())
+    result = pick(values)
+    return result if result and _no_nan(values) else float(reduce(v))
 
 
 def _no_nan(values: list[float]) -> bool:

@@ -12,6 +12,15 @@ from schemas.requests import GraspRequest
 from solver import Grasp, analyze
 
 
+def without_timings(value):
+    """A response document without its timings (they differ between two answers of one request)."""
+    if isinstance(value, dict):
+        return {k: without_timings(v) for k, v in value.items() if k != "timing" and not k.endswith("time_ms")}
+    if isinstance(value, list):
+        return [without_timings(v) for v in value]
+    return value
+
+
 def assert_close(actual, expected, *, rtol: float = 1e-9, atol: float = 1e-9, what: str = "") -> None:
     a = np.asarray(actual, dtype=float)
     e = np.asarray(expected, dtype=float)

@@ -12,14 +12,7 @@ import app.direct as direct
 from app.config import Settings, settings_dependency
 from app.main import app, create_app
 from schemas.examples import PAPER_GRASPS
-
-
-def _without_timings(value):
-    if isinstance(value, dict):
-        return {k: _without_timings(v) for k, v in value.items() if k != "timing" and not k.endswith("time_ms")}
-    if isinstance(value, list):
-        return [_without_timings(v) for v in value]
-    return value
+from tests.helpers import without_timings
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +48,7 @@ def _same(fast_response, routed_response, compare_timings=False):
     assert [name for name, _ in fast_response.headers.raw] == [name for name, _ in routed_response.headers.raw]
     assert int(fast_response.headers["content-length"]) == len(fast_response.content)
     a, b = fast_response.json(), routed_response.json()
-    assert (a == b) if compare_timings else (_without_timings(a) == _without_timings(b))
+    assert (a == b) if compare_timings else (without_timings(a) == without_timings(b))
 
 
 @pytest.mark.parametrize("operation", ["analyze", "optimize", "quality"])

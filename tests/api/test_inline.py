@@ -11,14 +11,7 @@ from app.config import Settings, get_settings, settings_dependency
 from app.main import app
 from app.services import inline_work, parse_request
 from schemas.examples import PAPER_GRASPS, fingertip_grasp
-
-
-def _without_timings(value):
-    if isinstance(value, dict):
-        return {k: _without_timings(v) for k, v in value.items() if k != "timing" and not k.endswith("time_ms")}
-    if isinstance(value, list):
-        return [_without_timings(v) for v in value]
-    return value
+from tests.helpers import without_timings
 
 
 @pytest.fixture
@@ -63,7 +56,7 @@ def test_inline_and_pool_answers_are_the_same(client, operation, name):
     finally:
         app.dependency_overrides.pop(settings_dependency)
     assert inline.status_code == pooled.status_code == 200
-    assert _without_timings(inline.json()) == _without_timings(pooled.json())
+    assert without_timings(inline.json()) == without_timings(pooled.json())
 
 
 def test_inline_errors_are_the_same_problems(client):
