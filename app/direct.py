@@ -50,7 +50,7 @@ class DirectGraspRoutes:
                 raise
             response = await handler(Request(scope), exc)
             return await response(scope, receive, send)
-        # what ORJSONResponse sends, without building one (the tests compare the two byte for byte)
+        # what ORJSONResponse sends, without building one (tests compare status, headers and body with the routes)
         await send({"type": "http.response.start", "status": 200,
                     "headers": [(b"content-length", str(len(content)).encode("latin-1")),
                                 (b"content-type", b"application/json")]})
