@@ -175,7 +175,8 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     cone /= max(1.0, abs_max(z), abs_max(s))
     residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
                  "cone_residual": float(cone)}
-    failures = [f"{name} {value:.1e}" for name, value in residuals.items() if value > CERTIFICATE_RTOL]
+    # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison
+    failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
     return residuals, "; ".join(failures)
 
 

@@ -255,3 +255,20 @@ def test_corner_cones_in_one_block_are_the_per_cone_rows(monkeypatch, seed):
                     assert _bitwise_equal(new.A_dense, old.A_dense)
                 if labelled:
                     assert _bitwise_equal(new.relax_coef, old.relax_coef)
+
+
+def test_a_certificate_with_a_nan_dual_or_slack_fails():
+    """NaN compares false with everything: a NaN residual must fail the certificate, not pass it."""
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    analysis = analyze(grasp_of(doc))
+    form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), OptimizeOptions()))
+    from solver.optimize.clarabel_ import solve_conic_result
+
+    result = solve_conic_result(form, 1.0)
+    _, failure = certificate(form, result.x, result.s, result.z)
+    assert failure == ""
+    for name in ("s", "z"):
+        vectors = {"s": result.s.copy(), "z": result.z.copy()}
+        vectors[name][0] = np.nan
+        _, failure = certificate(form, result.x, vectors["s"], vectors["z"])
+        assert failure, name
