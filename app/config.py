@@ -21,7 +21,7 @@ class Settings(BaseSettings):
     threads: int = Field(default=4, gt=0, description="thread-pool size per worker for the CPU-bound handlers")
     inline_max_work: int = Field(
         default=2500, ge=0, description="analyze and optimize requests with n x m up to this (a 16-fingertip hand: "
-                                        "about 2 ms of work) are answered on the event loop, without the thread-pool "
+                                        "about 3 ms of work) are answered on the event loop, without the thread-pool "
                                         "hop; larger ones, model hands and quality requests go to the thread pool")
     inline_max_body_bytes: int = Field(default=64 * 1024, ge=0, description="bodies up to this size are validated "
                                                                             "on the event loop")
