@@ -192,28 +192,35 @@ def _add_corner_cones(rows: "ConeRows", layout, g0: int, margin_column: int | No
     """The round corner cones of the lifted contacts, one block: cone e keeps s_e * g_e in the standard SOC.
 
     The corner variables g are x[g0:g0 + r] in the order of the cones, so row i of the block is -s_i x[g0 + i]
-    (b = 0), then the margin t (column ``margin_column``) or the minimum margin as for any round cone. Written as
-    -(s_i * selection) would write it, signed zeros included, so the form is the per-cone one bit for bit.
+    (b = 0). Written as -(s_i * selection) would write it, signed zeros included, so the form is the per-cone one
+    bit for bit.
     """
     scale = layout.lifted_soc_scale
     count = scale.size
     A = np.full((count, rows.nx), -0.0)  # -(s * 0.0): every entry off the diagonal is a negative zero
     diagonal = np.arange(count)
     A[diagonal, g0 + diagonal] = -scale
-    b = np.zeros(count)
-    starts, c = layout.lifted_cone_starts, layout.lifted_margin_scale
+    _add_round_cones(rows, A, np.zeros(count), layout.lifted_cone_starts, layout.lifted_margin_scale,
+                     layout.lifted_cone_contacts, layout.lifted_cone_dims, margin_column, min_margin)
+
+
+def _add_round_cones(rows: "ConeRows", A: np.ndarray, b: np.ndarray, starts: np.ndarray, margin_scale: np.ndarray,
+                     contacts: np.ndarray, dims: tuple[int, ...], margin_column: int | None, min_margin: float) -> None:
+    """Consecutive second-order cones A x + s = b (rows scaled to the standard cone), cone e starting at row
+    ``starts[e]``: its first row keeps the margin t (column ``margin_column``) or the minimum margin, c_e m0 off
+    (c_e = ``margin_scale[e]``), and is labelled as contact ``contacts[e]``'s friction."""
     if margin_column is not None:
-        A[starts, margin_column] += c
+        A[starts, margin_column] += margin_scale
     elif min_margin > 0.0:
-        b[starts] -= c * min_margin
+        b[starts] -= margin_scale * min_margin
     labels = coefs = None
     if rows.labelled:
-        labels = [None] * count
-        coefs = np.zeros(count)
-        for start, contact, factor in zip(starts, layout.lifted_cone_contacts, c):
+        labels = [None] * b.size
+        coefs = np.zeros(b.size)
+        for start, contact, c in zip(starts, contacts, margin_scale):
             labels[start] = ("friction", int(contact))
-            coefs[start] = factor
-    rows.add_socs(A, b, layout.lifted_cone_dims, labels, coefs)
+            coefs[start] = c
+    rows.add_socs(A, b, dims, labels, coefs)
 
 
 def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarray, g0: int, *,
@@ -231,7 +238,8 @@ def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarr
     t0 = margin_column
     m0 = min_margin
     layout = grasp.friction
-    cone_sources: list[tuple[object, np.ndarray, np.ndarray, int]] = []  # corners: g_e = G x + h, contact index
+    # cones stated as inscribed pyramids (pyramid_edges): g_e = G x + h, contact index; round cones are rows below
+    pyramid_sources: list[tuple[object, np.ndarray, np.ndarray, int]] = []
     g = g0
     for index in layout.lifted:
         s = slices[index]
@@ -244,7 +252,7 @@ def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarr
         if pyramid_edges is not None:
             offset = 0
             for cone in fs.cones:
-                cone_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim), index))
+                pyramid_sources.append((cone, sel[offset:offset + cone.dim], np.zeros(cone.dim), index))
                 offset += cone.dim
         g += k
     if layout.frictionless_rows.size:
@@ -255,46 +263,24 @@ def add_friction_rows(rows: "ConeRows", grasp, F: np.ndarray, f_offset: np.ndarr
                  [("friction", int(i)) for i in layout.frictionless_contacts], np.ones(layout.frictionless_rows.size))
     if layout.soc_rows.size:
         if pyramid_edges is None:
-            A_soc = -(layout.soc_scale[:, None] * F[layout.soc_rows])
-            b_soc = layout.soc_scale * f_offset[layout.soc_rows]
-            if margin:
-                A_soc[layout.soc_starts, t0] += layout.soc_margin_scale
-            elif m0 > 0.0:
-                b_soc[layout.soc_starts] -= layout.soc_margin_scale * m0
-            labels = coefs = None
-            if rows.labelled:
-                labels = [None] * layout.soc_rows.size
-                coefs = np.zeros(layout.soc_rows.size)
-                for start, contact, c in zip(layout.soc_starts, layout.soc_contacts, layout.soc_margin_scale):
-                    labels[start] = ("friction", int(contact))
-                    coefs[start] = c
-            rows.add_socs(A_soc, b_soc, layout.soc_dims, labels, coefs)
+            _add_round_cones(rows, -(layout.soc_scale[:, None] * F[layout.soc_rows]),
+                             layout.soc_scale * f_offset[layout.soc_rows], layout.soc_starts, layout.soc_margin_scale,
+                             layout.soc_contacts, layout.soc_dims, t0 if margin else None, m0)
         else:
             for index in layout.soc_contacts:
                 s = slices[index]
-                cone_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop], int(index)))
+                pyramid_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop], int(index)))
     if layout.lifted and pyramid_edges is None:
         _add_corner_cones(rows, layout, g0, t0 if margin else None, m0)
-    for cone, G, h, contact in cone_sources:
-        if pyramid_edges is None:
-            scale = cone.soc_scale()
-            A = -(scale[:, None] * G)
-            b = scale * h
-            c = cone.margin_scale()
-            if margin:
-                A[0, t0] += c
-            elif m0 > 0.0:
-                b[0] -= c * m0
-            rows.add("soc", A, b, [("friction", contact)] + [None] * (cone.dim - 1), np.r_[c, np.zeros(cone.dim - 1)])
-        else:
-            z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
-            facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]  # a_j Z: acts on g
-            A = facets @ G  # a Z (G x + h) + ||a|| t <= 0  ->  (a Z G) x + ||a|| t <= -a Z h
-            norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
-            if margin:
-                A[:, t0] += norms
-            rows.add("nonneg", A, -(facets @ h) - (0.0 if margin else m0 * norms), [("friction", contact)] * len(norms),
-                     norms)
+    for cone, G, h, contact in pyramid_sources:
+        z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
+        facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]  # a_j Z: acts on g
+        A = facets @ G  # a Z (G x + h) + ||a|| t <= 0  ->  (a Z G) x + ||a|| t <= -a Z h
+        norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
+        if margin:
+            A[:, t0] += norms
+        rows.add("nonneg", A, -(facets @ h) - (0.0 if margin else m0 * norms), [("friction", contact)] * len(norms),
+                 norms)
 
     return g
 
