@@ -330,18 +330,21 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     sorted_row_labels = row_labels[row_order]
     starts = np.searchsorted(sorted_row_labels, labels_of_blocks, side="left")
     stops = np.searchsorted(sorted_row_labels, labels_of_blocks, side="right")
-    blocks = tuple((row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols))
+    found = [(row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols)]
     by_shape: dict[tuple[int, int], list[int]] = {}
-    for index, (block_rows, block_columns) in enumerate(blocks):
+    for index, (block_rows, block_columns) in enumerate(found):
         by_shape.setdefault((block_rows.size, block_columns.size), []).append(index)
-    groups = tuple(
-        ((r, c), tuple(indices), np.array([blocks[i][0] for i in indices], dtype=np.intp).reshape(len(indices), r),
-         np.array([blocks[i][1] for i in indices], dtype=np.intp).reshape(len(indices), c))
-        for (r, c), indices in by_shape.items())
-    layout = BlockLayout(blocks=blocks, groups=groups, free_rows=np.flatnonzero(~used))
-    for array in (layout.free_rows, *(a for b in blocks for a in b), *(a for g in groups for a in g[2:])):
-        array.flags.writeable = False
-    return layout
+    groups, blocks = [], [None] * len(found)
+    for (r, c), indices in by_shape.items():
+        group_rows = np.array([found[i][0] for i in indices], dtype=np.intp).reshape(len(indices), r)
+        group_cols = np.array([found[i][1] for i in indices], dtype=np.intp).reshape(len(indices), c)
+        group_rows.flags.writeable = group_cols.flags.writeable = False
+        groups.append(((r, c), tuple(indices), group_rows, group_cols))
+        for k, i in enumerate(indices):  # each block's index arrays are rows of its group's (read-only views)
+            blocks[i] = (group_rows[k], group_cols[k])
+    free_rows = np.flatnonzero(~used)
+    free_rows.flags.writeable = False
+    return BlockLayout(blocks=tuple(blocks), groups=tuple(groups), free_rows=free_rows)
 
 
 def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
