@@ -16,6 +16,7 @@ Run: make bench-http  (or: python -m bench.bench_http [--seconds 10] [--count 20
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import shutil
@@ -44,15 +45,22 @@ VARIANTS = 16
 BATCH_SIZE = 64
 
 
-def fig2_bodies(count: int = VARIANTS, include_bases: bool = False) -> list[bytes]:
-    """Fig. 2 requests that differ in their load (fz = -2 N - i mN)."""
+def load_variants(doc: dict, count: int = VARIANTS, include_bases: bool = False) -> list[bytes]:
+    """``count`` bodies of ``doc`` that differ in their load (fz lowered by i mN), so no answer can come from a cache
+    of bodies."""
     bodies = []
     for i in range(count):
-        doc = fig2_dexterous()
-        doc["wrench"] = [0.0, 0.0, -2.0 - 1e-3 * i, 0.0, 0.0, 0.0]
-        doc["options"] = {"objective": "min_torque", "include_bases": include_bases}
-        bodies.append(json.dumps(doc).encode())
+        variant = copy.deepcopy(doc)
+        variant["wrench"] = list(variant["wrench"])
+        variant["wrench"][2] -= 1e-3 * i
+        variant.setdefault("options", {})["include_bases"] = include_bases
+        bodies.append(json.dumps(variant).encode())
     return bodies
+
+
+def fig2_bodies(count: int = VARIANTS, include_bases: bool = False) -> list[bytes]:
+    """Fig. 2 requests (min_torque) that differ in their load."""
+    return load_variants(fig2_dexterous(), count, include_bases)
 
 
 def start_server(workers: int) -> tuple[subprocess.Popen, int]:

@@ -15,8 +15,6 @@ Run: make bench-targets  (or: python -m bench.targets [--seconds 10])
 from __future__ import annotations
 
 import argparse
-import copy
-import json
 
 from bench import bench_http
 from bench.scenes import benchmark_documents
@@ -33,17 +31,6 @@ BATCH_TARGET = 1.3  # batch per grasp / in-process per grasp
 HEALTHZ_TARGET = 50e-3  # [s] /healthz p99 while the workers are loaded
 
 
-def variants(doc: dict, count: int = bench_http.VARIANTS) -> list[bytes]:
-    out = []
-    for i in range(count):
-        d = copy.deepcopy(doc)
-        d["wrench"] = list(d["wrench"])
-        d["wrench"][2] -= 1e-3 * i
-        d.setdefault("options", {})["include_bases"] = False
-        out.append(json.dumps(d).encode())
-    return out
-
-
 def verdict(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
@@ -57,7 +44,7 @@ def main() -> None:
     r = bench_http.measure(args.seconds)
     machine = r.naive / NAIVE_AT_TARGETS  # > 1: this machine is slower than the one the targets were set on
     for name, target in IN_PROCESS_TARGETS:
-        t = bench_http.in_process_per_grasp(variants(docs[name]))
+        t = bench_http.in_process_per_grasp(bench_http.load_variants(docs[name]))
         scaled = target * machine
         rows.append((f"in-process JSON -> JSON, {name}",
                      f"{t * 1e6:.0f} us (scaled target {scaled * 1e6:.0f} us: {verdict(t <= scaled)})",
