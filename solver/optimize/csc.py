@@ -40,17 +40,31 @@ class CscArrays:
         return sparse.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
 
 
+@lru_cache(maxsize=64)
+def _upper_mask(cols: int, rows: int) -> np.ndarray:
+    """mask[c, r] = r <= c: the upper triangle in the (cols, rows) column-major walk (read-only, shared)."""
+    mask = np.tri(cols, rows, dtype=bool)
+    mask.setflags(write=False)
+    return mask
+
+
 def dense_to_csc(M: np.ndarray, *, upper_triangle: bool = False) -> CscArrays:
-    """CSC arrays of the non-zeros of dense ``M`` (optionally only its upper triangle, as Clarabel wants P)."""
+    """CSC arrays of the non-zeros of dense ``M`` (optionally only its upper triangle, as Clarabel wants P).
+
+    One flat walk of M column by column: position p = column * rows + row, so the row index is p % rows and
+    column c's entries start where the walk passes c * rows.
+    """
     rows, cols = M.shape
     mask = M.T != 0.0  # (cols, rows): column-major walk
     if upper_triangle:
-        mask &= np.tri(cols, rows, dtype=bool)  # mask[c, r] kept for r <= c
-    counts = mask.sum(axis=1)
-    indptr = np.zeros(cols + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    _, row_index = np.nonzero(mask)
-    return CscArrays(shape=(rows, cols), indptr=indptr, indices=row_index.astype(np.int64), data=M.T[mask].astype(float))
+        mask &= _upper_mask(cols, rows)
+    flat = np.flatnonzero(mask)
+    if not rows:
+        return CscArrays(shape=(rows, cols), indptr=np.zeros(cols + 1, dtype=np.int64), indices=flat,
+                         data=np.zeros(0))
+    indptr = np.searchsorted(flat, np.arange(0, (cols + 1) * rows, rows)).astype(np.int64, copy=False)
+    return CscArrays(shape=(rows, cols), indptr=indptr, indices=flat % rows,
+                     data=M.T.ravel()[flat].astype(float, copy=False))
 
 
 @lru_cache(maxsize=256)

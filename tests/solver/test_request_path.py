@@ -272,3 +272,25 @@ def test_a_certificate_with_a_nan_dual_or_slack_fails():
         vectors[name][0] = np.nan
         _, failure = certificate(form, result.x, vectors["s"], vectors["z"])
         assert failure, name
+
+
+@pytest.mark.parametrize("shape", [(156, 150), (150, 150), (9, 3), (1, 7), (7, 1), (0, 4), (4, 0)])
+def test_dense_to_csc_is_scipys_csc_of_the_non_zeros(shape):
+    """The flat-walk CSC against scipy.sparse's own conversion, whole matrix and upper triangle (Clarabel's P)."""
+    from scipy import sparse
+
+    from solver.optimize.csc import dense_to_csc
+
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    M = rng.normal(size=shape) * (rng.random(shape) < 0.2)
+    M[rng.random(shape) < 0.05] = -0.0  # a negative zero is a zero: not stored
+    for upper in (False, True):
+        expected = sparse.csc_matrix(np.triu(M) if upper else M)
+        expected.eliminate_zeros()
+        expected.sort_indices()
+        got = dense_to_csc(M, upper_triangle=upper)
+        assert got.shape == shape
+        assert np.array_equal(got.indptr, expected.indptr) and got.indptr.dtype == np.int64
+        assert np.array_equal(got.indices, expected.indices) and got.indices.dtype == np.int64
+        assert _bitwise_equal(got.data, expected.data) and got.data.dtype == float
+        assert_close(got.to_scipy().toarray(), np.triu(M) if upper else M, rtol=0, atol=0)
