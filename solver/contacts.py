@@ -35,6 +35,8 @@ from .errors import InvalidGraspError
 PARALLEL_SINE_TOLERANCE = 1e-9
 #: Normals, directions and axes shorter than this are "zero" (they only set a direction, any unit will do).
 MIN_VECTOR_NORM = 1e-150
+#: Up to this many contacts, frames are computed per contact on Python floats; above it, in one numpy pass.
+FRAMES_LOOP_MAX_CONTACTS = 20
 #: Physically meaningful ranges of contact parameters: mu [-], torsion, length and half extents [m]
 #: (a 5e-324 m line is not a line; such values would only produce overflow downstream).
 MU_RANGE = (1e-9, 1e6)
@@ -317,9 +319,14 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
     elsewhere t1 comes from the world axis least aligned with n (deterministic). Errors name
     ``{field}[i].normal`` or ``{field}[i].direction`` (every normal is checked before any direction).
 
-    Written per contact on Python floats: a contact's frame is a few dozen flops, and numpy's per-call cost on
-    3-vectors (~2 us a call, some thirty calls) is more than the whole loop for any hand size the service takes.
+    Up to FRAMES_LOOP_MAX_CONTACTS contacts the frames are written per contact on Python floats: a frame is a few
+    dozen flops, and numpy's per-call cost on 3-vectors (~2 us a call, some thirty calls) is more than the loop.
+    Above it, one numpy pass over all contacts (flat ~0.12 ms against ~5.6 us a contact for the loop). Both sum
+    in the same order, so the frames are the same to the last bit either way.
     """
+    if len(normals) > FRAMES_LOOP_MAX_CONTACTS:
+        return _frames_vectorized(np.asarray(normals, dtype=float), np.asarray(directions, dtype=float),
+                                  np.asarray(has_direction, dtype=bool), field)
     units = []
     for i, (n0, n1, n2) in enumerate(np.asarray(normals, dtype=float).tolist()):
         norm = math.sqrt(_dot3(n0, n1, n2, n0, n1, n2))
@@ -346,3 +353,40 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
         u0, u1, u2 = p0 / sine, p1 / sine, p2 / sine
         frames.append(((n0, n1, n2), (u0, u1, u2), (n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0)))
     return np.array(frames, dtype=float).reshape(len(units), 3, 3)
+
+
+def _frames_vectorized(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
+                       field: str) -> np.ndarray:
+    """contact_frames over all contacts at once; the same operations, in the same order, as the per-contact loop,
+    and the same error for the same input (every normal before any direction; per contact, its direction's
+    length before its parallelism)."""
+    k = normals.shape[0]
+    norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    bad = ~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms)  # NaN fails the first test
+    if bad.any():
+        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{int(np.argmax(bad))}].normal")
+    n = normals / norms[:, None]
+    d = directions.copy()
+    defaults = np.flatnonzero(~has_direction)
+    if defaults.size:  # the world axis least aligned with n (the first one on a tie)
+        d[defaults] = 0.0
+        d[defaults, np.argmin(np.abs(n[defaults]), axis=1)] = 1.0
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # bad rows are reported below, not used
+        d_norms = np.sqrt(np.einsum("ij,ij->i", d, d))
+        d = d / d_norms[:, None]
+        projected = d - np.einsum("ij,ij->i", d, n)[:, None] * n  # d projected on the tangent plane
+        sines = np.sqrt(np.einsum("ij,ij->i", projected, projected))
+        t1 = projected / sines[:, None]
+    bad_direction = ~(d_norms >= MIN_VECTOR_NORM) | ~np.isfinite(d_norms)
+    parallel = ~(sines >= PARALLEL_SINE_TOLERANCE)
+    failing = bad_direction | parallel
+    if failing.any():
+        i = int(np.argmax(failing))
+        if bad_direction[i]:
+            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].direction")
+        raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{i}].direction")
+    frames = np.empty((k, 3, 3))
+    frames[:, 0] = n
+    frames[:, 1] = t1
+    frames[:, 2] = cross3(n, t1)
+    return frames

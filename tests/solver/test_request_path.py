@@ -55,6 +55,52 @@ def test_frames_match_the_vectorized_definition():
         assert np.all(np.linalg.det(frames) > 0.999999)
 
 
+def test_frames_per_contact_and_vectorized_are_the_same_bits_and_errors(monkeypatch):
+    """Few contacts take the Python-float loop, many the numpy pass: both give the same frames to the last bit and
+    the same error for the same input."""
+    import solver.contacts as contacts
+
+    def both(normals, directions, has):
+        out = []
+        for limit in (10**6, 0):  # every grasp through the loop, then every grasp through numpy
+            monkeypatch.setattr(contacts, "FRAMES_LOOP_MAX_CONTACTS", limit)
+            try:
+                out.append(contacts.contact_frames(normals, directions, has))
+            except InvalidGraspError as exc:
+                out.append(str(exc))
+        return out
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        k = int(rng.integers(1, 60))
+        normals = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-2, 3, size=(k, 1))
+        directions = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-2, 2, size=(k, 1))
+        has = rng.random(k) < 0.5
+        if trial % 4 == 1:  # axis-aligned normals: ties for the default tangent axis
+            normals = np.round(normals / np.abs(normals).max(axis=1, keepdims=True))
+            normals[~normals.any(axis=1), 2] = 1.0
+        if trial % 5 == 2:  # broken contacts: a zero or NaN normal, a zero, infinite or parallel direction
+            for i in rng.choice(k, size=min(k, 3), replace=False):
+                kind = int(rng.integers(5))
+                has[i] = kind >= 2
+                if kind == 0:
+                    normals[i] = 0.0
+                elif kind == 1:
+                    normals[i, 1] = np.nan
+                elif kind == 2:
+                    directions[i] = 0.0
+                elif kind == 3:
+                    directions[i, 0] = np.inf
+                else:
+                    directions[i] = -2.5 * normals[i]
+        loop, vectorized = both(normals, directions, has)
+        if isinstance(loop, str):
+            assert loop == vectorized
+        else:
+            assert not isinstance(vectorized, str), vectorized
+            assert _bitwise_equal(loop, vectorized)
+
+
 def test_frames_default_axis_and_errors_name_the_contact():
     # n along z: x is the first least-aligned axis, so t1 = x and t2 = z x x = y
     frame = contact_frames(np.array([[0.0, 0.0, 2.0]]), np.zeros((1, 3)), np.array([False]))[0]
