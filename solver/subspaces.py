@@ -347,20 +347,52 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     return BlockLayout(blocks=tuple(blocks), groups=tuple(groups), free_rows=free_rows)
 
 
-def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """(rows, cols, U, s) per block; blocks of one shape (identical fingers) share one gather and one batched SVD."""
-    blocks = layout.blocks
-    out: list = [None] * len(blocks)
+def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, np.ndarray]]:
+    """Per group of blocks of one shape (identical fingers): (block numbers, rows (b, r), U (b, r, r), s (b, min(r, c)));
+    one gather and one batched SVD serve the whole group."""
+    out = []
     for (r, c), indices, group_rows, group_cols in layout.groups:
         if r == 0 or c == 0:
-            for i in indices:
-                out[i] = (blocks[i][0], blocks[i][1], np.eye(r), np.zeros(0))
+            out.append((indices, group_rows, np.broadcast_to(np.eye(r), (len(indices), r, r)),
+                        np.zeros((len(indices), 0))))
             continue
         stack = J_s[group_rows[:, :, None], group_cols[:, None, :]]  # (b, r, c): each block of the group
         U, sv, _ = np.linalg.svd(stack, full_matrices=True)
-        for k, i in enumerate(indices):
-            out[i] = (blocks[i][0], blocks[i][1], U[k], sv[k])
+        out.append((indices, group_rows, U, sv))
     return out
+
+
+def _block_null_space(n: int, groups: list, free_rows: np.ndarray, threshold: float) -> tuple[np.ndarray, int]:
+    """Z_J (n, n - rank J~) and rank J~ from the blocks' SVDs: each block's left singular vectors past its rank,
+    placed on the block's rows, blocks in their order (a function of the pattern), then one unit column per free row
+    (rows in no block: all-zero rows of J~)."""
+    count = sum(len(indices) for indices, *_ in groups)
+    extras = np.zeros(count, dtype=np.intp)
+    ranks = []
+    for indices, rows, _U, sv in groups:
+        k = np.count_nonzero(sv > threshold, axis=1)  # each block's rank
+        ranks.append(k)
+        extras[list(indices)] = rows.shape[1] - k
+    offsets = np.zeros(count + 1, dtype=np.intp)
+    np.cumsum(extras, out=offsets[1:])
+    rank = int(sum(int(k.sum()) for k in ranks))
+    null_jt = np.zeros((n, n - rank))
+    for (indices, rows, U, _sv), k in zip(groups, ranks):
+        r = rows.shape[1]
+        if r == 0 or not (k < r).any():
+            continue
+        if (k == k[0]).all():  # one rank for the group: one assignment for all its blocks
+            extra = r - int(k[0])
+            columns = offsets[list(indices)][:, None] + np.arange(extra)
+            null_jt[rows[:, :, None], columns[:, None, :]] = U[:, :, r - extra:]
+        else:
+            for b, i in enumerate(indices):
+                extra = r - int(k[b])
+                if extra:
+                    null_jt[rows[b], offsets[i]:offsets[i] + extra] = U[b][:, r - extra:]
+    column = int(offsets[-1])
+    null_jt[free_rows, column + np.arange(free_rows.size)] = 1.0
+    return null_jt, rank
 
 
 def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric: Metric | None = None) -> Analysis:
@@ -385,25 +417,16 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
     else:
         layout = _jacobian_blocks(J_s)
         blocks = _block_svds(J_s, layout)
-        s_j = np.concatenate([b[3] for b in blocks]) if blocks else np.zeros(0)
+        s_j = np.concatenate([sv.ravel() for *_, sv in blocks]) if blocks else np.zeros(0)
     sigma_j = amax(s_j) if s_j.size else 0.0
     scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)
     threshold = rank_tolerance * scale if scale > 0 else rank_tolerance
     r_w = _rank(s_w, threshold)
-    r_j = _rank(s_j, threshold)
     if blocks is None:
+        r_j = _rank(s_j, threshold)
         null_jt = U_j[:, r_j:]
     else:
-        null_jt = np.zeros((n, n - r_j))
-        col = 0
-        for rows, _cols, U_b, s_b in blocks:
-            k = _rank(s_b, threshold)
-            extra = rows.size - k
-            if extra:
-                null_jt[rows, col:col + extra] = U_b[:, k:]
-            col += extra
-        free = layout.free_rows
-        null_jt[free, col + np.arange(free.size)] = 1.0
+        null_jt, r_j = _block_null_space(n, blocks, layout.free_rows, threshold)
     V_w = Vt_w.T
     range_right, null_w = V_w[:, :r_w], V_w[:, r_w:]
 

@@ -340,3 +340,52 @@ def test_dense_to_csc_is_scipys_csc_of_the_non_zeros(shape):
         assert np.array_equal(got.indices, expected.indices) and got.indices.dtype == np.int64
         assert _bitwise_equal(got.data, expected.data) and got.data.dtype == float
         assert_close(got.to_scipy().toarray(), np.triu(M) if upper else M, rtol=0, atol=0)
+
+
+def _block_null_space_reference(J: np.ndarray, layout, threshold: float) -> np.ndarray:
+    """Z_J block after block, one SVD each, as the definition reads: each block's left singular vectors past its
+    rank on its rows, blocks in order, then a unit column per free row."""
+    columns = []
+    n = J.shape[0]
+    for rows, cols in layout.blocks:
+        U, s, _ = np.linalg.svd(J[np.ix_(rows, cols)], full_matrices=True) if cols.size else (np.eye(rows.size), np.zeros(0), None)
+        k = int(np.count_nonzero(s > threshold))
+        for j in range(k, rows.size):
+            column = np.zeros(n)
+            column[rows] = U[:, j]
+            columns.append(column)
+    for row in layout.free_rows:
+        column = np.zeros(n)
+        column[row] = 1.0
+        columns.append(column)
+    return np.array(columns).T.reshape(n, len(columns))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_block_null_space_is_the_per_block_definition(seed):
+    """The grouped null space of J~ (one assignment per group of equal-rank blocks) against one SVD per block, bit
+    for bit: blocks of one shape with different ranks (a singular finger among regular ones), rows with more rows
+    than columns, free rows (palm contacts), and the blocks' order kept."""
+    import solver.subspaces as sub
+
+    rng = np.random.default_rng(seed)
+    shapes = [(3, 3)] * 4 + [(6, 3)] * 2 + [(4, 2)] + [(3, 4)] * 2
+    rng.shuffle(shapes)
+    n = sum(r for r, _ in shapes) + 3  # three free rows
+    m = sum(c for _, c in shapes)
+    J = np.zeros((n, m))
+    row_order, col_order = rng.permutation(n), rng.permutation(m)
+    r0 = c0 = 0
+    for b, (r, c) in enumerate(shapes):
+        block = rng.normal(size=(r, c))
+        if b % 3 == 0:  # a rank drop inside a group of one shape
+            block[:, -1] = block[:, 0] * 2.0
+        J[np.ix_(row_order[r0:r0 + r], col_order[c0:c0 + c])] = block
+        r0, c0 = r0 + r, c0 + c
+    layout = sub._jacobian_blocks(J)
+    threshold = 1e-9 * float(np.abs(J).max())
+    got, rank = sub._block_null_space(n, sub._block_svds(J, layout), layout.free_rows, threshold)
+    expected = _block_null_space_reference(J, layout, threshold)
+    assert rank == n - expected.shape[1]
+    assert got.shape == expected.shape and _bitwise_equal(got, expected)
+    assert np.linalg.norm(J.T @ got) < 1e-12 * np.linalg.norm(J)
