@@ -2,7 +2,8 @@
 
 Frames on Python floats against a vectorized numpy statement; the shared grasp structure against fresh builds;
 world contact forces from W's columns against each contact's own axes; the vectorized KKT cone residual against
-a per-cone loop.
+a per-cone loop; the flat-walk CSC conversion against scipy.sparse; the grouped null space of J~ against one SVD per
+finger block.
 """
 
 from __future__ import annotations
@@ -19,8 +20,8 @@ from solver.contacts import MIN_VECTOR_NORM, contact_frames
 from solver.errors import InvalidGraspError
 from solver.optimize import optimize
 from solver.optimize.clarabel_ import certificate
-from solver.optimize.standard_form import build_conic_form
 from solver.optimize.problem import ForceProblem, Objective, OptimizeOptions
+from solver.optimize.standard_form import build_conic_form
 from solver.structure import contact_structure
 from tests.helpers import assert_close, grasp_of
 
