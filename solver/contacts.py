@@ -305,7 +305,7 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
                    length=length_v, half_extents=extents_v, finger=finger, link=link)
 
 
-def _dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
+def dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
     """a . b for 3-vectors, summed in the order numpy's einsum uses for them, so that frames keep their last bits
     whichever way they are computed."""
     return (a0 * b0 + a2 * b2) + a1 * b1
@@ -329,7 +329,7 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
                                   np.asarray(has_direction, dtype=bool), field)
     units = []
     for i, (n0, n1, n2) in enumerate(np.asarray(normals, dtype=float).tolist()):
-        norm = math.sqrt(_dot3(n0, n1, n2, n0, n1, n2))
+        norm = math.sqrt(dot3(n0, n1, n2, n0, n1, n2))
         if not (norm >= MIN_VECTOR_NORM and math.isfinite(norm)):  # NaN fails the first test
             raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].normal")
         units.append((n0 / norm, n1 / norm, n2 / norm))
@@ -341,13 +341,13 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
         else:  # the world axis least aligned with n (the first one on a tie)
             weakest = min(range(3), key=lambda j: abs((n0, n1, n2)[j]))
             d0, d1, d2 = (1.0 if j == weakest else 0.0 for j in range(3))
-        norm = math.sqrt(_dot3(d0, d1, d2, d0, d1, d2))
+        norm = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
         if not (norm >= MIN_VECTOR_NORM and math.isfinite(norm)):
             raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].direction")
         d0, d1, d2 = d0 / norm, d1 / norm, d2 / norm
-        along = _dot3(d0, d1, d2, n0, n1, n2)
+        along = dot3(d0, d1, d2, n0, n1, n2)
         p0, p1, p2 = d0 - along * n0, d1 - along * n1, d2 - along * n2  # d projected on the tangent plane
-        sine = math.sqrt(_dot3(p0, p1, p2, p0, p1, p2))
+        sine = math.sqrt(dot3(p0, p1, p2, p0, p1, p2))
         if not sine >= PARALLEL_SINE_TOLERANCE:
             raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{i}].direction")
         u0, u1, u2 = p0 / sine, p1 / sine, p2 / sine

@@ -17,11 +17,11 @@ from functools import cached_property
 
 import numpy as np
 
-from .contacts import Contact, ContactModel, contact_frames
+from .contacts import Contact, ContactModel, contact_frames, dot3
 from .couplings import Couplings
 from .errors import InvalidGraspError
 from .grasp_matrix import grasp_matrix
-from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
+from .hand_jacobian import LOOP_MAX_JOINTS, Finger, JointType, hand_jacobian, joint_twists
 from .linalg import amax, amin
 from .structure import ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_structure
 
@@ -174,16 +174,10 @@ class Grasp:
         'moved by joints 1..k'; joint_axes (m, 3) any non-zero length, joint_points (m, 3).
         """
         frames = contact_frames(normals, directions, has_direction)
-        if joint_axes.size:
-            axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes))
-            if not (amin(axis_norms) > 0 and math.isfinite(amax(axis_norms))):
-                bad = np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))
-                finger, joint = _finger_joint(finger_sizes, int(bad[0]))
-                raise InvalidGraspError("must be a non-zero finite vector",
-                                        field=f"hand.fingers[{finger}].joints[{joint}].axis")
-            unit_axes = joint_axes / axis_norms[:, None]
-        else:
-            unit_axes = joint_axes.reshape(0, 3)
+        unit_axes, bad = _unit_axes(joint_axes)
+        if bad is not None:
+            finger, joint = _finger_joint(finger_sizes, bad)
+            raise InvalidGraspError("must be a non-zero finite vector", field=f"hand.fingers[{finger}].joints[{joint}].axis")
         return cls._assemble_chains(origin=origin, names=names, models=models, positions=positions, frames=frames,
                                     parameters=parameters, contact_finger=contact_finger, contact_link=contact_link,
                                     joint_axes=unit_axes, joint_points=joint_points, prismatic=prismatic,
@@ -265,6 +259,28 @@ class Grasp:
         names = tuple(joint_names) if joint_names is not None else tuple(f"j{j}" for j in range(m))
         return cls(W=W, J=J, structure=structure, joint_names=names, prismatic=np.zeros(m, dtype=bool),
                    length_scale=characteristic_length(W, structure.force_columns, 1.0))
+
+
+def _unit_axes(joint_axes: np.ndarray) -> tuple[np.ndarray, int | None]:
+    """(axes / |axes| (m, 3), None), or (the axes as given, index of the first zero or non-finite axis).
+
+    Up to LOOP_MAX_JOINTS joints on Python floats, summed in the order numpy's einsum uses (the same bits as the
+    vectorized pass above it)."""
+    m = joint_axes.shape[0]
+    if not joint_axes.size:
+        return joint_axes.reshape(0, 3), None
+    if m <= LOOP_MAX_JOINTS:
+        units = []
+        for i, (a0, a1, a2) in enumerate(np.asarray(joint_axes, dtype=float).tolist()):
+            norm = math.sqrt(dot3(a0, a1, a2, a0, a1, a2))
+            if not (norm > 0 and math.isfinite(norm)):
+                return joint_axes, i
+            units.append((a0 / norm, a1 / norm, a2 / norm))
+        return np.array(units, dtype=float), None
+    axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes))
+    if not (amin(axis_norms) > 0 and math.isfinite(amax(axis_norms))):
+        return joint_axes, int(np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))[0])
+    return joint_axes / axis_norms[:, None], None
 
 
 def _sums_finite(*arrays: np.ndarray) -> bool:

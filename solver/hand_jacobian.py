@@ -45,9 +45,18 @@ class Finger:
     joints: tuple[Joint, ...]
 
 
+#: Up to this many joints the twists are written joint by joint on Python floats (numpy's calls cost more there).
+LOOP_MAX_JOINTS = 24
+
+
 def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """T: (6, m) twists [v_o; omega] per unit joint rate, referred to ``origin``; axes (m, 3) unit, points (m, 3)."""
+    """T: (6, m) twists [v_o; omega] per unit joint rate, referred to ``origin``; axes (m, 3) unit, points (m, 3).
+
+    Revolute: [a x (o - q); a] for axis a through point q; prismatic: [a; 0]. Small hands take a loop on Python
+    floats, larger ones one vectorized pass: the same products, so the same T to the last bit."""
     m = axes.shape[0]
+    if 0 < m <= LOOP_MAX_JOINTS:
+        return _joint_twists_loop(axes, points, prismatic, origin)
     T = np.empty((6, m))
     if m == 0:
         return T
@@ -61,6 +70,20 @@ def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, or
         T[:3, prismatic] = axes[prismatic].T
         T[3:, prismatic] = 0.0
     return T
+
+
+def _joint_twists_loop(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    o0, o1, o2 = np.asarray(origin, dtype=float).tolist()
+    columns = []
+    for (a0, a1, a2), (q0, q1, q2), slides in zip(np.asarray(axes, dtype=float).tolist(),
+                                                   np.asarray(points, dtype=float).tolist(),
+                                                   np.asarray(prismatic, dtype=bool).tolist()):
+        if slides:
+            columns.append((a0, a1, a2, 0.0, 0.0, 0.0))
+        else:
+            b0, b1, b2 = o0 - q0, o1 - q1, o2 - q2
+            columns.append((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0, a0, a1, a2))
+    return np.array(list(zip(*columns)), dtype=float)  # (6, m), rows contiguous as the vectorized build's
 
 
 def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, moves: np.ndarray) -> np.ndarray:

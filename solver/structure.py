@@ -96,6 +96,8 @@ class ContactStructure:
     moment_columns: np.ndarray
     starts: np.ndarray
     friction: FrictionLayout
+    #: (contact, frame axis, is_moment) per component as Python values, for the per-component loops of small grasps
+    components: tuple[tuple[int, int, bool], ...] = ()
 
     @property
     def n(self) -> int:
@@ -125,7 +127,8 @@ def contact_structure(contacts: tuple[ContactKey, ...]) -> ContactStructure:
     out = ContactStructure(
         slices=slices, component_contact=np.array(contact, dtype=np.intp), component_axis=np.array(axis, dtype=np.intp),
         moment_mask=moment_mask, force_columns=np.flatnonzero(~moment_mask), moment_columns=np.flatnonzero(moment_mask),
-        starts=np.array([s.start for s in slices], dtype=np.intp), friction=friction_layout(slices))
+        starts=np.array([s.start for s in slices], dtype=np.intp), friction=friction_layout(slices),
+        components=tuple(zip(contact, axis, moment)))
     _freeze(out.component_contact, out.component_axis, out.moment_mask, out.force_columns, out.moment_columns,
             out.starts, *(v for v in vars(out.friction).values() if isinstance(v, np.ndarray)))
     return out

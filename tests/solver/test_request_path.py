@@ -16,7 +16,7 @@ import pytest
 from schemas.convert import solution_document
 from schemas.examples import PAPER_GRASPS, fingertip_grasp
 from solver import analyze
-from solver.contacts import MIN_VECTOR_NORM, contact_frames
+from solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
 from solver.errors import InvalidGraspError
 from solver.optimize import optimize
 from solver.optimize.clarabel_ import certificate
@@ -390,3 +390,45 @@ def test_block_null_space_is_the_per_block_definition(seed):
     assert rank == n - expected.shape[1]
     assert got.shape == expected.shape and _bitwise_equal(got, expected)
     assert np.linalg.norm(J.T @ got) < 1e-12 * np.linalg.norm(J)
+
+
+def test_small_grasp_loops_are_the_vectorized_geometry_to_the_last_bit(monkeypatch):
+    """W, the joint twists and the unit joint axes of small grasps are written on Python floats: against the
+    vectorized statements (forced by a zero loop limit) on random hands, moments, prismatic joints and bad axes."""
+    import solver.grasp as grasp_module
+    import solver.grasp_matrix as grasp_matrix_module
+    import solver.hand_jacobian as jacobian_module
+
+    def both(call):
+        out = []
+        for limit in (10**6, 0):
+            monkeypatch.setattr(grasp_matrix_module, "LOOP_MAX_COMPONENTS", limit)
+            monkeypatch.setattr(jacobian_module, "LOOP_MAX_JOINTS", limit)
+            monkeypatch.setattr(grasp_module, "LOOP_MAX_JOINTS", limit)
+            out.append(call())
+        return out
+
+    rng = np.random.default_rng(17)
+    for trial in range(200):
+        k = int(rng.integers(1, 9))
+        models = [MODELS[i] for i in rng.integers(0, len(MODELS), size=k)]
+        structure = contact_structure(tuple((f"c{i}", ContactModel(mdl), 0.5, 0.01, 0.02, (0.01, 0.02))
+                                            for i, mdl in enumerate(models)))
+        positions = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 1)
+        origin = rng.normal(size=3) * 0.1
+        frames = contact_frames(rng.normal(size=(k, 3)), rng.normal(size=(k, 3)), rng.random(k) < 0.5)
+        loop, vectorized = both(lambda: grasp_matrix_module.grasp_matrix(origin, positions, frames, structure))
+        assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
+
+        m = int(rng.integers(1, 12))
+        axes = rng.normal(size=(m, 3)) * 10.0 ** rng.uniform(-2, 2, size=(m, 1))
+        points = rng.normal(size=(m, 3)) * 0.1
+        prismatic = rng.random(m) < 0.3
+        if trial % 7 == 3:  # a zero or NaN axis: the same joint named either way
+            axes[int(rng.integers(m)), :] = 0.0 if trial % 2 else np.nan
+        (units, bad), (units_v, bad_v) = both(lambda: grasp_module._unit_axes(axes))
+        assert bad == bad_v
+        if bad is None:
+            assert _bitwise_equal(units, units_v)
+            loop, vectorized = both(lambda: jacobian_module.joint_twists(units, points, prismatic, origin))
+            assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
