@@ -13,6 +13,8 @@ Each warning is a dict {code, message[, contacts]} (contacts: indices into the r
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .linalg import abs_max
@@ -31,11 +33,7 @@ def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
                                "restrained by the contacts (indeterminacy Ni > 0). The classification and the "
                                "subspaces assume the object is held; loads along those motions cannot be balanced."})
     if origin is not None and grasp.positions is not None:
-        towards = origin[None, :] - grasp.positions
-        distance = np.sqrt(np.add.reduce(towards * towards, axis=1))
-        inward = np.add.reduce(towards * grasp.frames[:, 0], axis=1)
-        # per contact on Python floats (a few of them: cheaper than four more numpy calls)
-        away = [i for i, (d, a) in enumerate(zip(distance.tolist(), inward.tolist()))
+        away = [i for i, (d, a) in enumerate(_distances_and_inward(origin, grasp.positions, grasp.frames))
                 if a < -1e-9 * max(d, 1e-300) and d > 0]
         if away:
             listed = ", ".join(f"contacts[{i}]" for i in away[:8])
@@ -43,6 +41,26 @@ def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
                         "message": f"the normal of {listed} points away from object.origin: normals point INTO the "
                                    "object (the direction in which the hand pushes); check for a flipped normal"})
     return out
+
+
+#: Up to this many contacts the normal check runs on Python floats (numpy's calls cost more there).
+LOOP_MAX_CONTACTS = 20
+
+
+def _distances_and_inward(origin: np.ndarray, positions: np.ndarray, frames: np.ndarray) -> list[tuple[float, float]]:
+    """(|o - p_i|, (o - p_i) . n_i) per contact [m]. The loop sums as np.add.reduce does over a row of 3, from 0.0
+    and left to right (so -0.0 terms sum to +0.0): the loop and the vectorized pass give the same values."""
+    if len(positions) <= LOOP_MAX_CONTACTS:
+        o0, o1, o2 = np.asarray(origin, dtype=float).tolist()
+        out = []
+        for (p0, p1, p2), (n0, n1, n2) in zip(positions.tolist(), frames[:, 0].tolist()):
+            t0, t1, t2 = o0 - p0, o1 - p1, o2 - p2
+            out.append((math.sqrt(0.0 + t0 * t0 + t1 * t1 + t2 * t2), 0.0 + t0 * n0 + t1 * n1 + t2 * n2))
+        return out
+    towards = origin[None, :] - positions
+    distance = np.sqrt(np.add.reduce(towards * towards, axis=1))
+    inward = np.add.reduce(towards * frames[:, 0], axis=1)
+    return list(zip(distance.tolist(), inward.tolist()))
 
 
 def solution_warnings(solution) -> list[dict]:

@@ -432,3 +432,24 @@ def test_small_grasp_loops_are_the_vectorized_geometry_to_the_last_bit(monkeypat
             assert _bitwise_equal(units, units_v)
             loop, vectorized = both(lambda: jacobian_module.joint_twists(units, points, prismatic, origin))
             assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
+
+
+def test_normal_check_loop_is_the_vectorized_pass_to_the_last_bit(monkeypatch):
+    """The distances and inward components behind normal_points_away, per contact on floats and in one numpy pass."""
+    import solver.checks as checks
+
+    rng = np.random.default_rng(23)
+    for _ in range(200):
+        k = int(rng.integers(1, 30))
+        positions = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 1, size=(k, 1))
+        frames = contact_frames(rng.normal(size=(k, 3)), rng.normal(size=(k, 3)), rng.random(k) < 0.5)
+        origin = rng.normal(size=3) * 0.05
+        origin_on_a_contact = rng.random() < 0.2
+        if origin_on_a_contact:
+            origin = positions[0].copy()
+        out = []
+        for limit in (10**6, 0):
+            monkeypatch.setattr(checks, "LOOP_MAX_CONTACTS", limit)
+            out.append(checks._distances_and_inward(origin, positions, frames))
+        loop, vectorized = (np.array(v, dtype=float) for v in out)
+        assert _bitwise_equal(loop, vectorized)
