@@ -306,9 +306,10 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
 
 
 def dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
-    """a . b for 3-vectors, summed in the order numpy's einsum uses for them, so that frames keep their last bits
-    whichever way they are computed."""
-    return (a0 * b0 + a2 * b2) + a1 * b1
+    """a . b for 3-vectors, summed as numpy's einsum sums them (from 0.0, then terms 0, 2, 1: the start makes a sum
+    of negative zeros +0.0), so that frames keep their last bits, signed zeros included, whichever way they are
+    computed."""
+    return ((0.0 + a0 * b0) + a2 * b2) + a1 * b1
 
 
 def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray, *,

@@ -80,6 +80,13 @@ def test_frames_per_contact_and_vectorized_are_the_same_bits_and_errors(monkeypa
         if trial % 4 == 1:  # axis-aligned normals: ties for the default tangent axis
             normals = np.round(normals / np.abs(normals).max(axis=1, keepdims=True))
             normals[~normals.any(axis=1), 2] = 1.0
+        if trial % 4 == 3:  # axis-aligned normals and directions with signed zeros (d . n a sum of -0.0 terms)
+            normals = np.where(rng.random((k, 3)) < 0.6, np.copysign(0.0, rng.normal(size=(k, 3))),
+                               np.sign(rng.normal(size=(k, 3))))
+            normals[~normals.any(axis=1), 2] = -1.0
+            directions = np.where(normals != 0.0, np.copysign(0.0, rng.normal(size=(k, 3))),
+                                  rng.normal(size=(k, 3)))
+            directions[~directions.any(axis=1)] = 1.0
         if trial % 5 == 2:  # broken contacts: a zero or NaN normal, a zero, infinite or parallel direction
             for i in rng.choice(k, size=min(k, 3), replace=False):
                 kind = int(rng.integers(5))
