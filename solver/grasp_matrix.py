@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contacts import cross3
 from .structure import ContactStructure
 
 
@@ -26,19 +27,15 @@ def grasp_matrix(origin: np.ndarray, positions: np.ndarray, frames: np.ndarray, 
     Small grasps take a loop on Python floats, larger ones one vectorized pass: the same products and differences,
     so the same W to the last bit (tests/solver/test_request_path.py compares them)."""
     n = structure.n
-    if 0 < n <= LOOP_MAX_COMPONENTS and len(structure.components) == n:
+    if 0 < n <= LOOP_MAX_COMPONENTS:
         return _grasp_matrix_loop(origin, positions, frames, structure.components)
     W = np.empty((6, n))
     if n == 0:
         return W
     contact = structure.component_contact
     axes = frames[contact, structure.component_axis]  # (n, 3): the unit direction of each component
-    d0, d1, d2 = axes.T
-    r0, r1, r2 = (positions[contact] - origin).T
-    W[0], W[1], W[2] = d0, d1, d2
-    W[3] = r1 * d2 - r2 * d1  # (p - o) x d
-    W[4] = r2 * d0 - r0 * d2
-    W[5] = r0 * d1 - r1 * d0
+    W[:3] = axes.T
+    W[3:] = cross3(positions[contact] - origin, axes).T  # (p - o) x d
     if structure.has_moments:
         moments = structure.moment_columns
         W[:3, moments] = 0.0

@@ -18,7 +18,7 @@ from enum import Enum
 
 import numpy as np
 
-from .contacts import normalize
+from .contacts import cross3, normalize
 from .errors import InvalidGraspError
 
 
@@ -60,11 +60,7 @@ def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, or
     T = np.empty((6, m))
     if m == 0:
         return T
-    a0, a1, a2 = axes.T
-    b0, b1, b2 = (origin - points).T
-    T[0] = a1 * b2 - a2 * b1  # a x (o - o_j)
-    T[1] = a2 * b0 - a0 * b2
-    T[2] = a0 * b1 - a1 * b0
+    T[:3] = cross3(axes, origin - points).T  # a x (o - o_j)
     T[3:] = axes.T
     if np.count_nonzero(prismatic):
         T[:3, prismatic] = axes[prismatic].T

@@ -97,7 +97,7 @@ class ContactStructure:
     starts: np.ndarray
     friction: FrictionLayout
     #: (contact, frame axis, is_moment) per component as Python values, for the per-component loops of small grasps
-    components: tuple[tuple[int, int, bool], ...] = ()
+    components: tuple[tuple[int, int, bool], ...]
 
     @property
     def n(self) -> int:
