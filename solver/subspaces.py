@@ -292,14 +292,21 @@ BLOCK_CACHE_SIZE = 256
 class BlockLayout:
     """The diagonal blocks of J~ (a function of its non-zero pattern, shared read-only by the grasps of a hand).
 
-    blocks: (rows, cols) index arrays per block; groups: blocks of one shape (identical fingers), as
-    (shape, block numbers, rows (b, r), cols (b, c)) so that one gather and one batched SVD serve them all;
-    free_rows: rows in no block (palm contacts: all-zero rows of J).
+    groups: blocks of one shape (identical fingers), as (shape, block numbers, rows (b, r), cols (b, c)) so that one
+    gather and one batched SVD serve them all; free_rows: rows in no block (palm contacts: all-zero rows of J).
     """
 
-    blocks: tuple[tuple[np.ndarray, np.ndarray], ...]
     groups: tuple[tuple[tuple[int, int], tuple[int, ...], np.ndarray, np.ndarray], ...]
     free_rows: np.ndarray
+
+    @property
+    def blocks(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(rows, cols) index arrays of each block, in block order (read-only rows of the groups' arrays)."""
+        out: list = [None] * sum(len(indices) for _, indices, _, _ in self.groups)
+        for _, indices, group_rows, group_cols in self.groups:
+            for k, i in enumerate(indices):
+                out[i] = (group_rows[k], group_cols[k])
+        return out
 
 
 def _jacobian_blocks(J: np.ndarray) -> BlockLayout:
@@ -334,17 +341,15 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     by_shape: dict[tuple[int, int], list[int]] = {}
     for index, (block_rows, block_columns) in enumerate(found):
         by_shape.setdefault((block_rows.size, block_columns.size), []).append(index)
-    groups, blocks = [], [None] * len(found)
+    groups = []
     for (r, c), indices in by_shape.items():
         group_rows = np.array([found[i][0] for i in indices], dtype=np.intp).reshape(len(indices), r)
         group_cols = np.array([found[i][1] for i in indices], dtype=np.intp).reshape(len(indices), c)
         group_rows.flags.writeable = group_cols.flags.writeable = False
         groups.append(((r, c), tuple(indices), group_rows, group_cols))
-        for k, i in enumerate(indices):  # each block's index arrays are rows of its group's (read-only views)
-            blocks[i] = (group_rows[k], group_cols[k])
     free_rows = np.flatnonzero(~used)
     free_rows.flags.writeable = False
-    return BlockLayout(blocks=tuple(blocks), groups=tuple(groups), free_rows=free_rows)
+    return BlockLayout(groups=tuple(groups), free_rows=free_rows)
 
 
 def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, np.ndarray]]:
