@@ -138,7 +138,6 @@ def inline_work(request: GraspRequest) -> float:
     return float(n * max(requested_joints(request), 1))
 
 
-
 def analyze_json(body: bytes, settings: Settings) -> dict[str, Any]:
     return run_json("analyze", body, settings)
 
@@ -166,7 +165,7 @@ def run_item(operation: str, item: dict[str, Any] | bytes | str, settings: Setti
     where = f"{instance}#{index}" if instance else f"#{index}"
     try:
         if isinstance(item, (bytes, str)):
-            request = GraspRequest.model_validate_json(item)
+            request = parse_request(item)
         else:
             request = GraspRequest.model_validate(item)
         return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, settings), "error": None}

@@ -29,6 +29,8 @@ from ..subspaces import Analysis, Components
 
 #: w is unbalanceable when its part outside R(W) exceeds this fraction of it (scaled metric).
 UNBALANCED_RTOL = 1e-8
+#: Below this many seconds left of a request's solver budget, no further solve is started (it could not finish).
+MIN_SOLVE_BUDGET = 1e-3
 
 
 class Objective(str, Enum):

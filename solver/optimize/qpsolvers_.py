@@ -16,7 +16,7 @@ from scipy import sparse
 
 from ..errors import SolverFailureError, SolverNotFoundError
 from .clarabel_ import ClarabelBackend, solve_conic
-from .problem import BackendResult, ForceProblem, SolverInfo, Status
+from .problem import MIN_SOLVE_BUDGET, BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form, choose_formulation
 
 try:  # OSQP 1.x renamed its polishing option
@@ -81,7 +81,7 @@ class QpsolversBackend:
         # backends report infeasibility in their own words: let Clarabel certify it on the same QP, within what
         # is left of the time limit
         remaining = problem.options.time_limit - elapsed
-        if remaining <= 1e-3:
+        if remaining <= MIN_SOLVE_BUDGET:
             info.attempts.append("clarabel certificate: no time left")
             return BackendResult(Status.SOLVER_ERROR, None, info)
         kind, _, _, _, message = solve_conic(form, remaining)
@@ -89,7 +89,6 @@ class QpsolversBackend:
         if kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)
         return BackendResult(Status.SOLVER_ERROR, None, info)
-
 
 
 def certified_pyramid(problem: ForceProblem) -> BackendResult:

@@ -21,7 +21,8 @@ from ..subspaces import Analysis
 from . import cvxpy_, qpsolvers_
 from .clarabel_ import ClarabelBackend
 from .diagnose import blocking_constraints, describe_blocking
-from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
+from .problem import (MIN_SOLVE_BUDGET, BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective,
+                      OptimizeOptions, SolverInfo, Status)
 from .standard_form import choose_formulation
 from .margins import friction_margins
 from .verify import verify
@@ -110,10 +111,6 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
     solution.info.attempts = attempts
     solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
     return _explained(solution, deadline)
-
-
-#: Below this many seconds left, no further solve is started (it could not finish in time).
-MIN_SOLVE_BUDGET = 1e-3
 
 
 def _budgeted(problem: ForceProblem, deadline: float) -> ForceProblem | None:
