@@ -90,19 +90,32 @@ def _latency(samples: list[float], size: int) -> Latency:
     return Latency(float(np.percentile(a, 50)), float(np.percentile(a, 99)), size)
 
 
+def _timed(exchange, check, count: int, warmup: int) -> tuple[list[float], bytes]:
+    """``exchange(i)`` -> (status, body), run warmup + count times, each answer checked by ``check`` outside the
+    timed part: the last count durations [s] and the last body."""
+    samples, data = [], b""
+    for i in range(count + warmup):
+        t0 = time.perf_counter()
+        status, data = exchange(i)
+        elapsed = time.perf_counter() - t0
+        check(status, data)
+        if i >= warmup:
+            samples.append(elapsed)
+    return samples, data
+
+
+def _optimal(status: int, data: bytes) -> None:
+    assert status == 200 and b'"optimal"' in data, data[:200]
+
+
 def httpx_latency(port: int, bodies: list[bytes], count: int, path: str = "/v1/optimize") -> Latency:
-    samples, size = [], 0
     with httpx.Client(base_url=f"http://127.0.0.1:{port}", headers={"content-type": "application/json"}) as client:
-        for i in range(count + 100):
-            t0 = time.perf_counter()
+        def exchange(i):
             response = client.post(path, content=bodies[i % len(bodies)])
-            data = response.content
-            elapsed = time.perf_counter() - t0
-            assert response.status_code == 200 and b'"optimal"' in data, data[:200]
-            if i >= 100:
-                samples.append(elapsed)
-            size = len(data)
-    return _latency(samples, size)
+            return response.status_code, response.content
+
+        samples, data = _timed(exchange, _optimal, count, warmup=100)
+    return _latency(samples, len(data))
 
 
 class LeanClient:
@@ -138,36 +151,25 @@ class LeanClient:
 def lean_latency(port: int, bodies: list[bytes], count: int, path: str = "/v1/optimize") -> Latency:
     client = LeanClient(port)
     raws = [LeanClient.request(path, b) for b in bodies]
-    samples, size = [], 0
+
     try:
-        for i in range(count + 100):
-            t0 = time.perf_counter()
-            status, data = client.exchange(raws[i % len(raws)])
-            elapsed = time.perf_counter() - t0
-            assert status == 200 and b'"optimal"' in data, data[:200]
-            if i >= 100:
-                samples.append(elapsed)
-            size = len(data)
+        samples, data = _timed(lambda i: client.exchange(raws[i % len(raws)]), _optimal, count, warmup=100)
     finally:
         client.close()
-    return _latency(samples, size)
+    return _latency(samples, len(data))
 
 
 def batch_per_grasp(port: int, rounds: int = 30) -> float:
     """Median time of one /v1/batch/optimize call of BATCH_SIZE Fig. 2 grasps (lean client), per grasp."""
     items = [json.loads(b) for b in fig2_bodies(BATCH_SIZE)]
-    body = orjson.dumps({"requests": items})
     client = LeanClient(port)
-    raw = LeanClient.request("/v1/batch/optimize", body)
-    samples = []
+    raw = LeanClient.request("/v1/batch/optimize", orjson.dumps({"requests": items}))
+
+    def all_optimal(status: int, data: bytes) -> None:
+        assert status == 200 and data.count(b'"optimal"') == BATCH_SIZE, data[:300]
+
     try:
-        for i in range(rounds + 3):
-            t0 = time.perf_counter()
-            status, data = client.exchange(raw)
-            elapsed = time.perf_counter() - t0
-            assert status == 200 and data.count(b'"optimal"') == BATCH_SIZE, data[:300]
-            if i >= 3:
-                samples.append(elapsed)
+        samples, _ = _timed(lambda _: client.exchange(raw), all_optimal, rounds, warmup=3)
     finally:
         client.close()
     return float(np.median(samples)) / BATCH_SIZE
