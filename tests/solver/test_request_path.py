@@ -28,6 +28,11 @@ from tests.helpers import assert_close, grasp_of
 MODELS = ["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
 
 
+def _bitwise_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """Same shape, same values, same signs of zero (NaN never occurs in these arrays)."""
+    return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
 def numpy_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray) -> np.ndarray:
     """The frame definition written with numpy over all contacts: n = normal/|normal|, t1 = the direction (or the
     world axis least aligned with n) projected on the tangent plane and normalized, t2 = n x t1."""
@@ -278,10 +283,6 @@ def _per_cone_corner_rows(grasp):
                 g += cone.dim
 
     return standard_form, add
-
-
-def _bitwise_equal(a: np.ndarray, b: np.ndarray) -> bool:
-    return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
 
 
 @pytest.mark.parametrize("seed", [3, 8, 13])
