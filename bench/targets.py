@@ -9,6 +9,11 @@ ran the naive cvxpy build-and-solve of Fig. 2 in about NAIVE_AT_TARGETS (its HTT
 than it); each run also prints the same targets scaled by this run's own naive time, so a slower or faster machine
 reads them on its own scale. The verdict stays the absolute one.
 
+Beside each in-process row stands the Clarabel call alone on the same bodies (building or updating the solver and
+solving, as the service calls it): the part of the path that no change keeping the answers can shorten, because
+"no answer may change beyond 1e-9" fixes Clarabel's data, settings and so its iterates (see the README's precision
+note). Where that alone exceeds the target, the target cannot be met by the rest of the path.
+
 Run: make bench-targets  (or: python -m bench.targets [--seconds 10])
 """
 
@@ -16,8 +21,18 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
+
+from app.config import Settings
+from app.services import parse_request
 from bench import bench_http
 from bench.scenes import benchmark_documents
+from bench.timing import median_seconds
+from schemas.convert import to_grasp, to_metric, to_options
+from solver import analyze
+from solver.optimize.clarabel_ import solve_conic_result
+from solver.optimize.problem import ForceProblem
+from solver.optimize.standard_form import ConicForm, build_conic_form
 
 #: (grasp, target [s]) of the in-process path.
 IN_PROCESS_TARGETS = (("fig2_dexterous", 250e-6), ("fig3_intermediate", 350e-6), ("fig4_power", 350e-6),
@@ -35,20 +50,49 @@ def verdict(ok: bool) -> str:
     return "PASS" if ok else "MISS"
 
 
+def service_forms(bodies: list[bytes]) -> list[ConicForm]:
+    """The conic forms the service's optimizer builds for ``bodies``, by the same steps (services._analysis, then
+    ForceProblem.build and build_conic_form, as ClarabelBackend.solve does)."""
+    settings = Settings()
+    forms = []
+    for body in bodies:
+        request = parse_request(body)
+        analysis = analyze(to_grasp(request), rank_tolerance=request.options.rank_tolerance, metric=to_metric(request))
+        options = to_options(request, settings.solver_time_limit)
+        forms.append(build_conic_form(ForceProblem.build(analysis, np.asarray(request.wrench, dtype=float), options)))
+    return forms
+
+
+def clarabel_call(bodies: list[bytes]) -> float:
+    """[s] median of the Clarabel call alone over ``bodies``: the service's conic forms of them, solved in turn by
+    solve_conic_result as the optimizer calls it (a cached solver updated, or a new one when equilibrated)."""
+    settings = Settings()
+    forms = service_forms(bodies)
+    state = {"i": 0}
+
+    def once():
+        state["i"] += 1
+        return solve_conic_result(forms[state["i"] % len(forms)], settings.solver_time_limit)
+
+    return median_seconds(once, min_time=1.0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=int, default=10, help="wrk duration")
     args = parser.parse_args()
     docs = benchmark_documents()
-    rows = []
+    rows, floors = [], []
     r = bench_http.measure(args.seconds)
     machine = r.naive / NAIVE_AT_TARGETS  # > 1: this machine is slower than the one the targets were set on
     for name, target in IN_PROCESS_TARGETS:
-        t = bench_http.in_process_per_grasp(bench_http.load_variants(docs[name]))
+        bodies = bench_http.load_variants(docs[name])
+        t = bench_http.in_process_per_grasp(bodies)
         scaled = target * machine
         rows.append((f"in-process JSON -> JSON, {name}",
                      f"{t * 1e6:.0f} us (scaled target {scaled * 1e6:.0f} us: {verdict(t <= scaled)})",
                      f"<= {target * 1e6:.0f} us", t <= target))
+        floors.append((name, clarabel_call(bodies), t, target))
     ratio = r.naive / r.lean.p50
     rows.append(("HTTP /v1/optimize Fig. 2, lean client: naive cvxpy / p50",
                  f"{ratio:.1f}x (p50 {r.lean.p50 * 1e6:.0f} us, naive {r.naive * 1e6:.0f} us)",
@@ -72,6 +116,10 @@ def main() -> None:
     print(f"\n{'target':62s} {'measured':48s} {'wanted':>16s}")
     for label, measured, wanted, ok in rows:
         print(f"{label:62s} {measured:48s} {wanted:>16s}  {verdict(ok)}")
+    print(f"\n{'the Clarabel call alone (fixed by the answers)':62s} {'Clarabel':>10s} {'the rest':>10s} {'target':>10s}")
+    for name, clarabel, total, target in floors:
+        print(f"{name:62s} {clarabel * 1e6:8.0f} us {(total - clarabel) * 1e6:7.0f} us {target * 1e6:7.0f} us"
+              f"  {'Clarabel alone exceeds the target' if clarabel > target else ''}")
 
 
 if __name__ == "__main__":

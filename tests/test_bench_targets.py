@@ -1,0 +1,25 @@
+"""The request-path bench times the Clarabel call the service makes: its forms are the service's own."""
+
+import numpy as np
+import orjson
+import pytest
+
+from app.config import Settings
+from app.services import optimize_json
+from bench import bench_http
+from bench.scenes import benchmark_documents
+from bench.targets import IN_PROCESS_TARGETS, service_forms
+from solver.optimize.clarabel_ import solve_conic_result
+
+
+@pytest.mark.parametrize("name", [name for name, _ in IN_PROCESS_TARGETS])
+def test_the_timed_forms_give_the_service_answers_bit_for_bit(name):
+    bodies = bench_http.load_variants(benchmark_documents()[name], count=3)
+    settings = Settings()
+    for body, form in zip(bodies, service_forms(bodies)):
+        answer = orjson.loads(orjson.dumps(optimize_json(body, settings), option=orjson.OPT_SERIALIZE_NUMPY))
+        result = solve_conic_result(form, settings.solver_time_limit)
+        forces = form.force_map @ result.x + form.force_offset
+        assert answer["status"] == "optimal"
+        assert answer["solver"]["iterations"] == result.iterations
+        np.testing.assert_array_equal(forces, np.array(answer["contact_forces"]))
