@@ -3,6 +3,8 @@ tests/reference_socp.py, written in the world frame) and a plain scipy ConvexHul
 
 from __future__ import annotations
 
+import warnings
+
 import cvxpy as cp
 import numpy as np
 from scipy.spatial import ConvexHull
@@ -15,7 +17,9 @@ TOLERANCES = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 def _solve(problem: cp.Problem) -> None:
     """Clarabel at tight tolerances; ECOS when Clarabel cannot finish (a second, unrelated interior-point code)."""
     try:
-        problem.solve(solver="CLARABEL", **TOLERANCES)
+        with warnings.catch_warnings():  # cvxpy warns of an inaccurate solution: that is the ECOS case below
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver="CLARABEL", **TOLERANCES)
         if problem.status not in ("optimal_inaccurate",):
             return
     except cp.error.SolverError:
