@@ -99,10 +99,12 @@ def main() -> int:
     victim = workers[0]
     os.kill(victim, signal.SIGKILL)
     killed_at = time.time()
-    recovered = None
+    recovered = spawned = None  # [s] after the kill: both workers answer / the replacement process exists
     while time.time() - killed_at < RECOVERY_LIMIT + 5:
         alive = [p for p in children(process.pid) if p != victim and
                  b"resource_tracker" not in Path(f"/proc/{p}/cmdline").read_bytes()]
+        if len(alive) >= 2 and spawned is None:
+            spawned = time.time() - killed_at
         if len(alive) >= 2 and len(workers_answering(port, 20)) >= 2:
             recovered = time.time() - killed_at
             break
@@ -122,7 +124,8 @@ def main() -> int:
     code = process.wait(timeout=30)
     print(f"chaos: {counts['answered']} answered, {counts['right']} right, {counts['wrong']} wrong, "
           f"{counts['connection_errors']} connection errors, {counts['5xx']} 5xx; killed worker {victim}; "
-          f"both workers answering again after {recovered if recovered is None else round(recovered, 2)} s; "
+          f"both workers answering again after {recovered if recovered is None else round(recovered, 2)} s "
+          f"(replacement started after {spawned if spawned is None else round(spawned, 2)} s); "
           f"exit status on SIGTERM {code}")
     failures = []
     if counts["wrong"] or counts["5xx"]:
