@@ -79,16 +79,23 @@ def plain_form(q: np.ndarray, A: np.ndarray, b: np.ndarray, cones: list[tuple[st
 OBJECTIVE_SCALE_RANGE = (1e-12, 1e12)
 
 
-def force_reference(problem: ForceProblem) -> float:
-    """A force magnitude [N] for the problem: the load (its moment over the lever arm L), or the normal bounds."""
+def sizing_force(problem: ForceProblem, *, with_cap: bool = True) -> float:
+    """[N] The largest of the load's force, its moment over the lever arm L, the minimum normal force and (with_cap)
+    the maximum normal force; 0 when all are."""
     L = problem.analysis.grasp.length_scale
     w = problem.wrench
     options = problem.options
     force, moment = w[:3], w[3:]
     candidates = [math.sqrt(float(force @ force)), math.sqrt(float(moment @ moment)) / L, options.min_normal_force]
-    if options.max_normal_force is not None:
+    if with_cap and options.max_normal_force is not None:
         candidates.append(options.max_normal_force)
-    reference = max(candidates)
+    return max(candidates)
+
+
+def force_reference(problem: ForceProblem) -> float:
+    """A force magnitude [N] for the problem: the load (its moment over the lever arm L), or the normal bounds;
+    1 N when there are none."""
+    reference = sizing_force(problem)
     return reference if reference > 0.0 else 1.0
 
 

@@ -10,6 +10,7 @@ from solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, op
 from solver.optimize import clarabel_
 from solver.optimize.problem import BackendResult, SolverInfo
 from tests.helpers import grasp_of, random_rotation, transform_document
+from tests.random_grasps import random_document
 from tests.reference_socp import reference_solve
 
 OBJECTIVE_RTOL = 1e-6
@@ -288,3 +289,36 @@ def test_stiffness_changes_the_optimum_of_an_indeterminate_grasp():
         assert solution.status is Status.OPTIMAL
         values.append(solution.objective_value)
     assert abs(values[0] - values[1]) > 1e-4 * values[0]
+
+
+UNLOADED = [("max_margin", {"max_normal_force": 5.0}), ("min_force", {"min_normal_force": 0.5}),
+            ("min_torque", {"min_normal_force": 0.5})]
+
+
+@pytest.mark.parametrize("cone", ["exact", "pyramid"])
+@pytest.mark.parametrize("objective,bounds", UNLOADED)
+@pytest.mark.parametrize("name", sorted(PAPER_GRASPS) + ["fingertips"])
+def test_an_unloaded_grasp_squeezed_is_optimal(name, objective, bounds, cone):
+    """w = 0 with a squeeze (normal-force bounds): W f balances to ~1e-14 N, which is exact, not a relative error
+    of a zero load (it was answered solver_error: the residual was divided by an absolute 1e-12)."""
+    doc = PAPER_GRASPS[name]() if name in PAPER_GRASPS else fingertip_grasp(4)
+    grasp, wrench = grasp_of(doc), np.zeros(6)
+    options = OptimizeOptions(objective=Objective(objective), friction_cone=FrictionCone(cone), **bounds)
+    if cone == "exact":
+        ours = _compare(grasp, wrench, options)
+    else:
+        ours = optimize(analyze(grasp), wrench, options)
+        assert ours.status is Status.OPTIMAL, ours.message
+        _assert_honest(grasp, wrench, ours)
+    assert np.abs(ours.f).max() >= 0.5  # a real squeeze, not the zero force
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_unloaded_hands_match_reference(seed):
+    """w = 0 on random hands (palm contacts, prismatic joints, singular configurations): most optima are f = 0 up to
+    the solver's precision, whose friction margins are noise of ~1e-13 N; relative to the size of that f they
+    looked like violations, and 2 in 3 of these were answered solver_error."""
+    doc = random_document(np.random.default_rng(seed))
+    grasp = grasp_of(doc)
+    for objective, bounds in (("min_force", {}), ("min_torque", {}), ("max_margin", {"max_normal_force": 10.0})):
+        _compare(grasp, np.zeros(6), OptimizeOptions(objective=Objective(objective), **bounds))
