@@ -45,7 +45,7 @@ def reference_task_resistance(grasp, d, *, max_normal_force=1.0, torque_limits=N
     """max s: W f + s d = 0, cones, fn <= max, |J_S^T f| <= limits, C (f - fh2_nom) in R(W^T) + R(J_S) (fh2 held)."""
     n, z = grasp.n, grasp.z
     J = grasp.J_act
-    C = np.ones(n) if compliance is None else compliance
+    C = np.ones(n) if compliance is None else compliance / np.max(compliance)  # see reference_socp.reference_solve
     f, s = cp.Variable(n), cp.Variable()
     a = cp.Variable(6)
     b = cp.Variable(z) if z else None

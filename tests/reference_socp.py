@@ -72,6 +72,9 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     n, m = grasp.n, grasp.z
     J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
     C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
+    # the condition C (f - f0) in R(W^T) + R(J) is the same for any positive multiple of C: compliances of 1e-5
+    # to 1e-2 m/N taken as they are left cvxpy's solvers 1e-4 off that subspace and below the true optimum
+    C = C / np.max(C)
     f = cp.Variable(n)
     a, b = cp.Variable(6), cp.Variable(m) if m else None
     nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal

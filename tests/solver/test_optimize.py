@@ -5,6 +5,7 @@ import pytest
 
 from schemas.examples import PAPER_GRASPS, fingertip_grasp
 from solver import analyze
+from solver.metric import Metric
 from solver.errors import InvalidOptionsError, SolverNotFoundError
 from solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
 from solver.optimize import clarabel_
@@ -276,7 +277,6 @@ def test_fh2_held_in_the_grasp_metric_matches_reference(formulation, stiff):
 
 def test_stiffness_changes_the_optimum_of_an_indeterminate_grasp():
     """With Gamma_h2 != 0, the preload fh2 is a C-projection: another metric holds another part of f fixed."""
-    from solver.metric import Metric
     doc = _indeterminate_doc()
     grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
     f_star = _feasible_force(grasp, wrench)
@@ -322,3 +322,21 @@ def test_random_unloaded_hands_match_reference(seed):
     grasp = grasp_of(doc)
     for objective, bounds in (("min_force", {}), ("min_torque", {}), ("max_margin", {"max_normal_force": 10.0})):
         _compare(grasp, np.zeros(6), OptimizeOptions(objective=Objective(objective), **bounds))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_widely_spread_contact_stiffness_matches_reference(seed):
+    """Compliances from 1e-5 to 1e-2 m/N on line, plane and soft contacts (Gamma_h2 != 0): fh2 held in that metric."""
+    rng = np.random.default_rng(seed)
+    models = ["line", "line", "soft_finger", "plane", "plane", "plane"]
+    doc = transform_document(fingertip_grasp(6, models=models), random_rotation(rng), rng.normal(0, 0.1, 3))
+    grasp = grasp_of(doc)
+    k = 10.0 ** rng.uniform(2, 5, size=grasp.n)
+    analysis = analyze(grasp, metric=Metric.from_stiffness(k))
+    assert analysis.dims["uncontrollable_internal"] > 0
+    wrench = np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3)))
+    for objective in ("min_force", "min_torque"):
+        ours = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective)))
+        status, value, _ = reference_solve(grasp, wrench, objective=objective, compliance=1.0 / k)
+        assert ours.status.value == status == "optimal", ours.message
+        assert abs(ours.objective_value - value) <= OBJECTIVE_RTOL * abs(value) + OBJECTIVE_ATOL, (ours.objective_value, value)
