@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import OrderedDict
@@ -143,6 +144,9 @@ def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | N
 
 #: An optimality certificate passes when each KKT residual, relative to the sizes of the terms it sums, is below this.
 CERTIFICATE_RTOL = 1e-7
+#: A dual or slack entry beyond this has diverged (the forms are of order one by construction): no certificate, and
+#: no products that would overflow.
+DIVERGED = 1e150
 
 
 def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) -> tuple[dict[str, float], str]:
@@ -150,6 +154,10 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
     the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
     norms of its terms. Returns (residuals, '' or what fails)."""
+    size = max(1.0, abs_max(z), abs_max(s))
+    if not size <= DIVERGED:  # NaN included
+        residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
+        return residuals, f"the dual or slack diverged (largest entry {size:.1e})"
     Px = form.P_dense @ x
     if form.A_dense is not None:
         Ax, ATz = form.A_dense @ x, z @ form.A_dense
@@ -172,7 +180,7 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
             tails = v[cones.soc_tails]
             outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts)) - v[cones.soc_heads]
             cone = max(cone, amax(outside))
-    cone /= max(1.0, abs_max(z), abs_max(s))
+    cone /= size
     residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
                  "cone_residual": float(cone)}
     # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison

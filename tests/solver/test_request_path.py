@@ -9,6 +9,7 @@ finger block.
 from __future__ import annotations
 
 import copy
+import warnings
 
 import numpy as np
 import pytest
@@ -327,6 +328,25 @@ def test_a_certificate_with_a_nan_dual_or_slack_fails():
         vectors[name][0] = np.nan
         _, failure = certificate(form, result.x, vectors["s"], vectors["z"])
         assert failure, name
+
+
+@pytest.mark.parametrize("entry", [1e160, 1e300, np.inf, -np.inf])
+@pytest.mark.parametrize("name", ["s", "z"])
+def test_a_certificate_with_a_diverged_dual_or_slack_fails_without_overflow(name, entry):
+    """An unfinished solve can return duals of 1e160 and more: squaring them overflowed (a RuntimeWarning, which the
+    test configuration makes an error and a server logs); such an iterate fails the certificate, quietly."""
+    doc = PAPER_GRASPS["fig3_intermediate"]()
+    analysis = analyze(grasp_of(doc))
+    form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), OptimizeOptions()))
+    from solver.optimize.clarabel_ import solve_conic_result
+
+    result = solve_conic_result(form, 1.0)
+    vectors = {"s": result.s.copy(), "z": result.z.copy()}
+    vectors[name][-1] = entry
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        residuals, failure = certificate(form, result.x, vectors["s"], vectors["z"])
+    assert "diverged" in failure and residuals["cone_residual"] == np.inf
 
 
 @pytest.mark.parametrize("shape", [(156, 150), (150, 150), (9, 3), (1, 7), (7, 1), (0, 4), (4, 0)])
