@@ -23,7 +23,7 @@ from .clarabel_ import ClarabelBackend
 from .diagnose import blocking_constraints, describe_blocking
 from .problem import (MIN_SOLVE_BUDGET, BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective,
                       OptimizeOptions, SolverInfo, Status)
-from .standard_form import choose_formulation
+from .standard_form import LOOSE_CAP_RATIO, choose_formulation, sizing_force
 from .margins import friction_margins
 from .verify import verify
 
@@ -89,13 +89,64 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
         return _explained(_fixed_force(problem))
     start = time.perf_counter()
     deadline = start + options.time_limit  # one budget for every solve of the request: it bounds the answer's time
+    uncapped = _without_loose_cap(problem)
+    if uncapped is not None:
+        solution = _answer_without_cap(problem, _solved(uncapped, backend, start, deadline), deadline)
+        if solution is not None:
+            return solution
+    return _explained(_solved(problem, backend, start, deadline), deadline)
+
+
+
+
+def _without_loose_cap(problem: ForceProblem) -> ForceProblem | None:
+    """The problem without its maximum normal force when that cap is loose; None otherwise.
+
+    A cap above LOOSE_CAP_RATIO times the force that sizes a min-force or min-torque optimum (the load, the minimum
+    normal force) hardly ever binds, but solved with, it would be the form's force reference and forces a thousandth
+    of it and less are more than Clarabel resolves at the verification's 1e-7 (caps of 1e5 N on a 2 N load: one
+    answer in five was solver_error). Dropping it is exact: the optimum without the cap, when it stays below the cap,
+    is the optimum with it (a smaller feasible set that still holds the larger set's optimum). max_margin keeps its
+    cap: the margin grows to it."""
+    options = problem.options
+    if options.max_normal_force is None or options.objective is Objective.MAX_MARGIN:
+        return None
+    if options.max_normal_force <= LOOSE_CAP_RATIO * sizing_force(problem, with_cap=False):
+        return None
+    return replace(problem, options=replace(options, max_normal_force=None))
+
+
+def _answer_without_cap(problem: ForceProblem, uncapped: ForceSolution, deadline: float) -> ForceSolution | None:
+    """``problem``'s answer from the solve without its loose cap: that optimum verified again with the cap, or its
+    infeasibility (no force meets the other constraints, so none meets them below a cap either; the blocking
+    constraints are those without the cap). None when the optimum exceeds the cap or the solve failed: the caller
+    then solves with the cap."""
+    cap = problem.options.max_normal_force
+    if uncapped.status is Status.INFEASIBLE:
+        solution = replace(_explained(uncapped, deadline), problem=problem)
+        note = "infeasible without it, so below it too"
+    elif uncapped.status is Status.OPTIMAL:
+        solution = _finish(problem, uncapped.f, uncapped.info)
+        if solution.status is not Status.OPTIMAL:
+            return None
+        solution.residuals = {**uncapped.residuals, **solution.residuals}  # the certificate's, then this verification's
+        note = "its answer stays below it"
+    else:
+        return None
+    solution.info.attempts = uncapped.info.attempts + [
+        f"max_normal_force ({cap:g} N) more than {LOOSE_CAP_RATIO:g}x the load: left out of the solve; {note}"]
+    return solution
+
+
+def _solved(problem: ForceProblem, backend, start: float, deadline: float) -> ForceSolution:
+    """One backend's verified answer to ``problem``, with one retry (see the module docstring)."""
     result = backend.solve(problem, None)
     solution = _accept(problem, result, backend, deadline)
     attempts = [_attempt(result, solution)]
     if solution is None or solution.status is Status.SOLVER_ERROR:
         remaining = _budgeted(problem, deadline)
         if remaining is None:
-            attempts.append(f"no retry: the solver time limit ({options.time_limit:g} s) is spent")
+            attempts.append(f"no retry: the solver time limit ({problem.options.time_limit:g} s) is spent")
             second = None
         else:
             retry_backend, formulation = _fallback(backend, result)
@@ -110,7 +161,7 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
                                      message=f"no backend produced a verified answer ({'; '.join(attempts)}) {reason}".strip())
     solution.info.attempts = attempts
     solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
-    return _explained(solution, deadline)
+    return solution
 
 
 def _budgeted(problem: ForceProblem, deadline: float) -> ForceProblem | None:

@@ -92,10 +92,26 @@ def sizing_force(problem: ForceProblem, *, with_cap: bool = True) -> float:
     return max(candidates)
 
 
+#: A maximum normal force above this multiple of the force that sizes a min-force or min-torque optimum (the load, the
+#: minimum normal force) is loose: optimize() leaves it out of its first solve and checks it on the answer.
+LOOSE_CAP_RATIO = 1e3
+
+
 def force_reference(problem: ForceProblem) -> float:
-    """A force magnitude [N] for the problem: the load (its moment over the lever arm L), or the normal bounds;
-    1 N when there are none."""
-    reference = sizing_force(problem)
+    """F_ref [N], the force the conic form's variables are divided by: the force that sizes the optimum, so that forces
+    and objective are of order one and Clarabel's tolerances are relative to the answer.
+
+    That is the load (its moment over the lever arm L) and the minimum normal force; the maximum normal force only
+    for max_margin (the margin grows to it), when nothing else sizes the problem, or when it is loose
+    (LOOSE_CAP_RATIO; such a cap is only solved with when the answer without it exceeded it, so it binds). A cap of
+    100x the load taken as F_ref left min-force optima 1e-4 above the true one with a passing certificate (its
+    objective was 1e-4 in the form's units, its gap an absolute 1e-8). 1 N when nothing sizes the problem.
+    """
+    reference = sizing_force(problem, with_cap=False)
+    cap = problem.options.max_normal_force
+    if cap is not None and (problem.options.objective is Objective.MAX_MARGIN or reference == 0.0
+                            or cap > LOOSE_CAP_RATIO * reference):
+        reference = max(reference, cap)
     return reference if reference > 0.0 else 1.0
 
 

@@ -340,3 +340,67 @@ def test_widely_spread_contact_stiffness_matches_reference(seed):
         status, value, _ = reference_solve(grasp, wrench, objective=objective, compliance=1.0 / k)
         assert ours.status.value == status == "optimal", ours.message
         assert abs(ours.objective_value - value) <= OBJECTIVE_RTOL * abs(value) + OBJECTIVE_ATOL, (ours.objective_value, value)
+
+
+def _capped_grasp(rng):
+    """A fingertip grasp of mixed models under a load of a few N (as a planner sends them)."""
+    mix = ["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
+    k = int(rng.integers(2, 7))
+    doc = fingertip_grasp(k, mu=float(rng.uniform(0.3, 1.2)), models=[mix[i] for i in rng.integers(0, 5, size=k)])
+    doc = transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
+    return grasp_of(doc), np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3)))
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_a_normal_force_cap_well_above_the_load_keeps_the_optimum(seed):
+    """A cap of 30 to 1000 N on a 2 N load, never reached: the optimum is the uncapped one. The cap used to size the
+    conic form (F_ref), whose objective was then 1e-4 in its own units: optima 1e-4 above the true one passed the
+    certificate (an absolute gap of 1e-8)."""
+    rng = np.random.default_rng(1000 + seed)
+    grasp, wrench = _capped_grasp(rng)
+    cap = float(10 ** rng.uniform(1.5, 3.0))
+    analysis = analyze(grasp)
+    for objective in ("min_force", "min_torque"):
+        free = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective)))
+        ours = _compare(grasp, wrench, OptimizeOptions(objective=Objective(objective), max_normal_force=cap))
+        if free.status is Status.OPTIMAL and np.max(free.f[grasp.friction.normal_rows]) < cap:
+            assert ours.objective_value == pytest.approx(free.objective_value, rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_loose_normal_force_cap_is_left_out_of_the_solve(seed):
+    """Caps of 1e5 to 1e7 N on a few N: solved without the cap (exact when the answer stays below it), which used
+    to be solver_error one time in three; infeasible without the cap is infeasible with it."""
+    rng = np.random.default_rng(2000 + seed)
+    grasp, wrench = _capped_grasp(rng)
+    cap = float(10 ** rng.uniform(5, 7))
+    analysis = analyze(grasp)
+    for objective in ("min_force", "min_torque"):
+        free = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective)))
+        ours = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective), max_normal_force=cap))
+        assert ours.status is free.status, ours.message
+        assert ours.problem.options.max_normal_force == cap
+        if ours.status in (Status.OPTIMAL, Status.INFEASIBLE):
+            assert "left out of the solve" in ours.info.attempts[-1]
+        if ours.status is Status.OPTIMAL:
+            assert ours.objective_value == free.objective_value
+            assert ours.residuals["bounds"] == 0.0 and "duality_gap" in ours.residuals
+
+
+def test_a_binding_cap_above_the_loose_ratio_is_still_solved_with():
+    """Leaving a loose cap out is only a first try. Three fingertips on a circle across a 1 N load along its axis,
+    mu = 2e-4: friction alone holds it, with normal forces of 1,667 N. A 1,200 N cap is loose by ratio but binds
+    (the answer without it exceeds it: solved with it, infeasible); a 2,000 N one does not."""
+    doc = fingertip_grasp(3, mu=2e-4, wrench=[1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for i, contact in enumerate(doc["contacts"]):
+        angle = 2.0 * np.pi * i / 3
+        contact["position"] = [0.0, 0.04 * np.cos(angle), 0.04 * np.sin(angle)]
+        contact["normal"] = [0.0, -np.cos(angle), -np.sin(angle)]
+    grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
+    free = optimize(analyze(grasp), wrench, OptimizeOptions(objective=Objective.MIN_FORCE))
+    assert free.status is Status.OPTIMAL
+    assert np.max(free.f[grasp.friction.normal_rows]) == pytest.approx(1 / (3 * 2e-4), rel=1e-6)
+    for cap, status, left_out in ((1200.0, "infeasible", False), (2000.0, "optimal", True)):
+        ours = _compare(grasp, wrench, OptimizeOptions(objective=Objective.MIN_FORCE, max_normal_force=cap))
+        assert ours.status.value == status
+        assert any("left out" in a for a in ours.info.attempts) == left_out
