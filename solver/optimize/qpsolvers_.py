@@ -9,6 +9,7 @@ pyramid (see standard_form), so the answer also lies in the exact cone.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import qpsolvers
@@ -28,6 +29,10 @@ except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
 
 #: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
 QP_TOLERANCE = 1e-9
+#: The share of the request's time limit a time-limited QP backend (OSQP, SCS) may spend: a first-order method that
+#: has not converged by then rarely does, and the retry (Clarabel on the same pyramids) needs the rest. With the whole
+#: budget, OSQP ran out on 3% of random grasps and the answer was solver_error with no retry.
+QP_TIME_SHARE = 0.5
 
 
 def available() -> list[str]:
@@ -59,9 +64,10 @@ class QpsolversBackend:
         if self.name == "osqp":
             kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=200000, raise_error=False,
                           **{POLISH_OPTION: True},
-                          time_limit=problem.options.time_limit)
+                          time_limit=QP_TIME_SHARE * problem.options.time_limit)
         elif self.name == "scs":
-            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, time_limit_secs=problem.options.time_limit)
+            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE,
+                          time_limit_secs=QP_TIME_SHARE * problem.options.time_limit)
         t0 = time.perf_counter()
         try:
             solution = qpsolvers.solve_problem(qp, solver=self.name, **kwargs)
@@ -91,7 +97,27 @@ class QpsolversBackend:
         return BackendResult(Status.SOLVER_ERROR, None, info)
 
 
+class ClarabelPyramidBackend:
+    """Clarabel direct on the pyramid QP, with its KKT certificate: the retry after a failed QP backend (a retry on
+    the exact cones would answer another problem: exact-cone forces can lie outside the requested pyramids)."""
+
+    name = "clarabel"
+    cone_types = ("pyramid",)
+
+    def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
+        return ClarabelBackend().solve(problem, formulation or choose_formulation(problem),
+                                       pyramid_edges=problem.options.pyramid_edges)
+
+
 def certified_pyramid(problem: ForceProblem) -> BackendResult:
     """Clarabel on the same pyramid QP, with its KKT certificate (the reference a QP backend's optimum is checked
-    against)."""
-    return ClarabelBackend().solve(problem, choose_formulation(problem), pyramid_edges=problem.options.pyramid_edges)
+    against); the other formulation when the first one's certificate fails (a reduced pyramid form was seen to stop
+    at a duality gap of 1e-6, the full one solving it), within the time limit."""
+    start = time.perf_counter()
+    first = choose_formulation(problem)
+    result = ClarabelPyramidBackend().solve(problem, first)
+    remaining = problem.options.time_limit - (time.perf_counter() - start)
+    if result.status is Status.OPTIMAL or remaining < MIN_SOLVE_BUDGET:
+        return result
+    retry = replace(problem, options=replace(problem.options, time_limit=remaining))
+    return ClarabelPyramidBackend().solve(retry, "full" if first == "reduced" else "reduced")

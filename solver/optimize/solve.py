@@ -57,13 +57,15 @@ def resolve_backend(name: str, cone: FrictionCone):
 
 
 def _fallback(primary, result: BackendResult):
-    """The second opinion after a failed answer: the other Clarabel formulation, or Clarabel itself."""
+    """The second opinion after a failed answer, on the same problem: the other Clarabel formulation; for a QP
+    backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct."""
     if isinstance(primary, ClarabelBackend):
         other = "full" if result.info.formulation == "reduced" else "reduced"
         return ClarabelBackend(), other
-    if isinstance(primary, qpsolvers_.QpsolversBackend) and primary.name != "clarabel":
-        return qpsolvers_.QpsolversBackend("clarabel"), None
-    return ClarabelBackend(), None  # cvxpy answers get a second opinion from Clarabel direct
+    if isinstance(primary, qpsolvers_.QpsolversBackend):
+        first = result.info.formulation.removeprefix("pyramid-")
+        return qpsolvers_.ClarabelPyramidBackend(), "full" if first == "reduced" else "reduced"
+    return ClarabelBackend(), None
 
 
 def objective_value(objective: Objective, f: np.ndarray, tau: np.ndarray, margins: np.ndarray) -> float:

@@ -9,7 +9,7 @@ from solver.metric import Metric
 from solver.errors import InvalidOptionsError, SolverNotFoundError
 from solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
 from solver.optimize import clarabel_
-from solver.optimize.problem import BackendResult, SolverInfo
+from solver.optimize.problem import BackendResult, ForceProblem, SolverInfo
 from tests.helpers import grasp_of, random_rotation, transform_document
 from tests.random_grasps import random_document
 from tests.reference_socp import reference_solve
@@ -404,3 +404,73 @@ def test_a_binding_cap_above_the_loose_ratio_is_still_solved_with():
         ours = _compare(grasp, wrench, OptimizeOptions(objective=Objective.MIN_FORCE, max_normal_force=cap))
         assert ours.status.value == status
         assert any("left out" in a for a in ours.info.attempts) == left_out
+
+
+@pytest.mark.parametrize("solver", ["auto", "clarabel", "highs"])
+def test_a_failed_qp_backend_is_retried_on_the_same_pyramids(monkeypatch, solver):
+    """The retry after a failed pyramid QP solves the same pyramids (Clarabel direct, the other formulation). It
+    used to be Clarabel on the exact cones, for a qpsolvers 'clarabel' that failed: another problem's optimum, whose
+    forces can leave the requested pyramids, returned as optimal."""
+    from solver.optimize import qpsolvers_
+
+    def failing(self, problem, formulation=None):
+        return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name=self.name, formulation="pyramid-reduced",
+                                                                   message="not found"))
+
+    doc = PAPER_GRASPS["fig3_intermediate"]()
+    grasp, wrench = grasp_of(doc), np.array([2.0, 0.0, -1.0, 0.0, 0.0, 0.0])  # a sideways load: friction binds
+    analysis = analyze(grasp)
+    exact = optimize(analysis, wrench, OptimizeOptions(objective=Objective.MIN_FORCE))
+    options = OptimizeOptions(objective=Objective.MIN_FORCE, friction_cone=FrictionCone.PYRAMID, solver=solver)
+    reference = qpsolvers_.certified_pyramid(ForceProblem.build(analysis, wrench, options))
+    monkeypatch.setattr(qpsolvers_.QpsolversBackend, "solve", failing)
+    ours = optimize(analysis, wrench, options)
+    assert ours.status is Status.OPTIMAL, ours.message
+    assert ours.info.formulation == "pyramid-full"
+    assert ours.objective_value == pytest.approx(float(reference.f @ reference.f), rel=1e-7)
+    assert ours.objective_value > exact.objective_value * (1 + 1e-3)  # the pyramids' optimum, not the cones'
+
+
+def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
+    """A reduced pyramid form was seen to stop at a duality gap of 1e-6 (certificate failed) where the full one
+    solves: the reference a QP answer is checked against then comes from the full form, not from nowhere."""
+    from solver.optimize import qpsolvers_
+
+    real = qpsolvers_.ClarabelPyramidBackend.solve
+    seen = []
+
+    def reduced_fails(self, problem, formulation=None):
+        seen.append(formulation)
+        if formulation == "reduced":
+            return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name="clarabel", formulation="pyramid-reduced"))
+        return real(self, problem, formulation)
+
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    problem = ForceProblem.build(analyze(grasp_of(doc)), np.array(doc["wrench"]),
+                                 OptimizeOptions(friction_cone=FrictionCone.PYRAMID))
+    monkeypatch.setattr(qpsolvers_.ClarabelPyramidBackend, "solve", reduced_fails)
+    result = qpsolvers_.certified_pyramid(problem)
+    assert seen == ["reduced", "full"] and result.status is Status.OPTIMAL
+
+
+def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
+    """OSQP and SCS get QP_TIME_SHARE of the request's time limit, so that Clarabel's retry can still run."""
+    import qpsolvers
+
+    from solver.optimize import qpsolvers_
+
+    captured = {}
+    real = qpsolvers.solve_problem
+
+    def spy(problem, solver, **kwargs):
+        captured[solver] = kwargs
+        return real(problem, solver=solver, **kwargs)
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", spy)
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    analysis = analyze(grasp_of(doc))
+    for solver in ("osqp", "scs"):
+        optimize(analysis, np.array(doc["wrench"]),
+                 OptimizeOptions(friction_cone=FrictionCone.PYRAMID, solver=solver, time_limit=0.8))
+    assert captured["osqp"]["time_limit"] == pytest.approx(0.8 * qpsolvers_.QP_TIME_SHARE)
+    assert captured["scs"]["time_limit_secs"] == pytest.approx(0.8 * qpsolvers_.QP_TIME_SHARE)
