@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets load-test container-check chaos screenshots worst-case clean
+.PHONY: install install-serve serve test fuzz campaign bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets load-test container-check chaos screenshots worst-case clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,10 @@ test: install
 
 fuzz: install
 	GRASPFORCE_FUZZ_EXAMPLES=$${GRASPFORCE_FUZZ_EXAMPLES:-1000} $(BIN)/python -m pytest tests/api/test_fuzz.py -q
+
+# Fresh random seeds: optimize answers against the independent cvxpy statement (tests/campaign.py).
+campaign: install
+	$(BIN)/python -m tests.campaign --seeds $${SEEDS:-300} $${START:+--start $$START}
 
 bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets
 

@@ -1,0 +1,160 @@
+"""A random campaign on fresh seeds: the service's optimize answers against the independent cvxpy statement.
+
+Each seed draws a grasp (a random hand with palm contacts, prismatic joints and singular configurations, or mixed-model
+fingertips moved rigidly) and a request around it: a load or none, an objective, minimum and maximum normal forces
+(loose caps included), torque limits, couplings S, contact stiffness, a nominal fh2; every tenth seed also asks for
+pyramids, answered by each QP backend. An answer disagrees when its status differs from the reference's, or an
+optimum differs by more than 1e-6 relative (unbalanceable answers are the analysis' rank test: not compared). A 5xx
+error is always a failure.
+
+The test suite runs fixed seeds of the same kinds; this looks for what those miss (it found unloaded squeezes,
+loose caps and pyramid retries answered wrong or solver_error). Run: make campaign [SEEDS=300 START=...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import sys
+import time
+from collections import Counter
+
+import numpy as np
+
+from app.config import Settings
+from app.services import run_item
+from schemas.convert import to_grasp, to_metric
+from schemas.examples import fingertip_grasp
+from schemas.requests import GraspRequest
+from solver import analyze
+from solver.optimize.problem import nominal_uncontrollable
+from tests.helpers import random_rotation, transform_document
+from tests.random_grasps import random_document
+from tests.reference_socp import reference_solve
+
+MODELS = ("point_frictionless", "point_friction", "soft_finger", "line", "plane")
+SIZES = {"point_frictionless": 1, "point_friction": 3, "soft_finger": 4, "line": 5, "plane": 6}
+OBJECTIVES = ("min_torque", "min_force", "max_margin")
+PYRAMID_SOLVERS = ("auto", "clarabel", "highs", "scs", "ecos")
+VALUE_RTOL, VALUE_ATOL = 1e-6, 1e-9
+
+
+def draw(seed: int) -> tuple[dict, dict]:
+    """(request document, reference keywords) of one seed."""
+    rng = np.random.default_rng(seed)
+    if seed % 3 == 0:
+        doc = random_document(rng)
+    else:
+        k = int(rng.integers(2, 7))
+        models = [MODELS[i] for i in rng.integers(0, 5, size=k)]
+        doc = fingertip_grasp(k, mu=float(rng.uniform(0.2, 1.2)), models=models)
+        doc = transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
+    loaded = rng.random() < 0.85
+    doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3))) * loaded)
+    objective = OBJECTIVES[seed % 3]
+    options, reference = {"objective": objective}, {"objective": objective}
+    m = sum(len(f["joints"]) for f in doc["hand"]["fingers"])
+    actuators = m
+    if m >= 2 and rng.random() < 0.3:
+        actuators = int(rng.integers(1, m + 1))
+        S = rng.normal(size=(m, actuators)) * (rng.random((m, actuators)) < 0.6)
+        doc["hand"]["couplings"] = {"actuators": [f"a{i}" for i in range(actuators)], "S": S.tolist()}
+    if actuators and rng.random() < 0.3:
+        options["torque_limits"] = reference["torque_limits"] = list(rng.uniform(0.05, 3.0, size=actuators))
+    if rng.random() < 0.3:
+        options["min_normal_force"] = reference["min_normal"] = float(rng.uniform(0, 0.5))
+    if rng.random() < 0.2:
+        options["min_friction_margin"] = reference["min_margin"] = float(rng.uniform(0, 0.1))
+    if objective == "max_margin" or rng.random() < 0.3:  # loose caps too, up to 1e6 N, except for max_margin
+        exponent = rng.uniform(0.3, 1.5 if objective == "max_margin" else 6.0)
+        options["max_normal_force"] = reference["max_normal"] = float(10 ** exponent)
+    if rng.random() < 0.3:
+        stiffness = []
+        for contact in doc["contacts"]:
+            contact["stiffness"] = list(10 ** rng.uniform(2, 5, size=SIZES[contact["model"]]))
+            stiffness += contact["stiffness"]
+        reference["compliance"] = 1.0 / np.array(stiffness)
+    if rng.random() < 0.1:
+        options["friction_cone"] = "pyramid"
+    doc["options"] = options
+    return doc, reference
+
+
+def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
+    """(what the seed came to: compared | unbalanceable | rejected, what disagrees: empty when nothing)."""
+    doc, reference = draw(seed)
+    try:
+        request = GraspRequest.model_validate(doc)
+        grasp = to_grasp(request)
+        analysis = analyze(grasp, metric=to_metric(request))
+    except Exception:  # an invalid draw (the service answers it 4xx; the API tests cover that)
+        return "rejected", []
+    h2 = analysis.dims["uncontrollable_internal"]
+    rng = np.random.default_rng(seed + 1)
+    if h2 and rng.random() < 0.3:
+        coefficients = list(rng.normal(0, 0.3, size=h2))
+        doc["options"]["uncontrollable_internal"] = coefficients
+        reference["fh2_nominal"] = nominal_uncontrollable(analysis, coefficients)
+    pyramid = doc["options"].get("friction_cone") == "pyramid"
+    solvers = PYRAMID_SOLVERS if pyramid else ("auto",)
+    answers = {}
+    for solver in solvers:
+        item = copy.deepcopy(doc)
+        item["options"]["solver"] = solver
+        answer = run_item("optimize", item, settings)
+        if not answer["ok"]:
+            if answer["error"]["status"] >= 500:
+                return "compared", [f"{seed} {solver}: {answer['error']['status']} {answer['error'].get('detail')}"]
+            return "rejected", []
+        answers[solver] = answer["result"]
+    problems = []
+    if pyramid:  # the QP backends against each other (the cvxpy statement has exact cones only)
+        base = answers["auto"]
+        for solver, result in answers.items():
+            if result["status"] != base["status"]:
+                problems.append(f"{seed} pyramid {solver}: {result['status']} against auto's {base['status']} "
+                                f"({(result['message'] or base['message'] or '')[:120]})")
+            elif result["status"] == "optimal" and not _close(result["objective_value"], base["objective_value"], 1e-5):
+                problems.append(f"{seed} pyramid {solver}: {result['objective_value']!r} against auto's "
+                                f"{base['objective_value']!r}")
+        return "compared (pyramid, every QP backend)", problems
+    result = answers["auto"]
+    if result["status"] == "unbalanceable":
+        return "unbalanceable", []
+    status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), **reference)
+    if result["status"] != status:
+        return "compared", [f"{seed}: {result['status']} against the reference's {status} "
+                           f"({(result['message'] or '')[:160]})"]
+    if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL):
+        return "compared", [f"{seed}: {doc['options']['objective']} {result['objective_value']!r} against the "
+                           f"reference's {value!r}"]
+    return f"compared ({status})", []
+
+
+def _close(value: float, reference: float, rtol: float) -> bool:
+    return abs(value - reference) <= rtol * abs(reference) + VALUE_ATOL
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--start", type=int, default=None, help="first seed (default: from the clock)")
+    parser.add_argument("--seeds", type=int, default=300)
+    args = parser.parse_args()
+    start = args.start if args.start is not None else int(time.time()) % 1_000_000 * 1000
+    settings = Settings()
+    problems: list[str] = []
+    statuses: Counter = Counter()
+    began = time.perf_counter()
+    for seed in range(start, start + args.seeds):
+        kind, found = check(seed, settings)
+        statuses["disagree" if found else kind] += 1
+        for line in found:
+            print(line, flush=True)
+        problems += found
+    counts = ", ".join(f"{count} {kind}" for kind, count in sorted(statuses.items()))
+    print(f"campaign: seeds {start}..{start + args.seeds - 1}: {counts}; {time.perf_counter() - began:.0f} s")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
