@@ -351,18 +351,24 @@ def _capped_grasp(rng):
     return grasp_of(doc), np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3)))
 
 
+def _capped_cases(seed, exponents):
+    """(grasp, wrench, analysis, cap, objective, the optimum without the cap) for min_force and min_torque, with a cap
+    of 10^exponents[0] to 10^exponents[1] N."""
+    rng = np.random.default_rng(seed)
+    grasp, wrench = _capped_grasp(rng)
+    cap = float(10 ** rng.uniform(*exponents))
+    analysis = analyze(grasp)
+    for objective in (Objective.MIN_FORCE, Objective.MIN_TORQUE):
+        yield grasp, wrench, analysis, cap, objective, optimize(analysis, wrench, OptimizeOptions(objective=objective))
+
+
 @pytest.mark.parametrize("seed", range(16))
 def test_a_normal_force_cap_well_above_the_load_keeps_the_optimum(seed):
     """A cap of 30 to 1000 N on a 2 N load, never reached: the optimum is the uncapped one. The cap used to size the
     conic form (F_ref), whose objective was then 1e-4 in its own units: optima 1e-4 above the true one passed the
     certificate (an absolute gap of 1e-8)."""
-    rng = np.random.default_rng(1000 + seed)
-    grasp, wrench = _capped_grasp(rng)
-    cap = float(10 ** rng.uniform(1.5, 3.0))
-    analysis = analyze(grasp)
-    for objective in ("min_force", "min_torque"):
-        free = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective)))
-        ours = _compare(grasp, wrench, OptimizeOptions(objective=Objective(objective), max_normal_force=cap))
+    for grasp, wrench, analysis, cap, objective, free in _capped_cases(1000 + seed, (1.5, 3.0)):
+        ours = _compare(grasp, wrench, OptimizeOptions(objective=objective, max_normal_force=cap))
         if free.status is Status.OPTIMAL and np.max(free.f[grasp.friction.normal_rows]) < cap:
             assert ours.objective_value == pytest.approx(free.objective_value, rel=1e-7, abs=1e-12)
 
@@ -371,13 +377,8 @@ def test_a_normal_force_cap_well_above_the_load_keeps_the_optimum(seed):
 def test_a_loose_normal_force_cap_is_left_out_of_the_solve(seed):
     """Caps of 1e5 to 1e7 N on a few N: solved without the cap (exact when the answer stays below it), which used
     to be solver_error one time in three; infeasible without the cap is infeasible with it."""
-    rng = np.random.default_rng(2000 + seed)
-    grasp, wrench = _capped_grasp(rng)
-    cap = float(10 ** rng.uniform(5, 7))
-    analysis = analyze(grasp)
-    for objective in ("min_force", "min_torque"):
-        free = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective)))
-        ours = optimize(analysis, wrench, OptimizeOptions(objective=Objective(objective), max_normal_force=cap))
+    for _, wrench, analysis, cap, objective, free in _capped_cases(2000 + seed, (5.0, 7.0)):
+        ours = optimize(analysis, wrench, OptimizeOptions(objective=objective, max_normal_force=cap))
         assert ours.status is free.status, ours.message
         assert ours.problem.options.max_normal_force == cap
         if ours.status in (Status.OPTIMAL, Status.INFEASIBLE):
