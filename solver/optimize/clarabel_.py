@@ -144,6 +144,11 @@ def solve_conic(form: ConicForm, time_limit: float) -> tuple[str, np.ndarray | N
 
 #: An optimality certificate passes when each KKT residual, relative to the sizes of the terms it sums, is below this.
 CERTIFICATE_RTOL = 1e-7
+#: The duality gap is relative to the objective, and to no less than this: forms are of order one, but an objective can
+#: be small in the form's units (a margin of 0.04 N under a 23 N bound is 2e-3), and relative to 1 a gap of 7e-8 then
+#: passed an optimum 4e-6 short of the true one (Clarabel's AlmostSolved). Clarabel's own absolute tolerance (TOL_GAP)
+#: stays well inside it, so optima of zero still pass.
+GAP_FLOOR = 1e-3
 #: A dual or slack entry beyond this has diverged (the forms are of order one by construction): no certificate, and
 #: no products that would overflow.
 DIVERGED = 1e150
@@ -168,7 +173,7 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     xPx = float(x @ Px)
     primal_objective = 0.5 * xPx + float(form.q @ x)
     dual_objective = -0.5 * xPx - float(form.b @ z)
-    gap = abs(primal_objective - dual_objective) / max(1.0, abs(primal_objective), abs(dual_objective))
+    gap = abs(primal_objective - dual_objective) / max(GAP_FLOOR, abs(primal_objective), abs(dual_objective))
     cones = _cone_indices(tuple(form.cones))
     cone = 0.0
     if cones.zero.size:

@@ -105,19 +105,23 @@ class ClarabelPyramidBackend:
     cone_types = ("pyramid",)
 
     def solve(self, problem: ForceProblem, formulation: str | None = None) -> BackendResult:
-        return ClarabelBackend().solve(problem, formulation or choose_formulation(problem),
-                                       pyramid_edges=problem.options.pyramid_edges)
+        return certified_pyramid(problem, formulation)
 
 
-def certified_pyramid(problem: ForceProblem) -> BackendResult:
-    """Clarabel on the same pyramid QP, with its KKT certificate (the reference a QP backend's optimum is checked
-    against); the other formulation when the first one's certificate fails (a reduced pyramid form was seen to stop
-    at a duality gap of 1e-6, the full one solving it), within the time limit."""
+def certified_pyramid(problem: ForceProblem, formulation: str | None = None) -> BackendResult:
+    """Clarabel on the pyramid QP in ``formulation`` (default: choose_formulation), with its KKT certificate (the
+    reference a QP backend's optimum is checked against); the other formulation when the first one's certificate
+    fails, within the time limit (a reduced pyramid form was seen to stop at a duality gap of 1e-6, the full one
+    solving it)."""
     start = time.perf_counter()
-    first = choose_formulation(problem)
-    result = ClarabelPyramidBackend().solve(problem, first)
+    first = formulation or choose_formulation(problem)
+    result = _clarabel_pyramid(problem, first)
     remaining = problem.options.time_limit - (time.perf_counter() - start)
-    if result.status is Status.OPTIMAL or remaining < MIN_SOLVE_BUDGET:
+    if result.status in (Status.OPTIMAL, Status.INFEASIBLE) or remaining < MIN_SOLVE_BUDGET:
         return result
     retry = replace(problem, options=replace(problem.options, time_limit=remaining))
-    return ClarabelPyramidBackend().solve(retry, "full" if first == "reduced" else "reduced")
+    return _clarabel_pyramid(retry, "full" if first == "reduced" else "reduced")
+
+
+def _clarabel_pyramid(problem: ForceProblem, formulation: str) -> BackendResult:
+    return ClarabelBackend().solve(problem, formulation, pyramid_edges=problem.options.pyramid_edges)

@@ -16,3 +16,11 @@ def test_campaign_seeds_agree_with_the_reference(block):
         problems += found
     assert not problems
     assert any(kind.startswith("compared") for kind in kinds)
+
+
+@pytest.mark.parametrize("seed", [5000321, 5000699, 5001076, 5001641])
+def test_seeds_the_campaign_found_wrong_agree_now(seed):
+    """max_margin optima 1e-6 to 4e-6 short of the true one behind a passing certificate (its gap was relative to
+    1 with an objective of 2e-3), an f = 0 pyramid optimum and a pyramid retry whose one formulation failed."""
+    kind, problems = check(seed, Settings())
+    assert kind.startswith("compared") and not problems

@@ -434,24 +434,26 @@ def test_a_failed_qp_backend_is_retried_on_the_same_pyramids(monkeypatch, solver
 
 def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
     """A reduced pyramid form was seen to stop at a duality gap of 1e-6 (certificate failed) where the full one
-    solves: the reference a QP answer is checked against then comes from the full form, not from nowhere."""
+    solves: the reference a QP answer is checked against, and the retry after a failed QP backend, then come from
+    the other formulation, not from nowhere."""
     from solver.optimize import qpsolvers_
 
-    real = qpsolvers_.ClarabelPyramidBackend.solve
+    real = qpsolvers_._clarabel_pyramid
     seen = []
 
-    def reduced_fails(self, problem, formulation=None):
+    def reduced_fails(problem, formulation):
         seen.append(formulation)
         if formulation == "reduced":
             return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name="clarabel", formulation="pyramid-reduced"))
-        return real(self, problem, formulation)
+        return real(problem, formulation)
 
     doc = PAPER_GRASPS["fig2_dexterous"]()
     problem = ForceProblem.build(analyze(grasp_of(doc)), np.array(doc["wrench"]),
                                  OptimizeOptions(friction_cone=FrictionCone.PYRAMID))
-    monkeypatch.setattr(qpsolvers_.ClarabelPyramidBackend, "solve", reduced_fails)
-    result = qpsolvers_.certified_pyramid(problem)
-    assert seen == ["reduced", "full"] and result.status is Status.OPTIMAL
+    monkeypatch.setattr(qpsolvers_, "_clarabel_pyramid", reduced_fails)
+    assert qpsolvers_.certified_pyramid(problem).status is Status.OPTIMAL
+    assert qpsolvers_.ClarabelPyramidBackend().solve(problem, "reduced").status is Status.OPTIMAL
+    assert seen == ["reduced", "full", "reduced", "full"]
 
 
 def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
