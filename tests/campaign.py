@@ -125,18 +125,24 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     result = answers["auto"]
     if result["status"] == "unbalanceable":
         return "unbalanceable", []
-    status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), **reference)
+    status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True, **reference)
+    if status == "optimal_inaccurate":  # cvxpy's solvers could not finish: no verdict (seen 17.7 against 22.66)
+        return "reference inaccurate", []
     if result["status"] != status:
         return "compared", [f"{seed}: {result['status']} against the reference's {status} "
                            f"({(result['message'] or '')[:160]})"]
-    if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL):
+    # margins are compared to 1e-9 of the force bound they grow to, squared objectives to 1e-9 absolute
+    atol = VALUE_ATOL
+    if doc["options"]["objective"] == "max_margin":
+        atol *= doc["options"].get("max_normal_force", 1.0)
+    if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL, atol):
         return "compared", [f"{seed}: {doc['options']['objective']} {result['objective_value']!r} against the "
                            f"reference's {value!r}"]
     return f"compared ({status})", []
 
 
-def _close(value: float, reference: float, rtol: float) -> bool:
-    return abs(value - reference) <= rtol * abs(reference) + VALUE_ATOL
+def _close(value: float, reference: float, rtol: float, atol: float = VALUE_ATOL) -> bool:
+    return abs(value - reference) <= rtol * abs(reference) + atol
 
 
 def main() -> int:

@@ -64,11 +64,11 @@ def friction_constraints(grasp, f):
 
 def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
                     fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
-                    min_margin=0.0, objective_scale=1.0):
+                    min_margin=0.0, objective_scale=1.0, strict=False):
     """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
     diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force);
     ``objective_scale`` divides the quadratic objectives (the caller's choice of units; the value returned is not
-    divided)."""
+    divided); ``strict`` keeps cvxpy's "optimal_inaccurate" (otherwise read as optimal)."""
     n, m = grasp.n, grasp.z
     J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
     C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
@@ -109,8 +109,8 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
         problem.solve(solver=solver, **kwargs)
     except cp.error.SolverError:  # out of Clarabel's reach on extreme scales: ECOS, another interior-point code
         problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
-    status = {"optimal": "optimal", "optimal_inaccurate": "optimal", "infeasible": "infeasible",
-              "infeasible_inaccurate": "infeasible"}.get(problem.status, problem.status)
+    status = {"optimal": "optimal", "optimal_inaccurate": "optimal_inaccurate" if strict else "optimal",
+              "infeasible": "infeasible", "infeasible_inaccurate": "infeasible"}.get(problem.status, problem.status)
     value = None if problem.value is None else float(problem.value)
     if value is not None and objective != "max_margin":
         value *= objective_scale

@@ -11,7 +11,8 @@ answer is more precise than about TOL_FEAS x F_ref in absolute terms: an unloade
 balances to about 1e-14 N, and that is exact, not a relative error of a zero load. When nothing sizes the optimum (no
 load, no minimum, a min objective), the optimum is f = 0 and what the solver returns is noise of that precision: S is
 then the form's own reference F_ref. A maximum normal force does not size a min-force or min-torque optimum, so a loose
-cap does not loosen these checks.
+cap does not loosen these checks. Equilibrium is relative to the largest of the load, W f and the forces
+themselves (W f sums terms of their size).
 """
 
 from __future__ import annotations
@@ -52,7 +53,9 @@ def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool,
     w_scaled = analysis.wrench_scale * problem.wrench
     produced = analysis.W_scaled @ (analysis.force_scale * f)  # = D_w W f [N]
     residual = produced + w_scaled  # = D_w (W f + w)
-    wrench_ref = max(math.sqrt(float(w_scaled @ w_scaled)), math.sqrt(float(produced @ produced)), floor)
+    # W f sums terms of the size of the forces: an unloaded answer whose internal forces are 300x its minimum normal
+    # force balances to 2e-13 of them, which is exact, not a relative error of the zero load
+    wrench_ref = max(math.sqrt(float(w_scaled @ w_scaled)), math.sqrt(float(produced @ produced)), force_scale)
     equilibrium = math.sqrt(float(residual @ residual)) / wrench_ref
     components = analysis.split(f)
     deviation = components.uncontrollable_internal - problem.fh2_nominal
