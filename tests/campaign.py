@@ -19,6 +19,7 @@ import sys
 import time
 from collections import Counter
 
+import cvxpy as cp
 import numpy as np
 
 from app.config import Settings
@@ -125,7 +126,10 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     result = answers["auto"]
     if result["status"] == "unbalanceable":
         return "unbalanceable", []
-    status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True, **reference)
+    try:
+        status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True, **reference)
+    except cp.error.SolverError:  # neither of cvxpy's solvers finished: no verdict
+        return "reference failed", []
     if status == "optimal_inaccurate":  # cvxpy's solvers could not finish: no verdict (seen 17.7 against 22.66)
         return "reference inaccurate", []
     if result["status"] != status:

@@ -29,7 +29,7 @@ except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
 
 #: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
 QP_TOLERANCE = 1e-9
-#: The share of the request's time limit a time-limited QP backend (OSQP, SCS) may spend: a first-order method that
+#: The share of the request's time limit a time-limited QP backend (OSQP, SCS, HiGHS, Clarabel) may spend: a first-order method that
 #: has not converged by then rarely does, and the retry (Clarabel on the same pyramids) needs the rest. With the whole
 #: budget, OSQP ran out on 3% of random grasps and the answer was solver_error with no retry.
 QP_TIME_SHARE = 0.5
@@ -68,6 +68,8 @@ class QpsolversBackend:
         elif self.name == "scs":
             kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE,
                           time_limit_secs=QP_TIME_SHARE * problem.options.time_limit)
+        elif self.name in ("highs", "clarabel"):  # without one, HiGHS ran for minutes on one random grasp
+            kwargs.update(time_limit=QP_TIME_SHARE * problem.options.time_limit)
         t0 = time.perf_counter()
         try:
             solution = qpsolvers.solve_problem(qp, solver=self.name, **kwargs)

@@ -457,7 +457,8 @@ def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
 
 
 def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
-    """OSQP and SCS get QP_TIME_SHARE of the request's time limit, so that Clarabel's retry can still run."""
+    """OSQP, SCS, HiGHS and Clarabel (through qpsolvers) get QP_TIME_SHARE of the request's time limit, so that the
+    retry can still run and nothing runs unbounded (HiGHS, without a limit, ran for minutes on one random grasp)."""
     import qpsolvers
 
     from solver.optimize import qpsolvers_
@@ -472,8 +473,9 @@ def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
     monkeypatch.setattr(qpsolvers, "solve_problem", spy)
     doc = PAPER_GRASPS["fig2_dexterous"]()
     analysis = analyze(grasp_of(doc))
-    for solver in ("osqp", "scs"):
+    for solver in ("osqp", "scs", "highs", "clarabel"):
         optimize(analysis, np.array(doc["wrench"]),
                  OptimizeOptions(friction_cone=FrictionCone.PYRAMID, solver=solver, time_limit=0.8))
-    assert captured["osqp"]["time_limit"] == pytest.approx(0.8 * qpsolvers_.QP_TIME_SHARE)
-    assert captured["scs"]["time_limit_secs"] == pytest.approx(0.8 * qpsolvers_.QP_TIME_SHARE)
+    for solver, option in (("osqp", "time_limit"), ("scs", "time_limit_secs"), ("highs", "time_limit"),
+                           ("clarabel", "time_limit")):
+        assert captured[solver][option] == pytest.approx(0.8 * qpsolvers_.QP_TIME_SHARE), solver
