@@ -18,7 +18,7 @@ from scipy import sparse
 from ..errors import SolverFailureError, SolverNotFoundError
 from .clarabel_ import ClarabelBackend, solve_conic
 from .problem import MIN_SOLVE_BUDGET, BackendResult, ForceProblem, SolverInfo, Status
-from .standard_form import build_conic_form, choose_formulation
+from .standard_form import build_conic_form, choose_formulation, other_formulation
 
 try:  # OSQP 1.x renamed its polishing option
     import osqp as _osqp
@@ -29,10 +29,12 @@ except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
 
 #: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
 QP_TOLERANCE = 1e-9
-#: The share of the request's time limit a time-limited QP backend (OSQP, SCS, HiGHS, Clarabel) may spend: a first-order method that
-#: has not converged by then rarely does, and the retry (Clarabel on the same pyramids) needs the rest. With the whole
-#: budget, OSQP ran out on 3% of random grasps and the answer was solver_error with no retry.
+#: The share of the request's time limit a QP backend may spend: a first-order method that has not converged by then
+#: rarely does, and the retry (Clarabel on the same pyramids) needs the rest. With the whole budget, OSQP ran out on 3%
+#: of random grasps and the answer was solver_error with no retry; HiGHS, given none, ran for minutes on one grasp.
 QP_TIME_SHARE = 0.5
+#: Each backend's own name for its time limit [s] (ECOS has none; it is a few-iteration interior-point method).
+TIME_LIMIT_OPTION = {"osqp": "time_limit", "scs": "time_limit_secs", "highs": "time_limit", "clarabel": "time_limit"}
 
 
 def available() -> list[str]:
@@ -63,13 +65,11 @@ class QpsolversBackend:
         kwargs: dict[str, object] = {}
         if self.name == "osqp":
             kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=200000, raise_error=False,
-                          **{POLISH_OPTION: True},
-                          time_limit=QP_TIME_SHARE * problem.options.time_limit)
+                          **{POLISH_OPTION: True})
         elif self.name == "scs":
-            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE,
-                          time_limit_secs=QP_TIME_SHARE * problem.options.time_limit)
-        elif self.name in ("highs", "clarabel"):  # without one, HiGHS ran for minutes on one random grasp
-            kwargs.update(time_limit=QP_TIME_SHARE * problem.options.time_limit)
+            kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE)
+        if self.name in TIME_LIMIT_OPTION:
+            kwargs[TIME_LIMIT_OPTION[self.name]] = QP_TIME_SHARE * problem.options.time_limit
         t0 = time.perf_counter()
         try:
             solution = qpsolvers.solve_problem(qp, solver=self.name, **kwargs)
@@ -122,7 +122,7 @@ def certified_pyramid(problem: ForceProblem, formulation: str | None = None) -> 
     if result.status in (Status.OPTIMAL, Status.INFEASIBLE) or remaining < MIN_SOLVE_BUDGET:
         return result
     retry = replace(problem, options=replace(problem.options, time_limit=remaining))
-    return _clarabel_pyramid(retry, "full" if first == "reduced" else "reduced")
+    return _clarabel_pyramid(retry, other_formulation(first))
 
 
 def _clarabel_pyramid(problem: ForceProblem, formulation: str) -> BackendResult:

@@ -23,7 +23,7 @@ from .clarabel_ import ClarabelBackend
 from .diagnose import blocking_constraints, describe_blocking
 from .problem import (MIN_SOLVE_BUDGET, BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective,
                       OptimizeOptions, SolverInfo, Status)
-from .standard_form import LOOSE_CAP_RATIO, choose_formulation, sizing_force
+from .standard_form import LOOSE_CAP_RATIO, cap_is_loose, choose_formulation, other_formulation, sizing_force
 from .margins import friction_margins
 from .verify import verify
 
@@ -60,11 +60,9 @@ def _fallback(primary, result: BackendResult):
     """The second opinion after a failed answer, on the same problem: the other Clarabel formulation; for a QP
     backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct."""
     if isinstance(primary, ClarabelBackend):
-        other = "full" if result.info.formulation == "reduced" else "reduced"
-        return ClarabelBackend(), other
+        return ClarabelBackend(), other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.QpsolversBackend):
-        first = result.info.formulation.removeprefix("pyramid-")
-        return qpsolvers_.ClarabelPyramidBackend(), "full" if first == "reduced" else "reduced"
+        return qpsolvers_.ClarabelPyramidBackend(), other_formulation(result.info.formulation)
     return ClarabelBackend(), None
 
 
@@ -99,8 +97,6 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
     return _explained(_solved(problem, backend, start, deadline), deadline)
 
 
-
-
 def _without_loose_cap(problem: ForceProblem) -> ForceProblem | None:
     """The problem without its maximum normal force when that cap is loose; None otherwise.
 
@@ -110,12 +106,9 @@ def _without_loose_cap(problem: ForceProblem) -> ForceProblem | None:
     answer in five was solver_error). Dropping it is exact: the optimum without the cap, when it stays below the cap,
     is the optimum with it (a smaller feasible set that still holds the larger set's optimum). max_margin keeps its
     cap: the margin grows to it."""
-    options = problem.options
-    if options.max_normal_force is None or options.objective is Objective.MAX_MARGIN:
+    if not cap_is_loose(problem, sizing_force(problem, with_cap=False)):
         return None
-    if options.max_normal_force <= LOOSE_CAP_RATIO * sizing_force(problem, with_cap=False):
-        return None
-    return replace(problem, options=replace(options, max_normal_force=None))
+    return replace(problem, options=replace(problem.options, max_normal_force=None))
 
 
 def _answer_without_cap(problem: ForceProblem, uncapped: ForceSolution, deadline: float) -> ForceSolution | None:

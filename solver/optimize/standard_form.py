@@ -97,6 +97,13 @@ def sizing_force(problem: ForceProblem, *, with_cap: bool = True) -> float:
 LOOSE_CAP_RATIO = 1e3
 
 
+def cap_is_loose(problem: ForceProblem, sizing: float) -> bool:
+    """True when ``problem`` has a maximum normal force above LOOSE_CAP_RATIO x ``sizing`` (sizing_force without the
+    cap) and a min objective: max_margin's margin grows to its cap, which therefore always sizes it."""
+    cap = problem.options.max_normal_force
+    return cap is not None and problem.options.objective is not Objective.MAX_MARGIN and cap > LOOSE_CAP_RATIO * sizing
+
+
 def force_reference(problem: ForceProblem) -> float:
     """F_ref [N], the force the conic form's variables are divided by: the force that sizes the optimum, so that forces
     and objective are of order one and Clarabel's tolerances are relative to the answer.
@@ -109,9 +116,8 @@ def force_reference(problem: ForceProblem) -> float:
     """
     reference = sizing_force(problem, with_cap=False)
     cap = problem.options.max_normal_force
-    if cap is not None and (problem.options.objective is Objective.MAX_MARGIN or reference == 0.0
-                            or cap > LOOSE_CAP_RATIO * reference):
-        reference = max(reference, cap)
+    if cap is not None and (problem.options.objective is Objective.MAX_MARGIN or cap_is_loose(problem, reference)):
+        reference = max(reference, cap)  # (nothing else sizing the problem makes any cap loose)
     return reference if reference > 0.0 else 1.0
 
 
@@ -139,6 +145,11 @@ def choose_formulation(problem: ForceProblem) -> str:
     if requested in ("reduced", "full"):
         return requested
     return "reduced" if problem.n <= REDUCED_MAX_COMPONENTS else "full"
+
+
+def other_formulation(formulation: str) -> str:
+    """The formulation a retry takes: full after reduced, else reduced (a ``pyramid-`` prefix is read past)."""
+    return "full" if formulation.removeprefix("pyramid-") == "reduced" else "reduced"
 
 
 class ConeRows:
