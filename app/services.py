@@ -55,7 +55,7 @@ def check_limits(request: GraspRequest, settings: Settings) -> None:
                                 field="matrices.J" if request.matrices is not None else "hand.fingers")
 
 
-def _analysis(request: GraspRequest, settings: Settings):
+def request_analysis(request: GraspRequest, settings: Settings):
     """The request's grasp, within the limits (a model hand's joints are counted once it is parsed), analyzed."""
     check_limits(request, settings)
     grasp = to_grasp(request)
@@ -75,7 +75,7 @@ def _only(request: GraspRequest, operation: str) -> None:
 def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
     _only(request, "analyze")
-    analysis = _analysis(request, settings)
+    analysis = request_analysis(request, settings)
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
@@ -88,7 +88,7 @@ def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any
 def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
     _only(request, "optimize")
-    analysis = _analysis(request, settings)
+    analysis = request_analysis(request, settings)
     t_opt = time.perf_counter()
     solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, settings.solver_time_limit))
     doc = solution_document(analysis, solution, include_bases=request.options.include_bases,
@@ -101,7 +101,7 @@ def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, An
 def quality_document_of(request: GraspRequest, settings: Settings) -> dict[str, Any]:
     start = time.perf_counter()
     _only(request, "quality")
-    analysis = _analysis(request, settings)
+    analysis = request_analysis(request, settings)
     report = evaluate_quality(analysis, to_quality_options(request, settings.solver_time_limit))
     doc = quality_document(analysis, report)
     doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3

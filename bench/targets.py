@@ -24,12 +24,11 @@ import argparse
 import numpy as np
 
 from app.config import Settings
-from app.services import parse_request
+from app.services import parse_request, request_analysis
 from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.timing import median_seconds
-from schemas.convert import to_grasp, to_metric, to_options
-from solver import analyze
+from schemas.convert import to_options
 from solver.optimize.clarabel_ import solve_conic_result
 from solver.optimize.problem import ForceProblem
 from solver.optimize.standard_form import ConicForm, build_conic_form
@@ -51,13 +50,13 @@ def verdict(ok: bool) -> str:
 
 
 def service_forms(bodies: list[bytes]) -> list[ConicForm]:
-    """The conic forms the service's optimizer builds for ``bodies``, by the same steps (services._analysis, then
-    ForceProblem.build and build_conic_form, as ClarabelBackend.solve does)."""
+    """The conic forms the service's optimizer builds for ``bodies``, by its own steps (services.request_analysis,
+    then ForceProblem.build and build_conic_form, as ClarabelBackend.solve does)."""
     settings = Settings()
     forms = []
     for body in bodies:
         request = parse_request(body)
-        analysis = analyze(to_grasp(request), rank_tolerance=request.options.rank_tolerance, metric=to_metric(request))
+        analysis = request_analysis(request, settings)
         options = to_options(request, settings.solver_time_limit)
         forms.append(build_conic_form(ForceProblem.build(analysis, np.asarray(request.wrench, dtype=float), options)))
     return forms

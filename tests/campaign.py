@@ -28,13 +28,12 @@ from schemas.convert import to_grasp, to_metric
 from schemas.examples import fingertip_grasp
 from schemas.requests import GraspRequest
 from solver import analyze
+from solver.contacts import ContactModel
 from solver.optimize.problem import nominal_uncontrollable
 from tests.helpers import random_rotation, transform_document
-from tests.random_grasps import random_document
+from tests.random_grasps import MODELS, random_document
 from tests.reference_socp import reference_solve
 
-MODELS = ("point_frictionless", "point_friction", "soft_finger", "line", "plane")
-SIZES = {"point_frictionless": 1, "point_friction": 3, "soft_finger": 4, "line": 5, "plane": 6}
 OBJECTIVES = ("min_torque", "min_force", "max_margin")
 PYRAMID_SOLVERS = ("auto", "clarabel", "highs", "scs", "ecos")
 VALUE_RTOL, VALUE_ATOL = 1e-6, 1e-9
@@ -72,7 +71,7 @@ def draw(seed: int) -> tuple[dict, dict]:
     if rng.random() < 0.3:
         stiffness = []
         for contact in doc["contacts"]:
-            contact["stiffness"] = list(10 ** rng.uniform(2, 5, size=SIZES[contact["model"]]))
+            contact["stiffness"] = list(10 ** rng.uniform(2, 5, size=ContactModel(contact["model"]).size))
             stiffness += contact["stiffness"]
         reference["compliance"] = 1.0 / np.array(stiffness)
     if rng.random() < 0.1:
