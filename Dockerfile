@@ -22,14 +22,16 @@ RUN if [ "$WITH_MODELS" = "1" ]; then \
       apt-get update && apt-get install -y --no-install-recommends libgomp1 && rm -rf /var/lib/apt/lists/*; \
     fi
 
-# Dependencies first: this layer is rebuilt only when pyproject.toml (or WITH_MODELS) changes.
+# Dependencies first (the library, the `server` extra and, unless WITH_MODELS=0, `models`): this layer is rebuilt
+# only when pyproject.toml (or WITH_MODELS) changes.
 COPY pyproject.toml README.md ./
-RUN python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; deps = p['dependencies'] + (p['optional-dependencies']['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
+RUN python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; extras = p['optional-dependencies']; deps = p['dependencies'] + extras['server'] + (extras['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
  && python -m pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
 # The application itself. app/static/node_modules holds the viewer's three.js, installed from the npm registry by
 # the Makefile (`make install`) from the pinned app/static/package-lock.json before the image is built.
+COPY graspforce ./graspforce
 COPY app ./app
 COPY solver ./solver
 COPY schemas ./schemas
@@ -44,4 +46,4 @@ HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
   CMD ["python", "-c", "import os, sys, urllib.request; sys.exit(0 if urllib.request.urlopen(f\"http://127.0.0.1:{os.environ.get('PORT', '8000')}/healthz\", timeout=2).status == 200 else 1)"]
 
 # exec form through sh so PORT/WORKERS expand, and `exec` makes uvicorn PID 1: SIGTERM stops it cleanly.
-CMD ["sh", "-c", "exec uvicorn app.main:app --host \"$HOST\" --port \"$PORT\" --workers \"$WORKERS\" --no-access-log --timeout-graceful-shutdown 10"]
+CMD ["sh", "-c", "exec uvicorn graspforce.app.main:app --host \"$HOST\" --port \"$PORT\" --workers \"$WORKERS\" --no-access-log --timeout-graceful-shutdown 10"]

@@ -18,21 +18,23 @@ export MKL_NUM_THREADS := 1
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-# What serving needs (the runtime and the hand-model extra); the test tools come on top for `make test`.
-$(VENV)/.installed-serve: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[models]'
-	touch $@
-
-$(VENV)/.installed: pyproject.toml $(VENV)/.installed-serve
-	$(BIN)/python -m pip install --quiet -e '.[dev,models,ray]'
-	touch $@
-
 # The viewer's three.js, pinned in app/static/package-lock.json, from the npm registry (no CDN at run time).
 THREE := app/static/node_modules/three/build/three.module.js
 $(THREE): app/static/package.json app/static/package-lock.json
 	cd app/static && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
+
+# What serving needs (the library, the server and the hand-model extras); the test tools, the extra solvers and Ray
+# come on top for `make test`. The viewer's three.js is installed first: it ships inside the package.
+$(VENV)/.installed-serve: pyproject.toml $(THREE) | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[server,models]'
+	touch $@
+
+$(VENV)/.installed: pyproject.toml $(VENV)/.installed-serve
+	$(BIN)/python -m pip install --quiet -e '.[server,models,solvers,ray,dev]'
+	touch $@
+
 
 install: $(VENV)/.installed $(THREE)
 

@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 def serve(args) -> int:
     import uvicorn
 
-    uvicorn.run("app.main:app", host=args.host, port=args.port, workers=args.workers, access_log=False,
+    uvicorn.run("graspforce.app.main:app", host=args.host, port=args.port, workers=args.workers, access_log=False,
                 timeout_graceful_shutdown=10)
     return 0
 

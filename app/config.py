@@ -1,4 +1,4 @@
-"""Service settings, read from the environment with the prefix GRASPFORCE_ (e.g. GRASPFORCE_MAX_CONTACTS=100)."""
+"""Service settings (the `server` extra), read from the environment with the prefix GRASPFORCE_ (e.g. GRASPFORCE_MAX_CONTACTS=100)."""
 
 from __future__ import annotations
 
@@ -7,16 +7,21 @@ from functools import lru_cache
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from .limits import RequestLimits
+
+_LIMITS = RequestLimits()
+
 
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="GRASPFORCE_", extra="ignore")
 
     max_body_bytes: int = Field(default=2 * 1024 * 1024, gt=0, description="larger bodies get 413 before parsing")
-    max_contacts: int = Field(default=200, gt=0)
-    max_joints: int = Field(default=256, gt=0)
-    max_components: int = Field(default=1200, gt=0, description="n: the columns of W")
+    max_contacts: int = Field(default=_LIMITS.max_contacts, gt=0)
+    max_joints: int = Field(default=_LIMITS.max_joints, gt=0)
+    max_components: int = Field(default=_LIMITS.max_components, gt=0, description="n: the columns of W")
     max_batch: int = Field(default=64, gt=0, description="items per /v1/batch/optimize request")
-    solver_time_limit: float = Field(default=1.0, gt=0, description="per-solve time limit [s]")
+    solver_time_limit: float = Field(default=_LIMITS.solver_time_limit, gt=0,
+                                     description="one time budget [s] for all the solves of a request")
     workers: int = Field(default=2, gt=0)
     threads: int = Field(default=4, gt=0, description="thread-pool size per worker for the CPU-bound handlers")
     inline_max_work: int = Field(

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import orjson
 
-from .config import Settings
+from .limits import RequestLimits
 from .services import run_item
 
 ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
@@ -67,14 +67,14 @@ def strip_timings(document: dict) -> dict:
     return document
 
 
-_settings: Settings | None = None
+_limits: RequestLimits | None = None
 
 
-def _worker_settings() -> Settings:
-    global _settings
-    if _settings is None:
-        _settings = Settings()
-    return _settings
+def _worker_settings() -> RequestLimits:
+    global _limits
+    if _limits is None:
+        _limits = RequestLimits.from_environment()
+    return _limits
 
 
 def _empty_line_problem(index: int) -> dict:

@@ -1,11 +1,11 @@
-"""Response encoding: orjson with numpy arrays serialized natively (bases are n x n numbers)."""
+"""JSON encoding of answers: orjson with numpy arrays serialized natively (bases are n x n numbers). One encoder for
+the HTTP responses, the command line's lines and the library API's documents, so all three carry the same bytes."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import orjson
-from fastapi.responses import JSONResponse
 
 _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
@@ -15,14 +15,7 @@ def encode(content: Any) -> bytes:
     return orjson.dumps(content, option=_OPTIONS)
 
 
-class ORJSONResponse(JSONResponse):
-    """JSONResponse (so FastAPI documents the response model) rendered by orjson."""
-
-    media_type = "application/json"
-
-    def render(self, content: Any) -> bytes:
-        return encode(content)
-
-
-class ProblemResponse(ORJSONResponse):
-    media_type = "application/problem+json"
+def plain(content: Any) -> Any:
+    """A response document as plain Python values (lists, floats, ...): exactly what :func:`encode` writes, read
+    back, so that ``orjson.dumps(plain(doc)) == encode(doc)`` byte for byte."""
+    return orjson.loads(encode(content))

@@ -8,9 +8,9 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from solver.errors import GraspError
+from graspforce.solver.errors import GraspError
 
-from .encoding import ProblemResponse
+from .responses import ProblemResponse
 from .problems import grasp_error_problem, problem, validation_errors, validation_problem
 
 log = logging.getLogger("graspforce")

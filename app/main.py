@@ -1,4 +1,4 @@
-"""graspforce ASGI application: `uvicorn app.main:app`."""
+"""graspforce ASGI application: `uvicorn graspforce.app.main:app`."""
 
 import gc
 from contextlib import asynccontextmanager
@@ -9,13 +9,14 @@ from fastapi_offline import FastAPIOffline
 from fastapi.openapi.utils import get_openapi
 from fastapi.staticfiles import StaticFiles
 
-from app import __version__, errors
-from app.config import get_settings
-from app.direct import DirectGraspRoutes
-from app.middleware import BodySizeLimit
-from app.routes import batch, grasps, health, viewer
-from app.routes.viewer import STATIC
-from schemas.requests import GraspRequest
+from graspforce import __version__
+from graspforce.app import errors
+from graspforce.app.config import get_settings
+from graspforce.app.direct import DirectGraspRoutes
+from graspforce.app.middleware import BodySizeLimit
+from graspforce.app.routes import batch, grasps, health, viewer
+from graspforce.app.routes.viewer import STATIC
+from graspforce.schemas.requests import GraspRequest
 
 DESCRIPTION = """Contact-force analysis and optimization for multifingered robot hands.
 **[Open the 3-D grasp viewer](/viewer)** (`/viewer?example=fig2`, `fig3`, `fig4`).

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from solver.errors import GraspError, SolverFailureError, SolverNotFoundError
+from graspforce.solver.errors import GraspError, SolverFailureError, SolverNotFoundError
 
 
 PROBLEM_TYPES = {
@@ -19,6 +19,17 @@ PROBLEM_TYPES = {
 }
 TITLES = {400: "Bad request", 404: "Not found", 405: "Method not allowed", 413: "Payload too large",
           415: "Unsupported media type", 422: "Invalid request", 500: "Internal error"}
+
+
+class RequestError(Exception):
+    """A request that was refused (4xx), in the library and the Client alike: ``status``, ``errors`` (each
+    ``{"field": JSON path, "message", "type"}``, the list an HTTP 422 carries) and the whole ``problem`` document."""
+
+    def __init__(self, problem_document: dict) -> None:
+        self.problem = problem_document
+        self.status: int = problem_document.get("status", 422)
+        self.errors: list[dict] = list(problem_document.get("errors") or [])
+        super().__init__(problem_document.get("detail") or problem_document.get("title") or "invalid request")
 
 
 #: Error types of domain errors, in the request's terms.

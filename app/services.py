@@ -17,18 +17,18 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from schemas.convert import (
+from graspforce.schemas.convert import (
     analysis_document, compliance_of, quality_document, solution_document, to_grasp, to_metric, to_options,
     to_quality_options,
 )
-from schemas.requests import GraspRequest
-from solver import analyze
-from solver.contacts import ContactModel
-from solver.errors import GraspError, InvalidGraspError
-from solver.optimize import optimize
-from solver.quality import evaluate_quality
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
+from graspforce.solver.contacts import ContactModel
+from graspforce.solver.errors import GraspError, InvalidGraspError
+from graspforce.solver.optimize import optimize
+from graspforce.solver.quality import evaluate_quality
 
-from .config import Settings
+from .limits import RequestLimits
 from .problems import grasp_error_problem, problem, validation_errors, validation_problem
 
 log = logging.getLogger("graspforce")
@@ -41,26 +41,26 @@ def requested_joints(request: GraspRequest) -> int:
     return sum(len(f.joints) for f in request.hand.fingers)
 
 
-def check_limits(request: GraspRequest, settings: Settings) -> None:
+def check_limits(request: GraspRequest, limits: RequestLimits) -> None:
     """Bound the work of one request by the configured sizes (422 naming the field)."""
-    if len(request.contacts) > settings.max_contacts:
-        raise InvalidGraspError(f"at most {settings.max_contacts} contacts per request (GRASPFORCE_MAX_CONTACTS)",
+    if len(request.contacts) > limits.max_contacts:
+        raise InvalidGraspError(f"at most {limits.max_contacts} contacts per request (GRASPFORCE_MAX_CONTACTS)",
                                 field="contacts")
     joints = requested_joints(request)
-    if request.matrices is not None and len(request.matrices.W[0]) > settings.max_components:
-        raise InvalidGraspError(f"at most {settings.max_components} columns (GRASPFORCE_MAX_COMPONENTS)",
+    if request.matrices is not None and len(request.matrices.W[0]) > limits.max_components:
+        raise InvalidGraspError(f"at most {limits.max_components} columns (GRASPFORCE_MAX_COMPONENTS)",
                                 field="matrices.W")
-    if joints > settings.max_joints:
-        raise InvalidGraspError(f"at most {settings.max_joints} joints per request (GRASPFORCE_MAX_JOINTS)",
+    if joints > limits.max_joints:
+        raise InvalidGraspError(f"at most {limits.max_joints} joints per request (GRASPFORCE_MAX_JOINTS)",
                                 field="matrices.J" if request.matrices is not None else "hand.fingers")
 
 
-def request_analysis(request: GraspRequest, settings: Settings):
+def request_analysis(request: GraspRequest, limits: RequestLimits):
     """The request's grasp, within the limits (a model hand's joints are counted once it is parsed), analyzed."""
-    check_limits(request, settings)
+    check_limits(request, limits)
     grasp = to_grasp(request)
-    if grasp.m > settings.max_joints:
-        raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {settings.max_joints} per request "
+    if grasp.m > limits.max_joints:
+        raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
                                 "(GRASPFORCE_MAX_JOINTS)", field="hand")
     return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=to_metric(request))
 
@@ -72,10 +72,10 @@ def _only(request: GraspRequest, operation: str) -> None:
         raise InvalidGraspError("is a /v1/quality field", field="options.quality")
 
 
-def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
+def analyze_document(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
     start = time.perf_counter()
     _only(request, "analyze")
-    analysis = request_analysis(request, settings)
+    analysis = request_analysis(request, limits)
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
@@ -85,12 +85,12 @@ def analyze_document(request: GraspRequest, settings: Settings) -> dict[str, Any
     return doc
 
 
-def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, Any]:
+def optimize_document(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
     start = time.perf_counter()
     _only(request, "optimize")
-    analysis = request_analysis(request, settings)
+    analysis = request_analysis(request, limits)
     t_opt = time.perf_counter()
-    solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, settings.solver_time_limit))
+    solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, limits.solver_time_limit))
     doc = solution_document(analysis, solution, include_bases=request.options.include_bases,
                             compliance=compliance_of(request, analysis))
     now = time.perf_counter()
@@ -98,11 +98,11 @@ def optimize_document(request: GraspRequest, settings: Settings) -> dict[str, An
     return doc
 
 
-def quality_document_of(request: GraspRequest, settings: Settings) -> dict[str, Any]:
+def quality_document_of(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
     start = time.perf_counter()
     _only(request, "quality")
-    analysis = request_analysis(request, settings)
-    report = evaluate_quality(analysis, to_quality_options(request, settings.solver_time_limit))
+    analysis = request_analysis(request, limits)
+    report = evaluate_quality(analysis, to_quality_options(request, limits.solver_time_limit))
     doc = quality_document(analysis, report)
     doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
     return doc
@@ -119,14 +119,14 @@ def parse_request(body: bytes | str) -> GraspRequest:
     return GraspRequest.model_validate_json(body)
 
 
-def answer_request(operation: str, request: GraspRequest, settings: Settings) -> dict[str, Any]:
+def answer_request(operation: str, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
     """The response document of a validated request (raises domain errors)."""
-    return _guarded(OPERATIONS[operation], request, settings)
+    return _guarded(OPERATIONS[operation], request, limits)
 
 
-def run_json(operation: str, body: bytes | str, settings: Settings) -> dict[str, Any]:
+def run_json(operation: str, body: bytes | str, limits: RequestLimits) -> dict[str, Any]:
     """Validate a raw JSON body and answer it."""
-    return answer_request(operation, parse_request(body), settings)
+    return answer_request(operation, parse_request(body), limits)
 
 
 def inline_work(request: GraspRequest) -> float:
@@ -138,27 +138,27 @@ def inline_work(request: GraspRequest) -> float:
     return float(n * max(requested_joints(request), 1))
 
 
-def analyze_json(body: bytes, settings: Settings) -> dict[str, Any]:
-    return run_json("analyze", body, settings)
+def analyze_json(body: bytes, limits: RequestLimits) -> dict[str, Any]:
+    return run_json("analyze", body, limits)
 
 
-def optimize_json(body: bytes, settings: Settings) -> dict[str, Any]:
-    return run_json("optimize", body, settings)
+def optimize_json(body: bytes, limits: RequestLimits) -> dict[str, Any]:
+    return run_json("optimize", body, limits)
 
 
-def quality_json(body: bytes, settings: Settings) -> dict[str, Any]:
-    return run_json("quality", body, settings)
+def quality_json(body: bytes, limits: RequestLimits) -> dict[str, Any]:
+    return run_json("quality", body, limits)
 
 
-def _guarded(handler, request: GraspRequest, settings: Settings) -> dict[str, Any]:
+def _guarded(handler, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
     try:
-        return handler(request, settings)
+        return handler(request, limits)
     except NUMERICAL_FAILURES as exc:
         raise InvalidGraspError(f"numerically degenerate input ({type(exc).__name__}: {exc}); check the magnitudes "
                                 "of positions, forces and bounds", field="$") from exc
 
 
-def run_item(operation: str, item: dict[str, Any] | bytes | str, settings: Settings, *, index: int = 0,
+def run_item(operation: str, item: dict[str, Any] | bytes | str, limits: RequestLimits, *, index: int = 0,
              instance: str | None = None) -> dict[str, Any]:
     """One request (a parsed object, or raw JSON text) -> {"index", "ok", "result", "error"}; errors are problem
     documents, exactly as the batch endpoints return them."""
@@ -168,7 +168,7 @@ def run_item(operation: str, item: dict[str, Any] | bytes | str, settings: Setti
             request = parse_request(item)
         else:
             request = GraspRequest.model_validate(item)
-        return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, settings), "error": None}
+        return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, limits), "error": None}
     except ValidationError as exc:
         error = validation_problem(validation_errors(exc.errors(include_url=False)), where)
     except GraspError as exc:
@@ -181,7 +181,7 @@ def run_item(operation: str, item: dict[str, Any] | bytes | str, settings: Setti
     return {"index": index, "ok": False, "result": None, "error": error}
 
 
-def batch_documents(items: list[dict[str, Any]], settings: Settings, instance: str,
+def batch_documents(items: list[dict[str, Any]], limits: RequestLimits, instance: str,
                     operation: str = "optimize") -> list[dict[str, Any]]:
     """Each item validated and solved on its own; a bad item gets an error entry, order is kept."""
-    return [run_item(operation, item, settings, index=i, instance=instance) for i, item in enumerate(items)]
+    return [run_item(operation, item, limits, index=i, instance=instance) for i, item in enumerate(items)]

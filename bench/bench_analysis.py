@@ -9,9 +9,9 @@ from __future__ import annotations
 from bench.reference_analysis import reference_analysis
 from bench.scenes import benchmark_documents
 from bench.timing import fmt_us, median_seconds
-from schemas.convert import to_grasp
-from schemas.requests import GraspRequest
-from solver import analyze
+from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
 
 
 def main() -> None:

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.datasets import run_chunk
-from schemas.examples import fig2_dexterous
+from graspforce.app.datasets import run_chunk
+from graspforce.schemas.examples import fig2_dexterous
 from tests.helpers import random_rotation, transform_document
 
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
@@ -40,7 +40,7 @@ def write_dataset(path: Path, count: int) -> list[bytes]:
 
 def timed_command(*args) -> float:
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "app.cli", *args], env=ENV, capture_output=True)
+    result = subprocess.run([sys.executable, "-m", "graspforce.app.cli", *args], env=ENV, capture_output=True)
     elapsed = time.perf_counter() - start
     if result.returncode != 0:
         raise SystemExit(result.stderr.decode()[-2000:])

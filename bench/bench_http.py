@@ -32,13 +32,13 @@ import httpx
 import numpy as np
 import orjson
 
-from app.config import Settings
-from app.services import optimize_json
+from graspforce.app.config import Settings
+from graspforce.app.services import optimize_json
 from bench.bench_optimize import naive
 from bench.timing import median_seconds
-from schemas.convert import to_grasp
-from schemas.examples import fig2_dexterous
-from schemas.requests import GraspRequest
+from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.examples import fig2_dexterous
+from graspforce.schemas.requests import GraspRequest
 from tests.server.conftest import start_server as start_test_server
 
 VARIANTS = 16

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from bench.timing import fmt_us, median_seconds
-from schemas.convert import to_grasp, to_options
-from schemas.examples import fig2_dexterous
-from schemas.requests import GraspRequest
-from solver import analyze
-from solver.optimize import optimize
+from graspforce.schemas.convert import to_grasp, to_options
+from graspforce.schemas.examples import fig2_dexterous
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
+from graspforce.solver.optimize import optimize
 
 DATA = Path(__file__).parent.parent / "tests" / "data"
 
@@ -44,7 +44,7 @@ def main() -> None:
         print(f"Fig. 2 hand as {label:12s}: {fmt_us(seconds)} per request ({seconds / base:.2f}x the chain form), "
               f"objective {value:.9g}")
     # a model seen for the first time: parsed (URDF) or compiled (MJCF) before it is cached
-    from solver import hand_models
+    from graspforce.solver import hand_models
     for kind, name in (("urdf", "three_finger.urdf"), ("mjcf", "three_finger.xml")):
         text = (DATA / name).read_text()
 

@@ -14,12 +14,12 @@ import numpy as np
 
 from bench.scenes import benchmark_documents
 from bench.timing import fmt_us, median_seconds
-from schemas.convert import to_grasp
-from schemas.requests import GraspRequest
-from solver import analyze
-from solver.optimize import OptimizeOptions, optimize
-from solver.optimize.cvxpy_ import build_cvxpy_problem
-from solver.optimize.problem import ForceProblem
+from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
+from graspforce.solver.optimize import OptimizeOptions, optimize
+from graspforce.solver.optimize.cvxpy_ import build_cvxpy_problem
+from graspforce.solver.optimize.problem import ForceProblem
 
 
 def naive(grasp, wrench):

@@ -18,18 +18,18 @@ import cvxpy as cp
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from app.config import Settings
-from app.services import quality_json
+from graspforce.app.config import Settings
+from graspforce.app.services import quality_json
 from bench.timing import fmt_us, median_seconds
-from schemas.convert import to_grasp
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from schemas.requests import GraspRequest
-from solver import analyze
-from solver.quality import closure_margin
-from solver.quality.hull import hull_measures
-from solver.quality.primitives import primitive_wrenches
-from solver.quality.resistance import task_resistance
-from solver.quality.singular import grasp_matrix_measures, manipulability
+from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
+from graspforce.solver.quality import closure_margin
+from graspforce.solver.quality.hull import hull_measures
+from graspforce.solver.quality.primitives import primitive_wrenches
+from graspforce.solver.quality.resistance import task_resistance
+from graspforce.solver.quality.singular import grasp_matrix_measures, manipulability
 
 GRAVITY = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
 TARGET_MS, TARGET_RATIO = 2.0, 10.0

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from app.config import Settings
-from app.services import optimize_json
-from schemas.examples import PAPER_GRASPS
+from graspforce.app.config import Settings
+from graspforce.app.services import optimize_json
+from graspforce.schemas.examples import PAPER_GRASPS
 from tests.server.conftest import start_server
 
 CLIENTS = 6

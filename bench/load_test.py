@@ -19,11 +19,11 @@ import time
 import numpy as np
 
 from bench.bench_http import start_server, stop_server
-from schemas.convert import to_grasp, to_options
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from schemas.requests import GraspRequest
-from solver import analyze
-from solver.optimize import optimize
+from graspforce.schemas.convert import to_grasp, to_options
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
+from graspforce.solver.optimize import optimize
 
 
 def workload() -> list[tuple[str, bytes, dict]]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 
 
 def benchmark_documents() -> dict[str, dict[str, Any]]:

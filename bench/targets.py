@@ -23,15 +23,15 @@ import argparse
 
 import numpy as np
 
-from app.config import Settings
-from app.services import parse_request, request_analysis
+from graspforce.app.config import Settings
+from graspforce.app.services import parse_request, request_analysis
 from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.timing import median_seconds
-from schemas.convert import to_options
-from solver.optimize.clarabel_ import solve_conic_result
-from solver.optimize.problem import ForceProblem
-from solver.optimize.standard_form import ConicForm, build_conic_form
+from graspforce.schemas.convert import to_options
+from graspforce.solver.optimize.clarabel_ import solve_conic_result
+from graspforce.solver.optimize.problem import ForceProblem
+from graspforce.solver.optimize.standard_form import ConicForm, build_conic_form
 
 #: (grasp, target [s]) of the in-process path.
 IN_PROCESS_TARGETS = (("fig2_dexterous", 250e-6), ("fig3_intermediate", 350e-6), ("fig4_power", 350e-6),

@@ -18,9 +18,9 @@ import tracemalloc
 
 import numpy as np
 
-from app.config import Settings
-from app.services import optimize_json
-from schemas.examples import fingertip_grasp
+from graspforce.app.config import Settings
+from graspforce.app.services import optimize_json
+from graspforce.schemas.examples import fingertip_grasp
 from tests.server.conftest import start_server
 
 FLOOD_SECONDS = 10.0

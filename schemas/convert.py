@@ -6,16 +6,16 @@ from functools import lru_cache
 
 import numpy as np
 
-from solver.contacts import ContactModel, validate_parameters
-from solver.errors import InvalidGraspError
-from solver.checks import analysis_warnings, solution_warnings
-from solver.compliance import ComplianceSolution, solve_compliance
-from solver.grasp import Grasp
-from solver.couplings import Couplings
-from solver.couplings import from_matrix as couplings_from_matrix
-from solver.hand_models import link_distance_warnings, load_hand_model
-from solver.metric import Metric
-from solver.optimize import FrictionCone, Objective, OptimizeOptions
+from graspforce.solver.contacts import ContactModel, validate_parameters
+from graspforce.solver.errors import InvalidGraspError
+from graspforce.solver.checks import analysis_warnings, solution_warnings
+from graspforce.solver.compliance import ComplianceSolution, solve_compliance
+from graspforce.solver.grasp import Grasp
+from graspforce.solver.couplings import Couplings
+from graspforce.solver.couplings import from_matrix as couplings_from_matrix
+from graspforce.solver.hand_models import link_distance_warnings, load_hand_model
+from graspforce.solver.metric import Metric
+from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions
 
 from .requests import GraspRequest
 
@@ -190,7 +190,7 @@ def _grasp_from_model(request: GraspRequest, names: list[str]) -> Grasp:
                                   joint_names=kin.joint_names)
     warnings = list(kin.warnings)
     if kin.link_origins is not None:
-        warnings += link_distance_warnings(positions, kin.link_origins, links)
+        warnings += link_distance_warnings(positions, kin.link_origins, links, kin.link_length)
     return grasp.with_couplings(_requested_couplings(request, grasp, kin.couplings)).with_warnings(warnings)
 
 
@@ -316,7 +316,7 @@ def analysis_document(analysis, *, include_bases: bool, components=None, complia
         "joint_names": list(grasp.joint_names),
         "actuator_names": list(grasp.actuator_names),
         "couplings": None if grasp.couplings is None else grasp.couplings.source,
-        "warnings": list(grasp.warnings) + analysis_warnings(analysis, grasp.origin),
+        "warnings": list(grasp.warnings) + analysis_warnings(analysis),
         "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size,
                             "frame": frame} for s, frame in zip(grasp.contact_slices, frames)],
         "components": None if components is None else components_document(components),
@@ -390,7 +390,7 @@ def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, fr
 
 def to_quality_options(request: GraspRequest, time_limit: float):
     """The solver's QualityOptions from options.quality (and the request's torque limits and fh2 nominal)."""
-    from solver.quality import QualityOptions
+    from graspforce.solver.quality import QualityOptions
     o = request.options
     q = o.quality
     return QualityOptions(
@@ -410,7 +410,7 @@ def quality_document(analysis, report) -> dict:
         "ranks": {"W": analysis.rank_W, "J": analysis.rank_J, "A": analysis.rank_A},
         "connectivity": analysis.connectivity, "grasp_type": analysis.grasp_type.value,
         "metric": analysis.metric.kind,
-        "warnings": list(grasp.warnings) + analysis_warnings(analysis, grasp.origin),
+        "warnings": list(grasp.warnings) + analysis_warnings(analysis),
         "quality": {
             "torque_scale": report.torque_scale, "cone_edges": report.cone_edges,
             "force_closure": report.force_closure, "closure_margin": report.closure_margin,

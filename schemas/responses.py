@@ -264,7 +264,17 @@ class QualityBatchResponse(_Out):
     results: list[QualityBatchItem]
 
 
+class Limits(_Out):
+    max_body_bytes: int = Field(description="larger bodies get 413 [bytes]")
+    max_batch: int = Field(description="items per /v1/batch request")
+    max_contacts: int
+    max_joints: int
+    max_components: int = Field(description="n: the columns of W")
+    solver_time_limit: float = Field(description="one time budget for all the solves of a request [s]")
+
+
 class Health(_Out):
     status: Literal["ok"]
     version: str
     pid: int = Field(description="the worker process that answered (the service runs several)")
+    limits: Limits = Field(description="the limits this service answers within")

@@ -5,10 +5,16 @@ Each warning is a dict {code, message[, contacts]} (contacts: indices into the r
 | code                         | when                                                                            |
 |------------------------------|---------------------------------------------------------------------------------|
 | indeterminate_grasp          | rank W < 6: some object motions are not restrained by the contacts at all       |
-| normal_points_away           | (origin - p) . n < 0: the normal (into the object) points away from the origin  |
-| at_friction_limit            | an optimal force has a friction margin below FRICTION_LIMIT_RTOL x max fn       |
+| normal_points_away           | (c - p) . n < -NORMAL_AWAY_TOL |c - p|, c the contacts' centroid: see below      |
+| at_friction_limit            | a loaded contact's friction margin is below FRICTION_LIMIT_RTOL x max fn        |
 | palm_contact                 | the hand has fingers but this contact names none: no joint moves it (joint chains) |
 | (hand models add joint_outside_limits, contact_far_from_link, equality_violated) |                         |
+
+The normal check uses the grasp's own geometry, never object.origin (which changes no answer): the centroid c of
+the contact points lies in their convex hull, so inside any convex object touched at them, and an inward normal n
+at a surface point p of a convex object has (x - p) . n >= 0 for every point x of the object. A normal with
+(c - p) . n < 0 therefore points out of every convex object through those contacts: flipped, or an internal grasp
+(fingers spreading inside a ring or a cup), which the message names. One contact (c = p) is never flagged.
 """
 
 from __future__ import annotations
@@ -19,11 +25,14 @@ import numpy as np
 
 from .linalg import abs_max
 
-#: A contact is "at its friction limit" when its margin is below this fraction of the largest normal force.
+#: A contact is "at its friction limit" when its margin is below this fraction of the largest normal force; a
+#: contact whose normal force is below it carries no load and is not flagged (a force of zero is at the cone's apex).
 FRICTION_LIMIT_RTOL = 1e-3
+#: normal_points_away: (c - p) . n below -NORMAL_AWAY_TOL |c - p| (the cosine of the angle between n and c - p).
+NORMAL_AWAY_TOL = 1e-6
 
 
-def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
+def analysis_warnings(analysis) -> list[dict]:
     """Warnings about the grasp itself (every answer)."""
     out = []
     grasp = analysis.grasp
@@ -32,14 +41,17 @@ def analysis_warnings(analysis, origin: np.ndarray | None) -> list[dict]:
                     "message": f"rank W = {analysis.rank_W} < 6: {6 - analysis.rank_W} object motion(s) are not "
                                "restrained by the contacts (indeterminacy Ni > 0). The classification and the "
                                "subspaces assume the object is held; loads along those motions cannot be balanced."})
-    if origin is not None and grasp.positions is not None:
-        away = [i for i, (d, a) in enumerate(_distances_and_inward(origin, grasp.positions, grasp.frames))
-                if a < -1e-9 * max(d, 1e-300) and d > 0]
+    if grasp.positions is not None and len(grasp.positions) > 1:
+        centroid = np.add.reduce(grasp.positions, axis=0) / len(grasp.positions)
+        away = [i for i, (d, a) in enumerate(_distances_and_inward(centroid, grasp.positions, grasp.frames))
+                if d > 0 and a < -NORMAL_AWAY_TOL * d]
         if away:
             listed = ", ".join(f"contacts[{i}]" for i in away[:8])
             out.append({"code": "normal_points_away", "contacts": away,
-                        "message": f"the normal of {listed} points away from object.origin: normals point INTO the "
-                                   "object (the direction in which the hand pushes); check for a flipped normal"})
+                        "message": f"the normal of {listed} points away from the centroid of the contacts, out of any "
+                                   "convex object through them: normals point INTO the object (the direction in which "
+                                   "the hand pushes). Check for a flipped normal, unless this is an internal grasp "
+                                   "(fingers pushing outward inside a ring or a cup)"})
     return out
 
 
@@ -71,7 +83,8 @@ def solution_warnings(solution) -> list[dict]:
     normals = solution.f[grasp.friction.normal_rows]
     scale = max(abs_max(normals), 1e-300)
     threshold = FRICTION_LIMIT_RTOL * scale
-    tight = [i for i, margin in enumerate(solution.margins.tolist()) if margin < threshold]
+    tight = [i for i, (margin, fn) in enumerate(zip(solution.margins.tolist(), normals.tolist()))
+             if margin < threshold and fn > threshold]
     if not tight:
         return []
     listed = ", ".join(f"contacts[{i}]" for i in tight[:8])

@@ -29,6 +29,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from .choices import as_choice
 from .errors import InvalidGraspError
 
 #: A direction is "parallel" to the normal below this sine of the angle between them.
@@ -176,6 +177,7 @@ class Contact:
     friction: FrictionSet = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "model", as_choice(self.model, ContactModel, "contacts[].model"))
         object.__setattr__(self, "friction", friction_set(self.model, self.mu, self.torsion, self.length, self.half_extents))
 
     @property

@@ -19,6 +19,7 @@ from enum import Enum
 import numpy as np
 
 from .contacts import cross3, normalize
+from .choices import as_choice
 from .errors import InvalidGraspError
 
 
@@ -35,6 +36,9 @@ class Joint:
     type: JointType
     axis: np.ndarray
     point: np.ndarray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "type", as_choice(self.type, JointType, "hand.fingers[].joints[].type"))
 
 
 @dataclass(frozen=True)

@@ -22,14 +22,14 @@ from collections import Counter
 import cvxpy as cp
 import numpy as np
 
-from app.config import Settings
-from app.services import run_item
-from schemas.convert import to_grasp, to_metric
-from schemas.examples import fingertip_grasp
-from schemas.requests import GraspRequest
-from solver import analyze
-from solver.contacts import ContactModel
-from solver.optimize.problem import nominal_uncontrollable
+from graspforce.app.config import Settings
+from graspforce.app.services import run_item
+from graspforce.schemas.convert import to_grasp, to_metric
+from graspforce.schemas.examples import fingertip_grasp
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import analyze
+from graspforce.solver.contacts import ContactModel
+from graspforce.solver.optimize.problem import nominal_uncontrollable
 from tests.helpers import random_rotation, transform_document
 from tests.random_grasps import MODELS, random_document
 from tests.reference_socp import reference_solve

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from schemas.convert import to_grasp
-from schemas.requests import GraspRequest
-from solver import Grasp, analyze
+from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.requests import GraspRequest
+from graspforce.solver import Grasp, analyze
 
 
 def without_timings(value):

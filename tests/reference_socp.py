@@ -13,7 +13,7 @@ import math
 import cvxpy as cp
 import numpy as np
 
-from solver.contacts import ContactModel
+from graspforce.solver.contacts import ContactModel
 
 
 def _cone(F, normal, mu):

@@ -4,12 +4,12 @@ import numpy as np
 import orjson
 import pytest
 
-from app.config import Settings
-from app.services import optimize_json
+from graspforce.app.config import Settings
+from graspforce.app.services import optimize_json
 from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.targets import IN_PROCESS_TARGETS, service_forms
-from solver.optimize.clarabel_ import solve_conic_result
+from graspforce.solver.optimize.clarabel_ import solve_conic_result
 
 
 @pytest.mark.parametrize("name", [name for name, _ in IN_PROCESS_TARGETS])

@@ -5,13 +5,13 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Depends, Request
 from starlette.concurrency import run_in_threadpool
 
-from app.config import Settings, settings_dependency
-from app.encoding import ORJSONResponse
-from app.routes.common import ERROR_RESPONSES, GRAVITY_TASK
-from app.services import batch_documents
-from schemas.examples import PAPER_GRASPS
-from schemas.responses import AnalyzeBatchResponse, BatchRequest, BatchResponse, QualityBatchResponse
-from solver.errors import InvalidGraspError
+from graspforce.app.config import Settings, settings_dependency
+from graspforce.app.responses import ORJSONResponse
+from graspforce.app.routes.common import ERROR_RESPONSES, GRAVITY_TASK
+from graspforce.app.services import batch_documents
+from graspforce.schemas.examples import PAPER_GRASPS
+from graspforce.schemas.responses import AnalyzeBatchResponse, BatchRequest, BatchResponse, QualityBatchResponse
+from graspforce.solver.errors import InvalidGraspError
 
 router = APIRouter(prefix="/v1/batch", tags=["batch"])
 

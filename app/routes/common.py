@@ -2,8 +2,8 @@
 
 from typing import Any
 
-from schemas.examples import PAPER_GRASPS, REQUEST_EXAMPLES
-from schemas.responses import Problem
+from graspforce.schemas.examples import PAPER_GRASPS, REQUEST_EXAMPLES
+from graspforce.schemas.responses import Problem
 
 PROBLEM_CONTENT = {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {

@@ -9,12 +9,12 @@ injected into the OpenAPI components.
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
-from app.config import Settings, settings_dependency
-from app.encoding import ORJSONResponse
-from app.errors import json_body
-from app.routes.common import ERROR_RESPONSES, paper_examples
-from app.dispatch import answer_body
-from schemas.responses import AnalyzeResponse, OptimizeResponse, QualityResponse
+from graspforce.app.config import Settings, settings_dependency
+from graspforce.app.responses import ORJSONResponse
+from graspforce.app.errors import json_body
+from graspforce.app.routes.common import ERROR_RESPONSES, paper_examples
+from graspforce.app.dispatch import answer_body
+from graspforce.schemas.responses import AnalyzeResponse, OptimizeResponse, QualityResponse
 
 router = APIRouter(prefix="/v1", tags=["grasps"])
 

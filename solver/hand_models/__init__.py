@@ -28,8 +28,9 @@ from ..errors import InvalidGraspError
 
 #: Parsed models kept in memory, by content hash.
 MODEL_CACHE_SIZE = 16
-#: A contact farther than this from the origin of its link's frame [m] gets a warning (a likely wrong link name).
-CONTACT_LINK_DISTANCE_WARNING = 0.25
+#: A contact farther from the origin of its link's frame than this many times the model's link length gets a
+#: warning (a wrong link name, or a position given in the link's coordinates instead of the world's).
+CONTACT_LINK_DISTANCE_FACTOR = 1.5
 
 KINDS = ("urdf", "mjcf")
 _cache: OrderedDict[tuple[str, str], object] = OrderedDict()
@@ -42,7 +43,8 @@ class Kinematics:
 
     twists: (6, m) joint twists [v_o; omega] per unit joint rate, referred to the object origin; moves: (k, m) joint j
     moves contact c's link; joint_names (m,) in file order; prismatic (m,) bool; couplings: the model's own S or None;
-    link_origins: (k, 3) [m] world position of each contact's link frame; warnings: dicts (code, message, ...).
+    link_origins: (k, 3) [m] world position of each contact's link frame; link_length [m]: the model's longest link
+    (see :func:`link_length`); warnings: dicts (code, message, ...).
     """
 
     twists: np.ndarray
@@ -51,6 +53,7 @@ class Kinematics:
     prismatic: np.ndarray
     couplings: Couplings | None = None
     link_origins: np.ndarray | None = None
+    link_length: float = 0.0
     warnings: tuple[dict, ...] = field(default=())
 
 
@@ -90,13 +93,30 @@ def load_hand_model(kind: str, text: str):
     return hand
 
 
-def link_distance_warnings(positions: np.ndarray, link_origins: np.ndarray, links: list[str]) -> list[dict]:
-    """Warnings for contacts farther than CONTACT_LINK_DISTANCE_WARNING from their link's frame origin."""
+def link_length(offsets: np.ndarray, after_joint: np.ndarray) -> float:
+    """The model's link length [m]: the longest offset between a link frame and its parent's among links whose
+    parent is itself moved by a joint (a finger's phalanges: not the palm's mounting offsets), or the longest offset
+    of all when no such link exists. ``offsets`` (k, 3) [m] per link from its parent; ``after_joint`` (k,) bool."""
+    lengths = np.linalg.norm(np.asarray(offsets, dtype=float).reshape(-1, 3), axis=1)
+    chosen = lengths[np.asarray(after_joint, dtype=bool)]
+    if chosen.size == 0 or not chosen.max() > 0:
+        chosen = lengths
+    return float(chosen.max()) if chosen.size else 0.0
+
+
+def link_distance_warnings(positions: np.ndarray, link_origins: np.ndarray, links: list[str],
+                           link_length_m: float) -> list[dict]:
+    """Warnings for contacts farther than CONTACT_LINK_DISTANCE_FACTOR x the model's link length from their link's
+    frame origin (no warning when the model has no length to compare with)."""
+    if not link_length_m > 0:
+        return []
+    limit = CONTACT_LINK_DISTANCE_FACTOR * link_length_m
     distances = np.linalg.norm(positions - link_origins, axis=1)
-    far = np.flatnonzero(distances > CONTACT_LINK_DISTANCE_WARNING)
+    far = np.flatnonzero(distances > limit)
     return [{"code": "contact_far_from_link", "contacts": [int(c)],
-             "message": f"contacts[{c}] is {distances[c]:.3g} m from the frame of its link {links[c]!r} (more than "
-                        f"{CONTACT_LINK_DISTANCE_WARNING} m): check the link name and the base pose"} for c in far]
+             "message": f"contacts[{c}] is {distances[c]:.3g} m from the frame of its link {links[c]!r}, more than "
+                        f"{CONTACT_LINK_DISTANCE_FACTOR:g} x the model's longest link ({link_length_m:.3g} m): check "
+                        "the link name, the base pose, and that the position is in world coordinates"} for c in far]
 
 
 def joint_limit_warnings(names, values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[dict]:
@@ -109,4 +129,4 @@ def joint_limit_warnings(names, values: np.ndarray, lower: np.ndarray, upper: np
     return out
 
 
-__all__ = ["CONTACT_LINK_DISTANCE_WARNING", "Kinematics", "available", "load_hand_model"]
+__all__ = ["CONTACT_LINK_DISTANCE_FACTOR", "Kinematics", "available", "load_hand_model"]

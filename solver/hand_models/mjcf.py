@@ -22,7 +22,7 @@ import numpy as np
 from ..contacts import cross3
 from ..couplings import from_constraints
 from ..errors import InvalidGraspError
-from . import Kinematics, joint_limit_warnings
+from . import Kinematics, joint_limit_warnings, link_length
 from .xml import parse_checked
 
 #: Top-level sections and elements dropped before compiling (none of them changes the kinematic tree).
@@ -94,6 +94,11 @@ class MjcfHand:
                 chain.add(node)
                 node = int(parents[node])
             self.ancestors.append(chain)
+        moved = np.zeros(model.nbody, dtype=bool)  # moved[b]: a joint on b or on one of its ancestors
+        for b in range(1, model.nbody):
+            moved[b] = bool(model.body_jntnum[b]) or moved[int(parents[b])]
+        bodies = np.arange(1, model.nbody)
+        self.link_length = link_length(np.asarray(model.body_pos)[bodies], moved[parents[bodies]])
         limited = np.asarray(model.jnt_limited, dtype=bool)
         ranges = np.asarray(model.jnt_range, dtype=float).reshape(-1, 2)
         self.lower = np.where(limited, ranges[:, 0], math.nan)
@@ -156,7 +161,7 @@ class MjcfHand:
         warnings = joint_limit_warnings(self.joint_names, values, self.lower, self.upper)
         couplings, residual_warnings = self._couplings(data)
         return Kinematics(twists=twists, moves=moves, joint_names=self.joint_names, prismatic=self.prismatic,
-                          couplings=couplings, link_origins=link_origins, warnings=tuple(warnings + residual_warnings))
+                          couplings=couplings, link_origins=link_origins, link_length=self.link_length, warnings=tuple(warnings + residual_warnings))
 
     def _couplings(self, data):
         """S from the equality constraints' Jacobian at the configuration (None without equalities)."""

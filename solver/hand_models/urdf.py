@@ -16,7 +16,7 @@ import numpy as np
 from ..contacts import cross3
 from ..couplings import from_mimic
 from ..errors import InvalidGraspError
-from . import Kinematics, joint_limit_warnings
+from . import Kinematics, joint_limit_warnings, link_length
 from .xml import parse_checked
 
 
@@ -54,6 +54,10 @@ class UrdfHand:
         self.links = {f.name: f.parentJoint for f in model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT)}
         self.frame_ids = {f.name: i for i, f in enumerate(model.frames) if f.type in (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT)}
         self.joint_index = dict(by_name)
+        # link lengths: each joint's placement in its parent joint's frame; phalanges are the joints after a joint
+        joints = range(1, model.njoints)
+        self.link_length = link_length(np.array([model.jointPlacements[j].translation for j in joints]).reshape(-1, 3),
+                                       np.array([model.parents[j] > 0 for j in joints], dtype=bool))
         self.mimic = mimic
         self.couplings = from_mimic(self.joint_names, {k: (v[0], v[1]) for k, v in mimic.items()})
         self.lower = np.array([limits.get(n, (math.nan, math.nan))[0] for n in self.joint_names])
@@ -141,4 +145,4 @@ class UrdfHand:
         values = np.array([float(joint_positions.get(name, 0.0)) for name in self.joint_names])
         warnings = joint_limit_warnings(self.joint_names, values, self.lower, self.upper)
         return Kinematics(twists=twists, moves=moves, joint_names=self.joint_names, prismatic=self.prismatic,
-                          couplings=self.couplings, link_origins=link_origins, warnings=tuple(warnings))
+                          couplings=self.couplings, link_origins=link_origins, link_length=self.link_length, warnings=tuple(warnings))

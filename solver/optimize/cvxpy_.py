@@ -7,7 +7,8 @@
                 normal-force bounds, |J^T f| <= limits
 
 It uses W, J and a basis of Gamma_h2 = N([W; J^T]) only, not the reduced parametrization f = fp + B y the
-Clarabel backend solves, which makes it the independent reference of the tests as well as a backend.
+Clarabel backend solves. (The tests' independent reference is a separate statement, tests/reference_socp.py.)
+cvxpy and its solvers come with the `solvers` extra; without it this backend lists no solver.
 """
 
 from __future__ import annotations
@@ -21,8 +22,15 @@ from ..errors import SolverFailureError, SolverNotFoundError
 from .problem import BackendResult, ForceProblem, Objective, SolverInfo, Status
 
 
+#: The solver `solver: "cvxpy"` runs, the first one installed: each gets the request's tolerances and time limit.
+DEFAULT_ORDER = ("CLARABEL", "ECOS", "SCS")
+
+
 def installed() -> list[str]:
-    import cvxpy as cp
+    try:
+        import cvxpy as cp
+    except ImportError:  # the `solvers` extra is not installed
+        return []
 
     return sorted(s.lower() for s in cp.installed_solvers() if s in {"CLARABEL", "ECOS", "SCS", "MOSEK", "GUROBI", "CVXOPT"})
 
@@ -101,15 +109,16 @@ class CvxpyBackend:
         cvx_problem, f, _ = build_cvxpy_problem(problem)
         build = time.perf_counter() - t0
         kwargs: dict[str, object] = {}
-        if self.solver == "SCS":
+        solver = self.solver or next((s for s in DEFAULT_ORDER if s.lower() in installed()), None)
+        if solver == "SCS":
             kwargs.update(eps_abs=1e-9, eps_rel=1e-9, max_iters=200000, time_limit_secs=problem.options.time_limit)
-        elif self.solver == "CLARABEL":
+        elif solver == "CLARABEL":
             kwargs.update(tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9, time_limit=problem.options.time_limit)
-        elif self.solver == "ECOS":
-            kwargs.update(abstol=1e-9, reltol=1e-9, feastol=1e-9)
+        elif solver == "ECOS":  # ECOS has no time limit; its iterations are bounded
+            kwargs.update(abstol=1e-9, reltol=1e-9, feastol=1e-9, max_iters=200)
         t1 = time.perf_counter()
         try:
-            cvx_problem.solve(solver=self.solver, **kwargs)
+            cvx_problem.solve(solver=solver, **kwargs)
         except cp.error.SolverError as exc:
             return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name=self.name, message=str(exc), build_time=build))
         except Exception as exc:

@@ -24,6 +24,7 @@ from enum import Enum
 
 import numpy as np
 
+from ..choices import as_choice, as_choice_text
 from ..errors import InvalidOptionsError
 from ..subspaces import Analysis, Components
 
@@ -42,6 +43,10 @@ class Objective(str, Enum):
 class FrictionCone(str, Enum):
     EXACT = "exact"
     PYRAMID = "pyramid"
+
+
+#: Conic forms the Clarabel backend can build (see standard_form); "auto" picks by size.
+FORMULATIONS = ("auto", "reduced", "full")
 
 
 class Status(str, Enum):
@@ -66,6 +71,14 @@ class OptimizeOptions:
     solver: str = "auto"
     time_limit: float = 1.0
     formulation: str = "auto"  # auto | reduced | full (Clarabel); see standard_form
+
+    def __post_init__(self) -> None:
+        # strings are the options' JSON spelling: take them as their enums, refuse anything else by name
+        object.__setattr__(self, "objective", as_choice(self.objective, Objective, "options.objective"))
+        object.__setattr__(self, "friction_cone", as_choice(self.friction_cone, FrictionCone, "options.friction_cone"))
+        object.__setattr__(self, "formulation", as_choice_text(self.formulation, FORMULATIONS, "options.formulation"))
+        if not isinstance(self.solver, str):
+            raise InvalidOptionsError(f"must be a solver name, got {self.solver!r}", field="options.solver")
 
 
 @dataclass(frozen=True)

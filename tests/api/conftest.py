@@ -1,7 +1,7 @@
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import app
+from graspforce.app.main import app
 
 
 @pytest.fixture(scope="module")

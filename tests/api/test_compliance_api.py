@@ -5,8 +5,8 @@ import copy
 import numpy as np
 import pytest
 
-from schemas.examples import fig2_dexterous, fig2_compliant, fig3_intermediate
-from schemas.responses import AnalyzeResponse, OptimizeResponse
+from graspforce.schemas.examples import fig2_dexterous, fig2_compliant, fig3_intermediate
+from graspforce.schemas.responses import AnalyzeResponse, OptimizeResponse
 
 
 def test_default_answers_say_euclidean(client):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from schemas.examples import PAPER_GRASPS
-from schemas.responses import AnalyzeResponse, BatchResponse, OptimizeResponse
-from solver import analyze
-from solver.optimize import optimize
+from graspforce.schemas.examples import PAPER_GRASPS
+from graspforce.schemas.responses import AnalyzeResponse, BatchResponse, OptimizeResponse
+from graspforce.solver import analyze
+from graspforce.solver.optimize import optimize
 from tests.helpers import grasp_of
 
 ANALYZE_FIELDS = {"n", "m", "ranks", "indeterminacy", "redundancy", "mobility", "connectivity", "grasp_type", "classes",
@@ -150,7 +150,7 @@ def test_batch_keeps_order_and_isolates_bad_items(client):
 
 
 def test_batch_over_the_limit_is_rejected_whole(client):
-    from app.config import get_settings
+    from graspforce.app.config import get_settings
 
     limit = get_settings().max_batch
     r = client.post("/v1/batch/optimize", json={"requests": [PAPER_GRASPS["fig2_dexterous"]()] * (limit + 1)})

@@ -8,10 +8,10 @@ import json
 import pytest
 from fastapi.testclient import TestClient
 
-import app.direct as direct
-from app.config import Settings, settings_dependency
-from app.main import app, create_app
-from schemas.examples import PAPER_GRASPS
+import graspforce.app.direct as direct
+from graspforce.app.config import Settings, settings_dependency
+from graspforce.app.main import app, create_app
+from graspforce.schemas.examples import PAPER_GRASPS
 from tests.helpers import without_timings
 
 
@@ -169,7 +169,7 @@ def test_a_body_sent_in_chunks_is_read_whole(direct_calls):
 def test_workers_keep_their_startup_objects_out_of_the_collector():
     import gc
 
-    from app.main import GC_YOUNG_THRESHOLD
+    from graspforce.app.main import GC_YOUNG_THRESHOLD
 
     with TestClient(app):
         assert gc.get_threshold()[0] == GC_YOUNG_THRESHOLD

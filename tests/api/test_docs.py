@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from schemas.examples import PAPER_GRASPS, fig2_compliant
+from graspforce.schemas.examples import PAPER_GRASPS, fig2_compliant
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCUMENTS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))

@@ -6,8 +6,8 @@ import copy
 import numpy as np
 import pytest
 
-from schemas.examples import PAPER_GRASPS, fig2_dexterous
-from schemas.responses import AnalyzeResponse, OptimizeResponse
+from graspforce.schemas.examples import PAPER_GRASPS, fig2_dexterous
+from graspforce.schemas.responses import AnalyzeResponse, OptimizeResponse
 
 
 def _jaw(flip_left=False, flip_right=False, mu=0.5):
@@ -60,8 +60,8 @@ def test_min_torque_at_the_friction_limit_warns_and_min_friction_margin_cures_it
 
 @pytest.mark.parametrize("objective", ["min_torque", "min_force", "max_margin"])
 def test_min_friction_margin_matches_reference(objective):
-    from solver import analyze
-    from solver.optimize import Objective, OptimizeOptions, optimize
+    from graspforce.solver import analyze
+    from graspforce.solver.optimize import Objective, OptimizeOptions, optimize
     from tests.helpers import grasp_of
     from tests.reference_socp import reference_solve
     for name in ("fig2_dexterous", "fig3_intermediate"):

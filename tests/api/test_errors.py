@@ -4,7 +4,7 @@ import copy
 
 import pytest
 
-from schemas.examples import fig2_dexterous
+from graspforce.schemas.examples import fig2_dexterous
 
 
 def _mutate(path, value):
@@ -90,7 +90,7 @@ def test_malformed_json(client):
 
 
 def test_body_over_limit_is_413(client):
-    from app.config import get_settings
+    from graspforce.app.config import get_settings
 
     big = b'{"contacts": [' + b" " * (get_settings().max_body_bytes + 10) + b"]}"
     r = client.post("/v1/analyze", content=big, headers={"content-type": "application/json"})

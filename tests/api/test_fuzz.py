@@ -12,7 +12,7 @@ import os
 import schemathesis
 from hypothesis import HealthCheck, settings
 
-from app.main import app
+from graspforce.app.main import app
 
 EXAMPLES = int(os.environ.get("GRASPFORCE_FUZZ_EXAMPLES", "40"))
 MIN_REQUESTS = 1000 if EXAMPLES >= 40 else 0

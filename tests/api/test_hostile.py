@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from schemas.examples import fig2_dexterous
+from graspforce.schemas.examples import fig2_dexterous
 
 
 def _problem(r, status):
@@ -36,8 +36,8 @@ def test_ten_thousand_column_matrices(client):
 
 
 def test_settings_limits_name_the_field(client):
-    from app.config import Settings, settings_dependency
-    from app.main import app
+    from graspforce.app.config import Settings, settings_dependency
+    from graspforce.app.main import app
 
     async def small() -> Settings:
         return Settings(max_contacts=2)
@@ -137,8 +137,8 @@ def test_model_hand_joint_limit(client):
     pytest.importorskip("pinocchio")
     from pathlib import Path
 
-    from app.config import Settings, settings_dependency
-    from app.main import app
+    from graspforce.app.config import Settings, settings_dependency
+    from graspforce.app.main import app
 
     urdf = (Path(__file__).parent.parent / "data" / "three_finger.urdf").read_text()
 

@@ -6,11 +6,11 @@ import json
 
 import pytest
 
-import app.dispatch as dispatch
-from app.config import Settings, get_settings, settings_dependency
-from app.main import app
-from app.services import inline_work, parse_request
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
+import graspforce.app.dispatch as dispatch
+from graspforce.app.config import Settings, get_settings, settings_dependency
+from graspforce.app.main import app
+from graspforce.app.services import inline_work, parse_request
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from tests.helpers import without_timings
 
 

@@ -4,7 +4,7 @@ import re
 
 from openapi_spec_validator import validate
 
-from schemas.examples import REQUEST_EXAMPLES
+from graspforce.schemas.examples import REQUEST_EXAMPLES
 
 
 def test_schema_is_valid_openapi_31(client):

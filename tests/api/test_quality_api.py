@@ -2,8 +2,8 @@
 
 import pytest
 
-from schemas.examples import PAPER_GRASPS, fig2_dexterous
-from schemas.responses import AnalyzeBatchResponse, QualityBatchResponse, QualityResponse
+from graspforce.schemas.examples import PAPER_GRASPS, fig2_dexterous
+from graspforce.schemas.responses import AnalyzeBatchResponse, QualityBatchResponse, QualityResponse
 
 GRAVITY = [0, 0, -1.0, 0, 0, 0]
 

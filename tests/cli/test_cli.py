@@ -16,13 +16,13 @@ import numpy as np
 import orjson
 import pytest
 
-from app.config import Settings
-from app.datasets import strip_timings
-from app.services import run_item
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.app.config import Settings
+from graspforce.app.datasets import strip_timings
+from graspforce.app.services import run_item
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from tests.helpers import random_rotation, transform_document
 
-CLI = [sys.executable, "-m", "app.cli"]
+CLI = [sys.executable, "-m", "graspforce.app.cli"]
 ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
 
 

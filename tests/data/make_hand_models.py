@@ -5,7 +5,7 @@ Run once: python -m tests.data.make_hand_models (the files are committed)."""
 
 from pathlib import Path
 
-from schemas.examples import fig2_dexterous
+from graspforce.schemas.examples import fig2_dexterous
 
 HERE = Path(__file__).parent
 

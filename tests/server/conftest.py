@@ -18,7 +18,7 @@ def free_port() -> int:
 
 def start_server(workers: int = 1, env: dict | None = None):
     port = free_port()
-    process = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
+    process = subprocess.Popen([sys.executable, "-m", "graspforce.app.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
                                 "--workers", str(workers)], env={**os.environ, "OPENBLAS_NUM_THREADS": "1", **(env or {})},
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 60

@@ -2,7 +2,7 @@
 
 import pytest
 
-from app.config import Settings
+from graspforce.app.config import Settings
 from tests.campaign import check
 
 

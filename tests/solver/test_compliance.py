@@ -13,10 +13,10 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver import analyze
-from solver.compliance import solve_compliance
-from solver.metric import Metric
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.solver import analyze
+from graspforce.solver.compliance import solve_compliance
+from graspforce.solver.metric import Metric
 from tests.helpers import grasp_of
 
 
@@ -180,9 +180,9 @@ def test_grasp_stiffness_matches_syngrasp_formula():
     doc["joint_stiffness"] = {f"F{i}_q{k}": float(kq[3 * i + k]) for i in range(3) for k in range(3)}
     Kceq = np.linalg.inv(np.linalg.inv(Kc) + Jw @ np.diag(1.0 / kq) @ Jw.T)
     Kg_syngrasp = G @ Kceq @ G.T
-    from app.config import Settings
-    from app.services import analyze_document
-    from schemas.requests import GraspRequest
+    from graspforce.app.config import Settings
+    from graspforce.app.services import analyze_document
+    from graspforce.schemas.requests import GraspRequest
     out = analyze_document(GraspRequest.model_validate(doc), Settings())
     assert out["metric"] == "compliance"
     np.testing.assert_allclose(out["compliance"]["grasp_stiffness"], Kg_syngrasp, rtol=1e-9,

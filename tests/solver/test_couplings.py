@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solver import analyze
-from solver.optimize import OptimizeOptions, optimize
+from graspforce.solver import analyze
+from graspforce.solver.optimize import OptimizeOptions, optimize
 from tests.helpers import grasp_of, same_span
 
 pin = pytest.importorskip("pinocchio")
@@ -82,7 +82,7 @@ def test_couplings_none_treats_joints_independently():
 
 
 def test_torque_limits_are_per_actuator():
-    from solver.errors import InvalidOptionsError
+    from graspforce.solver.errors import InvalidOptionsError
     a = analyze(grasp_of(_chain_gripper({"actuators": ["drive"], "S": [[1.0], [1.0]]})))
     wrench = np.array([0, 0, -1.0, 0, 0, 0])
     with pytest.raises(InvalidOptionsError) as e:
@@ -95,7 +95,7 @@ def test_torque_limits_are_per_actuator():
 def _synergy_hand():
     """A SynGrasp-style example: three 3R fingers on a sphere driven by two synergies (a closing and a spreading
     postural synergy), the columns of S written joint by joint."""
-    from schemas.examples import fig2_dexterous
+    from graspforce.schemas.examples import fig2_dexterous
     doc = fig2_dexterous()
     S = np.zeros((9, 2))
     S[[1, 2, 4, 5, 7, 8], 0] = [1.0, 0.8, 1.0, 0.8, 1.2, 0.6]  # flexion synergy
@@ -125,8 +125,8 @@ def test_synergies_through_couplings_equal_raw_matrices_with_js():
 
 def test_synergy_stiffness_adds_to_the_compliance():
     """SynGrasp's SGgraspStiffness with synergies: Keq = (Kc^-1 + J Kq^-1 J^T + J S Kz^-1 S^T J^T)^-1."""
-    from solver.compliance import solve_compliance
-    from solver.metric import Metric
+    from graspforce.solver.compliance import solve_compliance
+    from graspforce.solver.metric import Metric
     doc, S = _synergy_hand()
     kz = np.array([4.0, 9.0])
     doc["hand"]["couplings"] = {"actuators": ["close", "spread"], "S": S.tolist(), "stiffness": kz.tolist()}
@@ -145,7 +145,7 @@ def test_synergy_stiffness_adds_to_the_compliance():
     ({"actuators": ["a"], "S": [[1.0], [1.0]], "stiffness": [1.0, 2.0]}, "hand.couplings.stiffness", "z = 1"),
 ])
 def test_bad_couplings_name_the_field(couplings, field, text):
-    from solver.errors import InvalidGraspError
+    from graspforce.solver.errors import InvalidGraspError
     with pytest.raises(InvalidGraspError) as e:
         grasp_of(_chain_gripper(couplings))
     assert e.value.field == field and text in e.value.message

@@ -9,11 +9,11 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-from schemas.examples import fig2_dexterous  # noqa: E402
-from solver import analyze  # noqa: E402
-from solver.errors import InvalidGraspError  # noqa: E402
-from solver.hand_models import load_hand_model  # noqa: E402
-from solver.optimize import optimize  # noqa: E402
+from graspforce.schemas.examples import fig2_dexterous  # noqa: E402
+from graspforce.solver import analyze  # noqa: E402
+from graspforce.solver.errors import InvalidGraspError  # noqa: E402
+from graspforce.solver.hand_models import load_hand_model  # noqa: E402
+from graspforce.solver.optimize import optimize  # noqa: E402
 from tests.helpers import grasp_of, random_rotation, rotation_log, same_span  # noqa: E402
 
 DATA = Path(__file__).parent.parent / "data"

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from solver.errors import InvalidGraspError
+from graspforce.solver.errors import InvalidGraspError
 from tests.helpers import analysis_of, assert_close
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from solver.linalg import q_factor, svd_full
+from graspforce.solver.linalg import q_factor, svd_full
 
 
 def _matrices(seed: int):
@@ -67,7 +67,7 @@ def _same_float(a: float, b: float) -> bool:
 
 
 def test_reductions_are_numpys():
-    from solver.linalg import abs_max, amax, amin
+    from graspforce.solver.linalg import abs_max, amax, amin
 
     count = 0
     for v in _vectors(2):

@@ -13,9 +13,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver import analyze
-from solver.metric import Metric
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.solver import analyze
+from graspforce.solver.metric import Metric
 from tests.helpers import analysis_of, grasp_of, random_rotation, same_span, transform_document
 from tests.random_grasps import MODELS, random_document
 
@@ -147,7 +147,7 @@ def test_origin_independence_on_random_grasps(seed):
 
 def test_fig3_origin_independence_and_optimum():
     """The grasp of the issue: Fig. 3 analyzed about [0.3, -0.2, 0.5] has the same subspaces, split and optimum."""
-    from solver.optimize import optimize
+    from graspforce.solver.optimize import optimize
     doc = PAPER_GRASPS["fig3_intermediate"]()
     moved = _moved_origin(doc, np.array([0.3, -0.2, 0.5]))
     a, b = analysis_of(doc), analysis_of(moved)

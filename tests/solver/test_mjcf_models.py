@@ -13,9 +13,9 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from solver import analyze  # noqa: E402
-from solver.errors import InvalidGraspError  # noqa: E402
-from solver.optimize import optimize  # noqa: E402
+from graspforce.solver import analyze  # noqa: E402
+from graspforce.solver.errors import InvalidGraspError  # noqa: E402
+from graspforce.solver.optimize import optimize  # noqa: E402
 from tests.helpers import grasp_of, random_rotation  # noqa: E402
 
 
@@ -281,7 +281,7 @@ def test_four_bar_linkage_from_connect_constraints():
     ("<mujoco><worldbody><body name='b'><joint name='j' axis='0 0 0'/></body></worldbody></mujoco>", "hand.mjcf", "compiled"),
 ])
 def test_bad_mjcf_models_name_the_field(xml, field, text):
-    from solver.hand_models import load_hand_model
+    from graspforce.solver.hand_models import load_hand_model
     with pytest.raises(InvalidGraspError) as e:
         load_hand_model("mjcf", xml)
     assert e.value.field == field and text in e.value.message

@@ -4,9 +4,9 @@ than 1e-7 relative, tau exactly J^T f, equilibrium to 1e-7, no solver_error. The
 
 import numpy as np
 
-from schemas.examples import fingertip_grasp
-from solver import analyze
-from solver.optimize import Objective, OptimizeOptions, Status, optimize
+from graspforce.schemas.examples import fingertip_grasp
+from graspforce.solver import analyze
+from graspforce.solver.optimize import Objective, OptimizeOptions, Status, optimize
 from tests.helpers import grasp_of, random_rotation, transform_document
 
 GRASPS = 10_000

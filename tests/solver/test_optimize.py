@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver import analyze
-from solver.metric import Metric
-from solver.errors import InvalidOptionsError, SolverNotFoundError
-from solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
-from solver.optimize import clarabel_
-from solver.optimize.problem import BackendResult, ForceProblem, SolverInfo
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.solver import analyze
+from graspforce.solver.metric import Metric
+from graspforce.solver.errors import InvalidOptionsError, SolverNotFoundError
+from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
+from graspforce.solver.optimize import clarabel_
+from graspforce.solver.optimize.problem import BackendResult, ForceProblem, SolverInfo
 from tests.helpers import grasp_of, random_rotation, transform_document
 from tests.random_grasps import random_document
 from tests.reference_socp import reference_solve
@@ -218,9 +218,9 @@ def test_wrong_answers_are_never_returned(monkeypatch):
 @pytest.mark.parametrize("seed", range(200))
 def test_line_margin_closed_form_matches_socp(seed):
     """The closed-form best-lifting margin of a line contact equals the small SOCP's."""
-    from solver.contacts import ContactModel, friction_set
-    from solver.grasp import ContactSlice
-    from solver.optimize.margins import _lifted_margin, line_margin
+    from graspforce.solver.contacts import ContactModel, friction_set
+    from graspforce.solver.grasp import ContactSlice
+    from graspforce.solver.optimize.margins import _lifted_margin, line_margin
 
     rng = np.random.default_rng(seed)
     mu, length = float(rng.uniform(0.1, 1.5)), float(rng.uniform(0.005, 0.1))
@@ -251,7 +251,7 @@ def _feasible_force(grasp, wrench):
 @pytest.mark.parametrize("formulation", ["reduced", "full"])
 @pytest.mark.parametrize("stiff", [False, True])
 def test_fh2_held_in_the_grasp_metric_matches_reference(formulation, stiff):
-    from solver.metric import Metric
+    from graspforce.solver.metric import Metric
     doc = _indeterminate_doc()
     grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
     rng = np.random.default_rng(5)
@@ -412,7 +412,7 @@ def test_a_failed_qp_backend_is_retried_on_the_same_pyramids(monkeypatch, solver
     """The retry after a failed pyramid QP solves the same pyramids (Clarabel direct, the other formulation). It
     used to be Clarabel on the exact cones, for a qpsolvers 'clarabel' that failed: another problem's optimum, whose
     forces can leave the requested pyramids, returned as optimal."""
-    from solver.optimize import qpsolvers_
+    from graspforce.solver.optimize import qpsolvers_
 
     def failing(self, problem, formulation=None):
         return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name=self.name, formulation="pyramid-reduced",
@@ -436,7 +436,7 @@ def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
     """A reduced pyramid form was seen to stop at a duality gap of 1e-6 (certificate failed) where the full one
     solves: the reference a QP answer is checked against, and the retry after a failed QP backend, then come from
     the other formulation, not from nowhere."""
-    from solver.optimize import qpsolvers_
+    from graspforce.solver.optimize import qpsolvers_
 
     real = qpsolvers_._clarabel_pyramid
     seen = []
@@ -461,7 +461,7 @@ def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
     retry can still run and nothing runs unbounded (HiGHS, without a limit, ran for minutes on one random grasp)."""
     import qpsolvers
 
-    from solver.optimize import qpsolvers_
+    from graspforce.solver.optimize import qpsolvers_
 
     captured = {}
     real = qpsolvers.solve_problem

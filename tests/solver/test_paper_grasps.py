@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from schemas.examples import PAPER_GRASPS
+from graspforce.schemas.examples import PAPER_GRASPS
 from tests.helpers import analysis_of
 
 # figure -> (n, m, Nc, dim p1, dim p2, dim h1, dim h2, grasp type)

@@ -4,8 +4,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from solver import analyze
-from solver.metric import Metric
+from graspforce.solver import analyze
+from graspforce.solver.metric import Metric
 from tests.helpers import analysis_of, grasp_of, random_rotation, same_span, transform_document
 from tests.random_grasps import random_document
 
@@ -110,7 +110,7 @@ def test_invariant_under_rigid_motion_and_length_unit(seed):
 
 def test_rank_tolerance_is_honoured():
     """A configuration 1e-6 away from singular is singular for a loose tolerance and regular for a tight one."""
-    from schemas.examples import fig2_dexterous
+    from graspforce.schemas.examples import fig2_dexterous
     doc = fig2_dexterous()
     # make the index finger's third joint nearly coincide with its second (almost a repeated axis)
     fingers = doc["hand"]["fingers"]
@@ -127,7 +127,7 @@ def test_rank_tolerance_is_honoured():
 @given(seeds)
 def test_block_jacobian_path_matches_single_svd(seed):
     """Large grasps decompose J finger block by finger block: same ranks, same subspaces as one SVD."""
-    import solver.subspaces as sub
+    import graspforce.solver.subspaces as sub
 
     doc = random_document(np.random.default_rng(seed), max_contacts=8)
     grasp = grasp_of(doc)
@@ -147,9 +147,9 @@ def test_block_jacobian_path_matches_single_svd(seed):
 @given(seeds)
 def test_object_api_matches_request_path(seed):
     """Grasp.from_geometry on Contact/Finger objects builds the same W and J as the service's array path."""
-    from solver.contacts import make_contact
-    from solver.grasp import Grasp
-    from solver.hand_jacobian import Finger, make_joint
+    from graspforce.solver.contacts import make_contact
+    from graspforce.solver.grasp import Grasp
+    from graspforce.solver.hand_jacobian import Finger, make_joint
 
     doc = random_document(np.random.default_rng(seed))
     names = [f["name"] for f in doc["hand"]["fingers"]]

@@ -9,9 +9,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import QhullError
 
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver.quality import QualityOptions, evaluate_quality
-from solver.quality.primitives import primitive_wrenches
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.solver.quality import QualityOptions, evaluate_quality
+from graspforce.solver.quality.primitives import primitive_wrenches
 from tests.helpers import analysis_of, random_rotation, transform_document
 from tests.random_grasps import random_document
 from tests.reference_quality import (
@@ -192,7 +192,7 @@ def test_doubling_cone_edges_never_lowers_epsilon(name):
 
 @pytest.mark.parametrize("name", sorted(PAPER_GRASPS))
 def test_task_resistance_with_torque_limits_and_rechecked(name):
-    from solver.optimize.margins import friction_margins
+    from graspforce.solver.optimize.margins import friction_margins
     doc = PAPER_GRASPS[name]()
     a = analysis_of(doc)
     gravity = (0.0, 0.0, -1.0, 0.0, 0.0, 0.0)

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver import analyze
-from solver.optimize import Objective, OptimizeOptions, Status, optimize
-from solver.optimize.problem import BackendResult, SolverInfo
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.solver import analyze
+from graspforce.solver.optimize import Objective, OptimizeOptions, Status, optimize
+from graspforce.solver.optimize.problem import BackendResult, SolverInfo
 from tests.helpers import grasp_of, transform_document
 from tests.reference_socp import reference_solve
 
@@ -106,7 +106,7 @@ def test_outside_the_supported_range_is_a_422_naming_the_field(client):
 def client():
     from fastapi.testclient import TestClient
 
-    from app.main import app
+    from graspforce.app.main import app
     with TestClient(app) as c:
         yield c
 
@@ -118,14 +118,14 @@ class _FeasibleButWrong:
     cone_types = ("exact",)
 
     def solve(self, problem, formulation=None):
-        from solver.optimize.clarabel_ import ClarabelBackend
+        from graspforce.solver.optimize.clarabel_ import ClarabelBackend
         right = ClarabelBackend().solve(problem, None)
         squeeze = problem.B[:, 0] * np.sign(problem.B[problem.analysis.grasp.friction.normal_rows[0], 0])
         return BackendResult(Status.OPTIMAL, right.f + 0.5 * squeeze, SolverInfo(name="wrong", formulation="test"))
 
 
 def test_a_feasible_but_not_optimal_backend_is_caught(monkeypatch):
-    import solver.optimize.solve as solve_module
+    import graspforce.solver.optimize.solve as solve_module
     doc = PAPER_GRASPS["fig2_dexterous"]()
     analysis = analyze(grasp_of(doc))
     good = optimize(analysis, np.array(doc["wrench"]))
@@ -137,7 +137,7 @@ def test_a_feasible_but_not_optimal_backend_is_caught(monkeypatch):
 
 
 def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
-    import solver.optimize.clarabel_ as clarabel_module
+    import graspforce.solver.optimize.clarabel_ as clarabel_module
     original = clarabel_module.solve_conic_result
     calls = []
 

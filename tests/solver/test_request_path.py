@@ -14,16 +14,16 @@ import warnings
 import numpy as np
 import pytest
 
-from schemas.convert import solution_document
-from schemas.examples import PAPER_GRASPS, fingertip_grasp
-from solver import analyze
-from solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
-from solver.errors import InvalidGraspError
-from solver.optimize import optimize
-from solver.optimize.clarabel_ import certificate
-from solver.optimize.problem import ForceProblem, Objective, OptimizeOptions
-from solver.optimize.standard_form import build_conic_form
-from solver.structure import contact_structure
+from graspforce.schemas.convert import solution_document
+from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
+from graspforce.solver import analyze
+from graspforce.solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
+from graspforce.solver.errors import InvalidGraspError
+from graspforce.solver.optimize import optimize
+from graspforce.solver.optimize.clarabel_ import certificate
+from graspforce.solver.optimize.problem import ForceProblem, Objective, OptimizeOptions
+from graspforce.solver.optimize.standard_form import build_conic_form
+from graspforce.solver.structure import contact_structure
 from tests.helpers import assert_close, grasp_of
 
 MODELS = ["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
@@ -65,7 +65,7 @@ def test_frames_match_the_vectorized_definition():
 def test_frames_per_contact_and_vectorized_are_the_same_bits_and_errors(monkeypatch):
     """Few contacts take the Python-float loop, many the numpy pass: both give the same frames to the last bit and
     the same error for the same input."""
-    import solver.contacts as contacts
+    import graspforce.solver.contacts as contacts
 
     def both(normals, directions, has):
         out = []
@@ -237,7 +237,7 @@ def _components_by_search(J: np.ndarray) -> set[tuple[tuple[int, ...], tuple[int
 
 
 def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
-    import solver.subspaces as sub
+    import graspforce.solver.subspaces as sub
 
     rng = np.random.default_rng(4)
     for trial in range(20):
@@ -265,7 +265,7 @@ def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
 def _per_cone_corner_rows(grasp):
     """The corner cones of the lifted contacts stated one cone at a time, as -(s * G) x with G the selection of
     that cone's variables (the statement the one-block version must reproduce, signed zeros included)."""
-    from solver.optimize import standard_form
+    from graspforce.solver.optimize import standard_form
 
     def add(rows, layout, g0, margin_column, min_margin):
         g = g0
@@ -318,7 +318,7 @@ def test_a_certificate_with_a_nan_dual_or_slack_fails():
     doc = PAPER_GRASPS["fig2_dexterous"]()
     analysis = analyze(grasp_of(doc))
     form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), OptimizeOptions()))
-    from solver.optimize.clarabel_ import solve_conic_result
+    from graspforce.solver.optimize.clarabel_ import solve_conic_result
 
     result = solve_conic_result(form, 1.0)
     _, failure = certificate(form, result.x, result.s, result.z)
@@ -338,7 +338,7 @@ def test_a_certificate_with_a_diverged_dual_or_slack_fails_without_overflow(name
     doc = PAPER_GRASPS["fig3_intermediate"]()
     analysis = analyze(grasp_of(doc))
     form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), OptimizeOptions()))
-    from solver.optimize.clarabel_ import solve_conic_result
+    from graspforce.solver.optimize.clarabel_ import solve_conic_result
 
     result = solve_conic_result(form, 1.0)
     vectors = {"s": result.s.copy(), "z": result.z.copy()}
@@ -354,7 +354,7 @@ def test_dense_to_csc_is_scipys_csc_of_the_non_zeros(shape):
     """The flat-walk CSC against scipy.sparse's own conversion, whole matrix and upper triangle (Clarabel's P)."""
     from scipy import sparse
 
-    from solver.optimize.csc import dense_to_csc
+    from graspforce.solver.optimize.csc import dense_to_csc
 
     rng = np.random.default_rng(shape[0] * 1000 + shape[1])
     M = rng.normal(size=shape) * (rng.random(shape) < 0.2)
@@ -395,7 +395,7 @@ def test_block_null_space_is_the_per_block_definition(seed):
     """The grouped null space of J~ (one assignment per group of equal-rank blocks) against one SVD per block, bit
     for bit: blocks of one shape with different ranks (a singular finger among regular ones), rows with more rows
     than columns, free rows (palm contacts), and the blocks' order kept."""
-    import solver.subspaces as sub
+    import graspforce.solver.subspaces as sub
 
     rng = np.random.default_rng(seed)
     shapes = [(3, 3)] * 4 + [(6, 3)] * 2 + [(4, 2)] + [(3, 4)] * 2
@@ -423,9 +423,9 @@ def test_block_null_space_is_the_per_block_definition(seed):
 def test_small_grasp_loops_are_the_vectorized_geometry_to_the_last_bit(monkeypatch):
     """W, the joint twists and the unit joint axes of small grasps are written on Python floats: against the
     vectorized statements (forced by a zero loop limit) on random hands, moments, prismatic joints and bad axes."""
-    import solver.grasp as grasp_module
-    import solver.grasp_matrix as grasp_matrix_module
-    import solver.hand_jacobian as jacobian_module
+    import graspforce.solver.grasp as grasp_module
+    import graspforce.solver.grasp_matrix as grasp_matrix_module
+    import graspforce.solver.hand_jacobian as jacobian_module
 
     def both(call):
         out = []
@@ -464,7 +464,7 @@ def test_small_grasp_loops_are_the_vectorized_geometry_to_the_last_bit(monkeypat
 
 def test_normal_check_loop_is_the_vectorized_pass_to_the_last_bit(monkeypatch):
     """The distances and inward components behind normal_points_away, per contact on floats and in one numpy pass."""
-    import solver.checks as checks
+    import graspforce.solver.checks as checks
 
     rng = np.random.default_rng(23)
     for _ in range(200):

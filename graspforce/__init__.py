@@ -1,0 +1,40 @@
+"""graspforce: contact-force analysis and optimization for multifingered robot hands.
+
+The public API (docs/library.md):
+
+    graspforce.analyze(request) -> dict      the /v1/analyze document of one request (dict or JSON text)
+    graspforce.optimize(request) -> dict     the /v1/optimize document
+    graspforce.quality(request) -> dict      the /v1/quality document
+    graspforce.RequestError                  a refused request: .status, .errors (JSON path + message), .problem
+    graspforce.Client(base_url, timeout=...) the same calls against a running service, and .batch(kind, requests)
+
+The typed layer is :mod:`graspforce.solver` (``analyze(Grasp)``, ``Grasp.from_geometry``,
+``graspforce.solver.optimize.optimize(analysis, wrench, OptimizeOptions(...))``); the request and answer documents
+are :mod:`graspforce.schemas`; the service, the command line and these functions are :mod:`graspforce.app`.
+"""
+
+import os
+
+# Single-threaded BLAS unless the environment says otherwise, set before numpy loads: every matrix here is small,
+# and OpenBLAS threads make its factorizations 2-20x slower (the service scales with worker processes instead).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+__version__ = "0.2.0"
+
+from graspforce.app.library import analyze, optimize, quality  # noqa: E402
+from graspforce.app.limits import RequestLimits  # noqa: E402
+from graspforce.app.problems import RequestError  # noqa: E402
+from graspforce.solver.errors import GraspError, SolverFailureError  # noqa: E402
+
+__all__ = ["Client", "GraspError", "RequestError", "RequestLimits", "SolverFailureError", "__version__", "analyze",
+           "optimize", "quality"]
+
+
+def __getattr__(name: str):
+    # the Client brings httpx; a library user who never talks to a server does not pay for importing it
+    if name == "Client":
+        from graspforce.app.client import Client
+
+        return Client
+    raise AttributeError(f"module 'graspforce' has no attribute {name!r}")
