@@ -29,9 +29,10 @@ from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.timing import median_seconds
 from graspforce.schemas.convert import to_options
-from graspforce.solver.optimize.clarabel_ import solve_conic_result
+from graspforce.solver.conic import solve_conic as solve_conic_result
 from graspforce.solver.optimize.problem import ForceProblem
-from graspforce.solver.optimize.standard_form import ConicForm, build_conic_form
+from graspforce.solver.conic import ConicForm
+from graspforce.solver.optimize.standard_form import build_conic_form
 
 #: (grasp, target [s]) of the in-process path.
 IN_PROCESS_TARGETS = (("fig2_dexterous", 250e-6), ("fig3_intermediate", 350e-6), ("fig4_power", 350e-6),

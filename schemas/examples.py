@@ -10,6 +10,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
+from graspforce.solver.linalg import cross3
+
 RADIUS = 0.03  # [m] sphere (Fig. 2) and cylinder (Figs. 3, 4) radius
 GRAVITY = 9.81
 
@@ -139,7 +143,7 @@ def fingertip_grasp(k: int, *, radius: float = 0.04, mu: float = 0.8, models: li
 
 
 def _cross(a: list[float], b: list[float]) -> list[float]:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    return cross3(np.array(a), np.array(b)).tolist()
 
 
 def _unit(v: list[float]) -> list[float]:

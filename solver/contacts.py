@@ -31,6 +31,7 @@ import numpy as np
 
 from .choices import as_choice
 from .errors import InvalidGraspError
+from .linalg import cross3
 
 #: A direction is "parallel" to the normal below this sine of the angle between them.
 PARALLEL_SINE_TOLERANCE = 1e-9
@@ -42,17 +43,6 @@ FRAMES_LOOP_MAX_CONTACTS = 20
 #: (a 5e-324 m line is not a line; such values would only produce overflow downstream).
 MU_RANGE = (1e-9, 1e6)
 LENGTH_RANGE = (1e-9, 1e6)
-
-
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for 3-vectors (..., 3); written out because np.cross costs ~10 us per call on small inputs."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
 
 
 class ContactModel(str, Enum):
@@ -68,11 +58,6 @@ class ContactModel(str, Enum):
     def size(self) -> int:
         """Number of constrained components (columns of W, rows of J)."""
         return _SIZES[self]
-
-    @property
-    def moment_components(self) -> tuple[int, ...]:
-        """Indices (within the contact) of the components that are moments [N·m]."""
-        return tuple(range(3, self.size)) if self.size > 3 else ()
 
 
 _SIZES = {

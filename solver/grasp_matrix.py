@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contacts import cross3
+from .linalg import cross3
 from .structure import ContactStructure
 
 

@@ -18,9 +18,10 @@ from enum import Enum
 
 import numpy as np
 
-from .contacts import cross3, normalize
+from .contacts import normalize
 from .choices import as_choice
 from .errors import InvalidGraspError
+from .linalg import cross3
 
 
 class JointType(str, Enum):

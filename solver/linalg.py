@@ -12,6 +12,7 @@ several times that. The analysis calls them up to a dozen times per request, so 
 numpy's to the last bit (tests/solver/test_linalg.py checks it); it skips R, which the analysis never reads.
 
     abs_max(v), amax(v), amin(v)   max |v_i|, max v_i, min v_i of a 1-D float array
+    cross3(a, b)                   a x b for stacks of 3-vectors (..., 3), without np.cross's overhead
 
 A numpy reduction costs about 2 us of setup on this class of machine whatever the size; a verified answer takes
 some forty of them on vectors of a few dozen entries. Up to SMALL_REDUCTION entries these reduce a Python list
@@ -96,3 +97,14 @@ def q_factor(B: np.ndarray, complete: bool = False) -> np.ndarray:
     rows, cols = a.shape
     expand = _umath_linalg.qr_complete if complete and rows > cols else _umath_linalg.qr_reduced
     return expand(a, tau, signature="dd->d")
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (..., 3); written out because np.cross costs ~10 us per call on small inputs."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out

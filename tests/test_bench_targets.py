@@ -9,7 +9,7 @@ from graspforce.app.services import optimize_json
 from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.targets import IN_PROCESS_TARGETS, service_forms
-from graspforce.solver.optimize.clarabel_ import solve_conic_result
+from graspforce.solver.conic import solve_conic as solve_conic_result
 
 
 @pytest.mark.parametrize("name", [name for name, _ in IN_PROCESS_TARGETS])

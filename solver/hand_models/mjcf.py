@@ -19,7 +19,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from ..contacts import cross3
+from ..linalg import cross3
 from ..couplings import from_constraints
 from ..errors import InvalidGraspError
 from . import Kinematics, joint_limit_warnings, link_length

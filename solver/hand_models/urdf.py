@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..contacts import cross3
+from ..linalg import cross3
 from ..couplings import from_mimic
 from ..errors import InvalidGraspError
 from . import Kinematics, joint_limit_warnings, link_length

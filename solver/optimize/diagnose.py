@@ -20,10 +20,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from .clarabel_ import solve_conic
-from .csc import dense_to_csc
+from ..conic import ConicForm, solve_conic
+from ..conic.csc import dense_to_csc
 from .problem import ForceProblem, Objective
-from .standard_form import ConicForm, build_conic_form, choose_formulation
+from .standard_form import build_conic_form, choose_formulation
 
 #: A constraint is reported as blocking when its weighted violation exceeds this (a fraction of the force scale).
 BLOCKING_RTOL = 1e-6
@@ -70,7 +70,8 @@ def blocking_constraints(problem: ForceProblem) -> list[dict]:
     relaxed = ConicForm(P=dense_to_csc(np.zeros((n_all, n_all))), P_dense=np.zeros((n_all, n_all)),
                         q=np.concatenate((np.zeros(nx), weights)), A=dense_to_csc(A_full), b=b_full, cones=cones,
                         force_map=np.zeros((0, n_all)), force_offset=np.zeros(0), formulation="elastic", build_time=0.0)
-    kind, x, _, _, _ = solve_conic(relaxed, options.time_limit)
+    answer = solve_conic(relaxed, options.time_limit)
+    kind, x = answer.kind, answer.x
     if kind != "solved":
         return []
     costs = x[nx:] * weights  # dimensionless

@@ -19,9 +19,8 @@ import numpy as np
 
 from ..contacts import ContactModel
 from ..structure import ContactSlice
-from .clarabel_ import solve_conic
-from .csc import dense_to_csc
-from .standard_form import ConicForm
+from ..conic import ConicForm, solve_conic
+from ..conic.csc import dense_to_csc
 
 
 def friction_margins(grasp, f: np.ndarray, time_limit: float = 1.0) -> np.ndarray:
@@ -109,7 +108,8 @@ def _lifted_margin(contact: ContactSlice, f_i: np.ndarray, time_limit: float) ->
     form = ConicForm(P=dense_to_csc(np.zeros((nx, nx))), P_dense=np.zeros((nx, nx)), q=q, A=dense_to_csc(np.vstack(A_rows)),
                      b=np.concatenate(b_rows), cones=cones, force_map=np.zeros((0, nx)), force_offset=np.zeros(0),
                      formulation="margin", build_time=0.0)
-    kind, x, _, _, message = solve_conic(form, time_limit)
+    answer = solve_conic(form, time_limit)
+    kind, x, message = answer.kind, answer.x, answer.message
     if kind != "solved":
         return float("-inf")  # a line/plane force whose margin cannot be certified counts as outside
     return float(x[k])

@@ -16,7 +16,8 @@ import qpsolvers
 from scipy import sparse
 
 from ..errors import SolverFailureError, SolverNotFoundError
-from .clarabel_ import ClarabelBackend, solve_conic
+from ..conic import solve_conic
+from .clarabel_ import ClarabelBackend
 from .problem import MIN_SOLVE_BUDGET, BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form, choose_formulation, other_formulation
 
@@ -92,7 +93,8 @@ class QpsolversBackend:
         if remaining <= MIN_SOLVE_BUDGET:
             info.attempts.append("clarabel certificate: no time left")
             return BackendResult(Status.SOLVER_ERROR, None, info)
-        kind, _, _, _, message = solve_conic(form, remaining)
+        answer = solve_conic(form, remaining)
+        kind, message = answer.kind, answer.message
         info.attempts.append(f"clarabel certificate: {message}")
         if kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ..linalg import abs_max, amin
-from .clarabel_ import TOL_FEAS
+from ..conic import TOL_FEAS
 from .margins import friction_margins
 from ..subspaces import Components
 from .problem import ForceProblem, Objective

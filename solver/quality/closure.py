@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..optimize.clarabel_ import solve_conic
-from ..optimize.standard_form import ConeRows, add_friction_rows, plain_form
+from ..conic import ConeRows, add_friction_rows, plain_form, solve_conic
 
 
 def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.ndarray | None]:
@@ -43,7 +42,8 @@ def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.
     A, b, cones, _, _ = rows.assemble()
     q = np.zeros(nx)
     q[t] = -1.0
-    kind, x, _, _, _ = solve_conic(plain_form(q, A, b, cones, formulation="closure"), time_limit)
+    answer = solve_conic(plain_form(q, A, b, cones, formulation="closure"), time_limit)
+    kind, x = answer.kind, answer.x
     if kind != "solved":
         return None, None
     return float(x[t]), x[:n]

@@ -61,8 +61,7 @@ def hull_measures(G: np.ndarray) -> HullMeasures:
 
 def distance_to_hull(G: np.ndarray, time_limit: float = 1.0) -> float:
     """dist(0, conv(columns of G)): min ||G l|| over the simplex, as the SOCP min r s.t. ||G l|| <= r."""
-    from ..optimize.clarabel_ import solve_conic
-    from ..optimize.standard_form import plain_form
+    from ..conic import plain_form, solve_conic
 
     k = G.shape[1]
     nx = k + 1  # x = [l, r]
@@ -76,6 +75,6 @@ def distance_to_hull(G: np.ndarray, time_limit: float = 1.0) -> float:
     b = np.concatenate(([1.0], np.zeros(k), np.zeros(7)))
     q = np.zeros(nx)
     q[k] = 1.0
-    kind, x, _, _, _ = solve_conic(plain_form(q, A, b, [("zero", 1), ("nonneg", k), ("soc", 7)],
-                                              formulation="hull distance"), time_limit)
-    return float(x[k]) if kind == "solved" else 0.0
+    answer = solve_conic(plain_form(q, A, b, [("zero", 1), ("nonneg", k), ("soc", 7)], formulation="hull distance"),
+                         time_limit)
+    return float(answer.x[k]) if answer.kind == "solved" else 0.0

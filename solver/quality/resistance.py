@@ -20,10 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..optimize.clarabel_ import solve_conic
 from ..optimize.margins import friction_margins
 from ..optimize.problem import UNBALANCED_RTOL
-from ..optimize.standard_form import ConeRows, add_friction_rows, plain_form
+from ..conic import ConeRows, add_friction_rows, plain_form, solve_conic
 
 #: The re-check of an optimal resistance force (equilibrium, cones, bounds) relative to the forces involved.
 CHECK_RTOL = 1e-6
@@ -81,7 +80,8 @@ def _unit_resistance(analysis, d, max_normal_force, fh2_nominal, torque_limits, 
     A, b, cones, _, _ = rows.assemble()
     q = np.zeros(nx)
     q[s_col] = -1.0
-    kind, x, _, _, message = solve_conic(plain_form(q, A, b, cones, formulation="resistance"), time_limit)
+    answer = solve_conic(plain_form(q, A, b, cones, formulation="resistance"), time_limit)
+    kind, x, message = answer.kind, answer.x, answer.message
     if kind == "unbounded":
         return Resistance(d, None, "unbounded", message="nothing limits the load along this direction")
     if kind == "infeasible":

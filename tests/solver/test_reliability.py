@@ -138,7 +138,7 @@ def test_a_feasible_but_not_optimal_backend_is_caught(monkeypatch):
 
 def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
     import graspforce.solver.optimize.clarabel_ as clarabel_module
-    original = clarabel_module.solve_conic_result
+    original = clarabel_module.solve_conic
     calls = []
 
     def tampered(form, time_limit):
@@ -147,7 +147,7 @@ def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
         if len(calls) == 1 and result.x is not None:
             result.x = result.x * 1.01  # a primal that no longer matches its dual
         return result
-    monkeypatch.setattr(clarabel_module, "solve_conic_result", tampered)
+    monkeypatch.setattr(clarabel_module, "solve_conic", tampered)
     doc = fingertip_grasp(9)
     solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
     assert "certificate failed" in solution.info.attempts[0]

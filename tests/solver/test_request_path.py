@@ -20,7 +20,7 @@ from graspforce.solver import analyze
 from graspforce.solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
 from graspforce.solver.errors import InvalidGraspError
 from graspforce.solver.optimize import optimize
-from graspforce.solver.optimize.clarabel_ import certificate
+from graspforce.solver.conic import certificate
 from graspforce.solver.optimize.problem import ForceProblem, Objective, OptimizeOptions
 from graspforce.solver.optimize.standard_form import build_conic_form
 from graspforce.solver.structure import contact_structure
@@ -265,7 +265,7 @@ def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
 def _per_cone_corner_rows(grasp):
     """The corner cones of the lifted contacts stated one cone at a time, as -(s * G) x with G the selection of
     that cone's variables (the statement the one-block version must reproduce, signed zeros included)."""
-    from graspforce.solver.optimize import standard_form
+    from graspforce.solver.conic import friction_rows
 
     def add(rows, layout, g0, margin_column, min_margin):
         g = g0
@@ -283,7 +283,7 @@ def _per_cone_corner_rows(grasp):
                          np.concatenate(([c], np.zeros(cone.dim - 1))))
                 g += cone.dim
 
-    return standard_form, add
+    return friction_rows, add
 
 
 @pytest.mark.parametrize("seed", [3, 8, 13])
@@ -318,7 +318,7 @@ def test_a_certificate_with_a_nan_dual_or_slack_fails():
     doc = PAPER_GRASPS["fig2_dexterous"]()
     analysis = analyze(grasp_of(doc))
     form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), OptimizeOptions()))
-    from graspforce.solver.optimize.clarabel_ import solve_conic_result
+    from graspforce.solver.conic import solve_conic as solve_conic_result
 
     result = solve_conic_result(form, 1.0)
     _, failure = certificate(form, result.x, result.s, result.z)
@@ -338,7 +338,7 @@ def test_a_certificate_with_a_diverged_dual_or_slack_fails_without_overflow(name
     doc = PAPER_GRASPS["fig3_intermediate"]()
     analysis = analyze(grasp_of(doc))
     form = build_conic_form(ForceProblem.build(analysis, np.array(doc["wrench"]), OptimizeOptions()))
-    from graspforce.solver.optimize.clarabel_ import solve_conic_result
+    from graspforce.solver.conic import solve_conic as solve_conic_result
 
     result = solve_conic_result(form, 1.0)
     vectors = {"s": result.s.copy(), "z": result.z.copy()}
@@ -354,7 +354,7 @@ def test_dense_to_csc_is_scipys_csc_of_the_non_zeros(shape):
     """The flat-walk CSC against scipy.sparse's own conversion, whole matrix and upper triangle (Clarabel's P)."""
     from scipy import sparse
 
-    from graspforce.solver.optimize.csc import dense_to_csc
+    from graspforce.solver.conic.csc import dense_to_csc
 
     rng = np.random.default_rng(shape[0] * 1000 + shape[1])
     M = rng.normal(size=shape) * (rng.random(shape) < 0.2)

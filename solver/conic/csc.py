@@ -25,10 +25,6 @@ class CscArrays:
     has_canonical_format: bool = True
     has_sorted_indices: bool = True
 
-    @property
-    def nnz(self) -> int:
-        return int(self.indptr[-1])
-
     def matvecs(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A x, A^T z) straight from the CSC arrays (no scipy matrix is built: that costs more than the products)."""
         columns = np.repeat(np.arange(self.shape[1]), np.diff(self.indptr))

@@ -1,0 +1,91 @@
+"""The KKT certificate of a conic answer, recomputed here from the solver's (x, s, z): an optimum is accepted by these
+residuals, not by the solver's status."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..linalg import abs_max, amax, amin
+from .form import ConicForm
+
+
+#: An optimality certificate passes when each KKT residual, relative to the sizes of the terms it sums, is below this.
+CERTIFICATE_RTOL = 1e-7
+#: The duality gap is relative to the objective, and to no less than this: forms are of order one, but an objective can
+#: be small in the form's units (a margin of 0.04 N under a 23 N bound is 2e-3), and relative to 1 a gap of 7e-8 then
+#: passed an optimum 4e-6 short of the true one (Clarabel's AlmostSolved). Clarabel's own absolute tolerance (TOL_GAP)
+#: stays well inside it, so optima of zero still pass.
+GAP_FLOOR = 1e-3
+#: A dual or slack entry beyond this has diverged (the forms are of order one by construction): no certificate, and
+#: no products that would overflow.
+DIVERGED = 1e150
+
+
+def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) -> tuple[dict[str, float], str]:
+    """Optimality of (x, s, z) for min 1/2 x'Px + q'x s.t. Ax + s = b, s in K, recomputed here from the returned
+    vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
+    the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
+    norms of its terms. Returns (residuals, '' or what fails)."""
+    size = max(1.0, abs_max(z), abs_max(s))
+    if not size <= DIVERGED:  # NaN included
+        residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
+        return residuals, f"the dual or slack diverged (largest entry {size:.1e})"
+    Px = form.P_dense @ x
+    if form.A_dense is not None:
+        Ax, ATz = form.A_dense @ x, z @ form.A_dense
+    else:
+        Ax, ATz = form.A.matvecs(x, z)
+    primal = abs_max(Ax + s - form.b) / max(1.0, abs_max(form.b), abs_max(Ax))
+    dual = abs_max(Px + form.q + ATz) / max(1.0, abs_max(form.q), abs_max(Px), abs_max(ATz))
+    xPx = float(x @ Px)
+    primal_objective = 0.5 * xPx + float(form.q @ x)
+    dual_objective = -0.5 * xPx - float(form.b @ z)
+    gap = abs(primal_objective - dual_objective) / max(GAP_FLOOR, abs(primal_objective), abs(dual_objective))
+    cones = _cone_indices(tuple(form.cones))
+    cone = 0.0
+    if cones.zero.size:
+        cone = abs_max(s[cones.zero])
+    if cones.nonneg.size:
+        cone = max(cone, -amin(z[cones.nonneg]), -amin(s[cones.nonneg]))
+    if cones.soc_heads.size:
+        for v in (z, s):  # ||v[1:]|| - v[0] per second-order cone
+            tails = v[cones.soc_tails]
+            outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts)) - v[cones.soc_heads]
+            cone = max(cone, amax(outside))
+    cone /= size
+    residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
+                 "cone_residual": float(cone)}
+    # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison
+    failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
+    return residuals, "; ".join(failures)
+
+
+@dataclass(frozen=True)
+class _ConeIndices:
+    zero: np.ndarray  # rows of zero cones
+    nonneg: np.ndarray  # rows of orthants
+    soc_heads: np.ndarray  # first row of each second-order cone
+    soc_tails: np.ndarray  # the other rows, cone after cone
+    soc_tail_starts: np.ndarray  # where each cone's tail starts in soc_tails
+
+
+@lru_cache(maxsize=256)
+def _cone_indices(cones: tuple[tuple[str, int], ...]) -> _ConeIndices:
+    """Row indices of each cone kind of a form (cached: forms of one structure share their cones)."""
+    zero, nonneg, heads, tails, starts = [], [], [], [], []
+    row = 0
+    for kind, dim in cones:
+        if kind == "zero":
+            zero.extend(range(row, row + dim))
+        elif kind == "nonneg" or (kind == "soc" and dim == 1):  # a one-row second-order cone is s0 >= 0
+            nonneg.extend(range(row, row + dim))
+        elif kind == "soc":
+            heads.append(row)
+            starts.append(len(tails))
+            tails.extend(range(row + 1, row + dim))
+        row += dim
+    return _ConeIndices(*(np.array(v, dtype=np.intp) for v in (zero, nonneg, heads, tails, starts)))

@@ -1,0 +1,133 @@
+"""The Clarabel call every conic program goes through: settings, a per-thread cache of solvers updated in place for
+forms of one structure, and the answer as a :class:`ConicResult`."""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import lru_cache
+
+import clarabel
+import numpy as np
+
+from ..errors import SolverFailureError
+from .form import ConicForm
+
+_CONES = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}
+_SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
+_INFEASIBLE = {clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible}
+_UNBOUNDED = {clarabel.SolverStatus.DualInfeasible, clarabel.SolverStatus.AlmostDualInfeasible}
+
+#: Interior-point tolerances: tighter than Clarabel's defaults so that the verification (1e-7) has room.
+TOL_GAP = 1e-11
+TOL_FEAS = 1e-11
+
+
+@lru_cache(maxsize=16)
+def _settings(time_limit: float, equilibrate: bool = True) -> clarabel.DefaultSettings:
+    """Settings per time limit, built once (Clarabel only reads them when a solver is constructed).
+
+    Equilibration is skipped for forms that are of order one by construction (ConicForm.well_scaled): it costs
+    a third of the solve time there (Fig. 2: 42 -> 30 us, 9 -> 6 iterations) and changes nothing else.
+    """
+    settings = clarabel.DefaultSettings()
+    settings.equilibrate_enable = equilibrate
+    settings.verbose = False
+    settings.time_limit = float(time_limit)
+    settings.tol_gap_abs = TOL_GAP
+    settings.tol_gap_rel = TOL_GAP
+    settings.tol_feas = TOL_FEAS
+    settings.presolve_enable = False  # no redundant rows by construction; presolve would also forbid updates
+    settings.input_sparse_dropzeros = False  # keep the dense pattern of reduced forms (see csc.dense_pattern_csc)
+    return settings
+
+
+#: Solvers kept per thread for reuse on grasps of the same structure (Clarabel objects are not thread-safe).
+SOLVER_CACHE_SIZE = 32
+_local = threading.local()
+
+
+@lru_cache(maxsize=256)
+def _clarabel_cones(cones: tuple[tuple[str, int], ...]) -> tuple:
+    """Clarabel's cone objects for a form's (kind, dim) list (about 10 us each to create; forms of one structure
+    share them, and Clarabel only reads them when it builds a solver)."""
+    return tuple(_CONES[kind](dim) for kind, dim in cones)
+
+
+def _new_solver(form: ConicForm, settings):
+    return clarabel.DefaultSolver(form.P, form.q, form.A, form.b, list(_clarabel_cones(tuple(form.cones))), settings)
+
+
+def _cached_solver(form: ConicForm, settings, time_limit: float):
+    """A Clarabel solver for ``form``: updated in place when this thread has one of the same structure.
+
+    Only forms solved without equilibration are reused: their answer is a function of the data alone, bit for bit,
+    whatever the solver solved before (the KKT system is factored anew and the initial point computed from the new
+    data). With equilibration Clarabel keeps the scaling of the problem it was built for, so an updated solver takes
+    other iterates than a new one and the answer would depend on the request before: those get a new solver.
+    """
+    key = form.structure_key
+    if key is None or not form.well_scaled:
+        return _new_solver(form, settings)
+    cache = getattr(_local, "solvers", None)
+    if cache is None:
+        cache = _local.solvers = OrderedDict()
+    key = key + (time_limit, form.well_scaled)
+    solver = cache.get(key)
+    if solver is not None:
+        solver.update(P=form.P.data, q=form.q, A=form.A.data, b=form.b)
+        cache.move_to_end(key)
+        return solver
+    solver = _new_solver(form, settings)
+    cache[key] = solver
+    if len(cache) > SOLVER_CACHE_SIZE:
+        cache.popitem(last=False)
+    return solver
+
+
+@dataclass
+class ConicResult:
+    """What Clarabel returned: kind (solved | infeasible | unbounded | error), the primal x, slack s and dual z
+    (None unless solved), iterations, solve time [s] and Clarabel's status text."""
+
+    kind: str
+    x: np.ndarray | None
+    s: np.ndarray | None
+    z: np.ndarray | None
+    iterations: int
+    solve_time: float
+    message: str
+
+
+def solve_conic(form: ConicForm, time_limit: float) -> ConicResult:
+    """Solve a :class:`ConicForm` with Clarabel: the kind of answer, the primal x and, for :func:`certificate`, the
+    slack s and dual z."""
+    settings = _settings(time_limit, not form.well_scaled)
+    try:
+        try:
+            solver = _cached_solver(form, settings, time_limit)
+        except (TypeError, AttributeError):  # a binding that wants real scipy matrices
+            solver = clarabel.DefaultSolver(form.P.to_scipy(), form.q, form.A.to_scipy(), form.b,
+                                            list(_clarabel_cones(tuple(form.cones))), settings)
+        solution = solver.solve()
+    except BaseException as exc:  # Clarabel raises PanicException (a BaseException) on bad data
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        raise SolverFailureError(f"clarabel failed: {exc}") from exc
+    status = solution.status
+    solved = status in _SOLVED
+    if solved:
+        kind = "solved"
+    elif status in _INFEASIBLE:
+        kind = "infeasible"
+    elif status in _UNBOUNDED:
+        kind = "unbounded"
+    else:
+        kind = "error"
+    # an unfinished solve (numerical trouble near the tight tolerances) still returns its last iterate: the
+    # certificate, not the status, decides whether it is optimal
+    unfinished = kind == "error" and status not in (clarabel.SolverStatus.Unsolved,)
+    vector = (lambda v: np.asarray(v, dtype=float)) if solved or unfinished else (lambda v: None)
+    return ConicResult(kind, vector(solution.x), vector(solution.s), vector(solution.z), int(solution.iterations),
+                       float(solution.solve_time), str(status))
