@@ -25,7 +25,7 @@ async def answer_body(operation: str, body: bytes, settings: Settings) -> dict[s
     """The response document of a raw JSON body, computed inline or in the thread pool (same code path)."""
     if len(body) > settings.inline_max_body_bytes:
         return await run_in_threadpool(run_json, operation, body, settings)
-    request = parse_request(body)
+    request = parse_request(operation, body)
     if operation in INLINE_OPERATIONS and inline_work(request) <= settings.inline_max_work:
         return answer_request(operation, request, settings)
     return await run_in_threadpool(answer_request, operation, request, settings)

@@ -16,7 +16,7 @@ from graspforce.app.direct import DirectGraspRoutes
 from graspforce.app.middleware import BodySizeLimit
 from graspforce.app.routes import batch, grasps, health, viewer
 from graspforce.app.routes.viewer import STATIC
-from graspforce.schemas.requests import GraspRequest
+from graspforce.schemas.requests import REQUEST_MODELS
 
 DESCRIPTION = """Contact-force analysis and optimization for multifingered robot hands.
 **[Open the 3-D grasp viewer](/viewer)** (`/viewer?example=fig2`, `fig3`, `fig4`).
@@ -75,10 +75,11 @@ def create_app(direct_routes: bool = True):
             schema = get_openapi(title=application.title, version=application.version,
                                  description=application.description, routes=application.routes)
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            request_schema = GraspRequest.model_json_schema(ref_template="#/components/schemas/{model}")
-            for name, definition in request_schema.pop("$defs", {}).items():
-                components.setdefault(name, definition)
-            components["GraspRequest"] = request_schema
+            for model in REQUEST_MODELS.values():
+                request_schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
+                for name, definition in request_schema.pop("$defs", {}).items():
+                    components.setdefault(name, definition)
+                components[model.__name__] = request_schema
             application.openapi_schema = schema
         return application.openapi_schema
 

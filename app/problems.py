@@ -73,7 +73,34 @@ def _is_field(part: object) -> bool:
     return isinstance(part, int) or not ("[" in part or "-" in part or part in _TYPE_TAGS)
 
 
-def _message(e: dict) -> str:
+#: Fields that belong to one endpoint: what a refusal elsewhere says of them.
+_ENDPOINT_FIELDS = {
+    "contact_forces": "is a /v1/analyze field (a force to split into the four components); this endpoint does not "
+                      "take it",
+    "options.quality": "is a /v1/quality field; this endpoint does not take it",
+}
+
+
+#: What a fixed-length vector holds, by the last name of its field: said when it has the wrong length.
+_VECTOR_SHAPES = {
+    "wrench": "6 numbers [fx, fy, fz, mx, my, mz] [N, N·m]",
+    "task_wrenches": "6 numbers [fx, fy, fz, mx, my, mz] [N, N·m]",
+    **dict.fromkeys(("position", "normal", "direction", "origin", "axis", "point"), "3 numbers [x, y, z]"),
+    "quaternion": "4 numbers [x, y, z, w] (scalar last)",
+}
+
+
+def _vector_name(field: str) -> str:
+    """'options.quality.task_wrenches[2]' -> 'task_wrenches'; 'contacts[0].normal' -> 'normal'."""
+    return field.rsplit(".", 1)[-1].split("[", 1)[0]
+
+
+def _message(e: dict, field: str = "") -> str:
+    if e.get("type") == "extra_forbidden" and field in _ENDPOINT_FIELDS:
+        return _ENDPOINT_FIELDS[field]
+    if e.get("type") in ("too_short", "too_long") and _vector_name(field) in _VECTOR_SHAPES:
+        got = e.get("ctx", {}).get("actual_length")
+        return f"must be {_VECTOR_SHAPES[_vector_name(field)]}" + (f", not {got}" if got is not None else "")
     text = str(e.get("msg", "invalid"))
     for prefix in _MESSAGE_PREFIXES:
         if text.startswith(prefix):
@@ -91,7 +118,7 @@ def validation_errors(exc_errors: list[dict], prefix: tuple = ()) -> list[dict]:
         loc = tuple(p for p in raw if _is_field(p))
         field = json_path(loc)
         branch = len(loc) < len(raw)  # an error of one branch of a union (or a tagged validator)
-        message = _message(e)
+        message = _message(e, field)
         kind = str(e.get("type", "value_error"))
         if branch and loc and isinstance(loc[-1], str) and loc[-1] in _UNION_MESSAGES:
             message, kind = _UNION_MESSAGES[loc[-1]], "invalid_value"

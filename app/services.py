@@ -17,14 +17,15 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from graspforce.schemas.convert import (
-    analysis_document, compliance_of, quality_document, solution_document, to_grasp, to_metric, to_options,
-    to_quality_options,
-)
-from graspforce.schemas.requests import GraspRequest
+from graspforce.schemas.documents import analysis_document, quality_document, solution_document
+from graspforce.schemas.requests import REQUEST_MODELS, AnalyzeRequest, GraspRequest, QualityRequest
+from graspforce.schemas.to_solver import grasp_spec, to_options, to_quality_options
 from graspforce.solver import analyze
+from graspforce.solver.checks import analysis_warnings, solution_warnings
+from graspforce.solver.compliance import ComplianceSolution, solve_compliance
 from graspforce.solver.contacts import ContactModel
 from graspforce.solver.errors import GraspError, InvalidGraspError
+from graspforce.solver.grasp_spec import GraspSpec, build_grasp, joint_compliance, metric_of
 from graspforce.solver.optimize import optimize
 from graspforce.solver.quality import evaluate_quality
 
@@ -55,55 +56,61 @@ def check_limits(request: GraspRequest, limits: RequestLimits) -> None:
                                 field="matrices.J" if request.matrices is not None else "hand.fingers")
 
 
-def request_analysis(request: GraspRequest, limits: RequestLimits):
+def request_analysis(request: GraspRequest, limits: RequestLimits, spec: GraspSpec | None = None):
     """The request's grasp, within the limits (a model hand's joints are counted once it is parsed), analyzed."""
     check_limits(request, limits)
-    grasp = to_grasp(request)
+    spec = grasp_spec(request) if spec is None else spec
+    grasp = build_grasp(spec)
     if grasp.m > limits.max_joints:
         raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
                                 "(GRASPFORCE_MAX_JOINTS)", field="hand")
-    return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=to_metric(request))
+    return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=metric_of(spec))
 
 
-def _only(request: GraspRequest, operation: str) -> None:
-    if request.contact_forces is not None and operation != "analyze":
-        raise InvalidGraspError(f"is an /v1/analyze field; /v1/{operation} does not take it", field="contact_forces")
-    if request.options.quality is not None and operation != "quality":
-        raise InvalidGraspError("is a /v1/quality field", field="options.quality")
+def grasp_warnings(analysis) -> list[dict]:
+    """The warnings every answer carries: the grasp's own (model hands, palm contacts) and the analysis's."""
+    return list(analysis.grasp.warnings) + analysis_warnings(analysis)
 
 
-def analyze_document(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
+def compliance_of(request: GraspRequest, spec: GraspSpec, analysis) -> ComplianceSolution | None:
+    """The compliance model for the request's wrench, when the request carries stiffness."""
+    if analysis.metric.is_euclidean:
+        return None
+    return solve_compliance(analysis, np.asarray(request.wrench, dtype=float), joint_compliance(spec, analysis.grasp))
+
+
+def analyze_document(request: AnalyzeRequest, limits: RequestLimits) -> dict[str, Any]:
     start = time.perf_counter()
-    _only(request, "analyze")
-    analysis = request_analysis(request, limits)
+    spec = grasp_spec(request)
+    analysis = request_analysis(request, limits, spec)
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
-    doc = analysis_document(analysis, include_bases=request.options.include_bases, components=components,
-                            compliance=compliance_of(request, analysis))
+    doc = analysis_document(analysis, include_bases=request.options.include_bases, warnings=grasp_warnings(analysis),
+                            components=components, compliance=compliance_of(request, spec, analysis))
     doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
     return doc
 
 
 def optimize_document(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
     start = time.perf_counter()
-    _only(request, "optimize")
-    analysis = request_analysis(request, limits)
+    spec = grasp_spec(request)
+    analysis = request_analysis(request, limits, spec)
     t_opt = time.perf_counter()
     solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, limits.solver_time_limit))
-    doc = solution_document(analysis, solution, include_bases=request.options.include_bases,
-                            compliance=compliance_of(request, analysis))
+    warnings = grasp_warnings(analysis) + solution_warnings(solution)
+    doc = solution_document(analysis, solution, include_bases=request.options.include_bases, warnings=warnings,
+                            compliance=compliance_of(request, spec, analysis))
     now = time.perf_counter()
     doc["timing"].update(optimization_ms=(now - t_opt) * 1e3, total_ms=(now - start) * 1e3)
     return doc
 
 
-def quality_document_of(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
+def quality_document_of(request: QualityRequest, limits: RequestLimits) -> dict[str, Any]:
     start = time.perf_counter()
-    _only(request, "quality")
     analysis = request_analysis(request, limits)
     report = evaluate_quality(analysis, to_quality_options(request, limits.solver_time_limit))
-    doc = quality_document(analysis, report)
+    doc = quality_document(analysis, report, warnings=grasp_warnings(analysis))
     doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
     return doc
 
@@ -114,9 +121,10 @@ OPERATIONS = {"analyze": analyze_document, "optimize": optimize_document, "quali
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
 
 
-def parse_request(body: bytes | str) -> GraspRequest:
-    """Validate a raw JSON body (pydantic's parser: NaN, infinities and bad JSON are 422s)."""
-    return GraspRequest.model_validate_json(body)
+def parse_request(operation: str, body: bytes | str) -> GraspRequest:
+    """Validate a raw JSON body with the operation's request model (pydantic's parser: NaN, infinities and bad JSON
+    are 422s)."""
+    return REQUEST_MODELS[operation].model_validate_json(body)
 
 
 def answer_request(operation: str, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
@@ -126,7 +134,7 @@ def answer_request(operation: str, request: GraspRequest, limits: RequestLimits)
 
 def run_json(operation: str, body: bytes | str, limits: RequestLimits) -> dict[str, Any]:
     """Validate a raw JSON body and answer it."""
-    return answer_request(operation, parse_request(body), limits)
+    return answer_request(operation, parse_request(operation, body), limits)
 
 
 def inline_work(request: GraspRequest) -> float:
@@ -165,9 +173,9 @@ def run_item(operation: str, item: dict[str, Any] | bytes | str, limits: Request
     where = f"{instance}#{index}" if instance else f"#{index}"
     try:
         if isinstance(item, (bytes, str)):
-            request = parse_request(item)
+            request = parse_request(operation, item)
         else:
-            request = GraspRequest.model_validate(item)
+            request = REQUEST_MODELS[operation].model_validate(item)
         return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, limits), "error": None}
     except ValidationError as exc:
         error = validation_problem(validation_errors(exc.errors(include_url=False)), where)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from bench.reference_analysis import reference_analysis
 from bench.scenes import benchmark_documents
 from bench.timing import fmt_us, median_seconds
-from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.to_solver import to_grasp
 from graspforce.schemas.requests import GraspRequest
 from graspforce.solver import analyze
 

@@ -36,7 +36,7 @@ from graspforce.app.config import Settings
 from graspforce.app.services import optimize_json
 from bench.bench_optimize import naive
 from bench.timing import median_seconds
-from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.to_solver import to_grasp
 from graspforce.schemas.examples import fig2_dexterous
 from graspforce.schemas.requests import GraspRequest
 from tests.server.conftest import start_server as start_test_server

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.timing import fmt_us, median_seconds
-from graspforce.schemas.convert import to_grasp, to_options
+from graspforce.schemas.to_solver import to_grasp, to_options
 from graspforce.schemas.examples import fig2_dexterous
 from graspforce.schemas.requests import GraspRequest
 from graspforce.solver import analyze

@@ -14,7 +14,7 @@ import numpy as np
 
 from bench.scenes import benchmark_documents
 from bench.timing import fmt_us, median_seconds
-from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.to_solver import to_grasp
 from graspforce.schemas.requests import GraspRequest
 from graspforce.solver import analyze
 from graspforce.solver.optimize import OptimizeOptions, optimize

@@ -21,7 +21,7 @@ from scipy.spatial import ConvexHull
 from graspforce.app.config import Settings
 from graspforce.app.services import quality_json
 from bench.timing import fmt_us, median_seconds
-from graspforce.schemas.convert import to_grasp
+from graspforce.schemas.to_solver import to_grasp
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.schemas.requests import GraspRequest
 from graspforce.solver import analyze

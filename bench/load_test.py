@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from bench.bench_http import start_server, stop_server
-from graspforce.schemas.convert import to_grasp, to_options
+from graspforce.schemas.to_solver import to_grasp, to_options
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.schemas.requests import GraspRequest
 from graspforce.solver import analyze

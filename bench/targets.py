@@ -28,7 +28,7 @@ from graspforce.app.services import parse_request, request_analysis
 from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.timing import median_seconds
-from graspforce.schemas.convert import to_options
+from graspforce.schemas.to_solver import to_options
 from graspforce.solver.conic import solve_conic as solve_conic_result
 from graspforce.solver.optimize.problem import ForceProblem
 from graspforce.solver.conic import ConicForm
@@ -56,7 +56,7 @@ def service_forms(bodies: list[bytes]) -> list[ConicForm]:
     settings = Settings()
     forms = []
     for body in bodies:
-        request = parse_request(body)
+        request = parse_request("optimize", body)
         analysis = request_analysis(request, settings)
         options = to_options(request, settings.solver_time_limit)
         forms.append(build_conic_form(ForceProblem.build(analysis, np.asarray(request.wrench, dtype=float), options)))

@@ -185,7 +185,6 @@ class Options(StrictModel):
     rank_tolerance: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)] = 1e-9
     solver: Annotated[str, Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_.:-]+$")] = "auto"
     include_bases: bool = True
-    quality: QualitySpec | None = Field(default=None, description="/v1/quality only: how the measures are taken")
     couplings: Literal["model", "none"] = Field(
         default="model", description="model: apply hand.couplings or, without it, the model's mimic joints and "
                                      "equality constraints; none: treat every joint as independently driven.")
@@ -195,6 +194,12 @@ class Options(StrictModel):
         if self.max_normal_force is not None and self.max_normal_force < self.min_normal_force:
             raise ValueError("max_normal_force must be >= min_normal_force")
         return self
+
+
+class QualityRequestOptions(Options):
+    """/v1/quality's options: the common ones and how the quality measures are taken."""
+
+    quality: QualitySpec | None = Field(default=None, description="how the quality measures are taken")
 
 
 class BasePose(StrictModel):
@@ -222,7 +227,8 @@ class BasePose(StrictModel):
 
 
 class GraspRequest(StrictModel):
-    """A grasp, in geometric form (hand + contacts with position and normal) or raw form (matrices)."""
+    """A grasp, in geometric form (hand + contacts with position and normal) or raw form (matrices): the fields
+    every endpoint takes (it is /v1/optimize's request)."""
 
     object: ObjectSpec = Field(default_factory=ObjectSpec)
     hand: HandSpec = Field(default_factory=HandSpec)
@@ -238,8 +244,6 @@ class GraspRequest(StrictModel):
                     "not named are rigid. Names as in the answer's joint_names (raw matrices: j0, j1, ...). Needs "
                     "contacts[].stiffness.")
     wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin.")
-    contact_forces: list[MomentValue] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
-                                                     description="An n-vector to split into the four components.")
     options: Options = Field(default_factory=Options)
 
     _wrench_forces = field_validator("wrench")(_force_rows)
@@ -249,6 +253,28 @@ class GraspRequest(StrictModel):
     def _unique_contacts(cls, contacts: list[ContactSpec]) -> list[ContactSpec]:
         _require_unique([c.name for c in contacts if c.name is not None], "contact")
         return contacts
+
+
+class OptimizeRequest(GraspRequest):
+    """POST /v1/optimize: a grasp and its load."""
+
+
+class AnalyzeRequest(GraspRequest):
+    """POST /v1/analyze: a grasp, and optionally a force to split into its four components."""
+
+    contact_forces: list[MomentValue] | None = Field(default=None, max_length=MAX_MATRIX_COLUMNS,
+                                                     description="An n-vector to split into the four components.")
+
+
+class QualityRequest(GraspRequest):
+    """POST /v1/quality: a grasp, and how its quality is measured."""
+
+    options: QualityRequestOptions = Field(default_factory=QualityRequestOptions)
+
+
+#: The request model of each operation.
+REQUEST_MODELS: dict[str, type[GraspRequest]] = {"analyze": AnalyzeRequest, "optimize": OptimizeRequest,
+                                                 "quality": QualityRequest}
 
 
 def _require_unique(names: list[str], what: str) -> None:

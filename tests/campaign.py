@@ -24,7 +24,7 @@ import numpy as np
 
 from graspforce.app.config import Settings
 from graspforce.app.services import run_item
-from graspforce.schemas.convert import to_grasp, to_metric
+from graspforce.schemas.to_solver import to_grasp, to_metric
 from graspforce.schemas.examples import fingertip_grasp
 from graspforce.schemas.requests import GraspRequest
 from graspforce.solver import analyze

@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from graspforce.schemas.convert import to_grasp
-from graspforce.schemas.requests import GraspRequest
+from graspforce.schemas.to_solver import to_grasp
+from graspforce.schemas.requests import REQUEST_MODELS
 from graspforce.solver import Grasp, analyze
 
 
@@ -39,8 +39,20 @@ def same_span(A: np.ndarray, B: np.ndarray, tol: float = 1e-7) -> bool:
     return bool(np.linalg.norm(qa @ qa.T - qb @ qb.T) < tol)
 
 
+def request_of(document: dict[str, Any]):
+    """A document validated by the request model of the endpoint it is written for (analyze when it splits a force,
+    quality when it says how to measure, optimize otherwise)."""
+    if "contact_forces" in document:
+        operation = "analyze"
+    elif "quality" in (document.get("options") or {}):
+        operation = "quality"
+    else:
+        operation = "optimize"
+    return REQUEST_MODELS[operation].model_validate(document)
+
+
 def grasp_of(document: dict[str, Any]) -> Grasp:
-    return to_grasp(GraspRequest.model_validate(document))
+    return to_grasp(request_of(document))
 
 
 def analysis_of(document: dict[str, Any], **kwargs):

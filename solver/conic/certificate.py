@@ -16,9 +16,9 @@ from .form import ConicForm
 #: An optimality certificate passes when each KKT residual, relative to the sizes of the terms it sums, is below this.
 CERTIFICATE_RTOL = 1e-7
 #: The duality gap is relative to the objective, and to no less than this: forms are of order one, but an objective can
-#: be small in the form's units (a margin of 0.04 N under a 23 N bound is 2e-3), and relative to 1 a gap of 7e-8 then
-#: passed an optimum 4e-6 short of the true one (Clarabel's AlmostSolved). Clarabel's own absolute tolerance (TOL_GAP)
-#: stays well inside it, so optima of zero still pass.
+#: be small in the form's units (a margin of 0.04 N under a 23 N bound is 2e-3), where a gap relative to 1 would pass
+#: optima short of the true one. Clarabel's own absolute tolerance (TOL_GAP) stays well inside it, so optima of zero
+#: still pass.
 GAP_FLOOR = 1e-3
 #: A dual or slack entry beyond this has diverged (the forms are of order one by construction): no certificate, and
 #: no products that would overflow.

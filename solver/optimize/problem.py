@@ -191,10 +191,12 @@ class BackendResult:
 class ForceSolution:
     """Verified result of :func:`optimize`.
 
-    f: (n,) contact forces on the object; tau: (z,) = J_S^T f (actuator forces; joint torques without couplings);
+    f: (n,) contact forces on the object; tau: (z,) = J_S^T f (actuator forces; joint torques without couplings),
+    the vector the verification checked; joint_torques: (m,) = J^T f [N·m or N] (= tau without couplings);
     margins: (contacts,) friction margins [N];
     objective_value: ||tau||^2, ||f||^2 or the smallest margin, computed from the returned f.
-    residuals: equilibrium ||W f + w||, worst friction violation, fh2 deviation (all in [N] or [N·m]).
+    residuals: relative (dimensionless) residuals of the verification and the optimality certificate; see verify.py
+    and graspforce.solver.conic.certificate for each key.
     """
 
     status: Status
@@ -202,6 +204,7 @@ class ForceSolution:
     info: SolverInfo
     f: np.ndarray | None = None
     tau: np.ndarray | None = None
+    joint_torques: np.ndarray | None = None
     components: Components | None = None
     margins: np.ndarray | None = None
     objective_value: float | None = None

@@ -31,8 +31,8 @@ except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
 #: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
 QP_TOLERANCE = 1e-9
 #: The share of the request's time limit a QP backend may spend: a first-order method that has not converged by then
-#: rarely does, and the retry (Clarabel on the same pyramids) needs the rest. With the whole budget, OSQP ran out on 3%
-#: of random grasps and the answer was solver_error with no retry; HiGHS, given none, ran for minutes on one grasp.
+#: rarely does, and the retry (Clarabel on the same pyramids) needs the rest. Every backend that takes a time limit
+#: gets one, so none can run past the request's budget.
 QP_TIME_SHARE = 0.5
 #: Each backend's own name for its time limit [s] (ECOS has none; it is a few-iteration interior-point method).
 TIME_LIMIT_OPTION = {"osqp": "time_limit", "scs": "time_limit_secs", "highs": "time_limit", "clarabel": "time_limit"}
@@ -115,8 +115,8 @@ class ClarabelPyramidBackend:
 def certified_pyramid(problem: ForceProblem, formulation: str | None = None) -> BackendResult:
     """Clarabel on the pyramid QP in ``formulation`` (default: choose_formulation), with its KKT certificate (the
     reference a QP backend's optimum is checked against); the other formulation when the first one's certificate
-    fails, within the time limit (a reduced pyramid form was seen to stop at a duality gap of 1e-6, the full one
-    solving it)."""
+    fails, within the time limit (the two formulations are different interior-point problems, and one may stop short
+    of the certificate's gap where the other does not)."""
     start = time.perf_counter()
     first = formulation or choose_formulation(problem)
     result = _clarabel_pyramid(problem, first)

@@ -40,8 +40,8 @@ def available_solvers(cone: FrictionCone) -> list[str]:
 def resolve_backend(name: str, cone: FrictionCone):
     """The backend object for solver ``name`` and cone type; SolverNotFoundError lists the installed ones."""
     key = name.lower()
-    if cone is FrictionCone.PYRAMID:
-        return qpsolvers_.QpsolversBackend("osqp" if key == "auto" else key)
+    if cone is FrictionCone.PYRAMID:  # auto: Clarabel direct on the pyramid QP, whose answer carries its certificate
+        return qpsolvers_.ClarabelPyramidBackend() if key == "auto" else qpsolvers_.QpsolversBackend(key)
     if key in ("auto", "clarabel"):
         return ClarabelBackend()
     if key == "cvxpy":
@@ -61,6 +61,8 @@ def _fallback(primary, result: BackendResult):
     backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct."""
     if isinstance(primary, ClarabelBackend):
         return ClarabelBackend(), other_formulation(result.info.formulation)
+    if isinstance(primary, qpsolvers_.ClarabelPyramidBackend):
+        return primary, other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.QpsolversBackend):
         return qpsolvers_.ClarabelPyramidBackend(), other_formulation(result.info.formulation)
     return ClarabelBackend(), None
@@ -102,8 +104,7 @@ def _without_loose_cap(problem: ForceProblem) -> ForceProblem | None:
 
     A cap above LOOSE_CAP_RATIO times the force that sizes a min-force or min-torque optimum (the load, the minimum
     normal force) hardly ever binds, but solved with, it would be the form's force reference and forces a thousandth
-    of it and less are more than Clarabel resolves at the verification's 1e-7 (caps of 1e5 N on a 2 N load: one
-    answer in five was solver_error). Dropping it is exact: the optimum without the cap, when it stays below the cap,
+    of it and less are more than Clarabel resolves at the verification's 1e-7. Dropping it is exact: the optimum without the cap, when it stays below the cap,
     is the optimum with it (a smaller feasible set that still holds the larger set's optimum). max_margin keeps its
     cap: the margin grows to it."""
     if not cap_is_loose(problem, sizing_force(problem, with_cap=False)):
@@ -248,7 +249,9 @@ def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolu
     if not passed:
         return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals, margins=margins,
                              message=f"{info.name} answer failed verification: {message}")
-    return ForceSolution(Status.OPTIMAL, problem, info, f=f, tau=tau, components=components, margins=margins,
+    joint_torques = tau if problem.analysis.grasp.couplings is None else problem.analysis.grasp.J.T @ f
+    return ForceSolution(Status.OPTIMAL, problem, info, f=f, tau=tau, joint_torques=joint_torques,
+                         components=components, margins=margins,
                          objective_value=objective_value(problem.options.objective, f, tau, margins),
                          residuals=residuals)
 

@@ -75,9 +75,9 @@ def force_reference(problem: ForceProblem) -> float:
 
     That is the load (its moment over the lever arm L) and the minimum normal force; the maximum normal force only
     for max_margin (the margin grows to it), when nothing else sizes the problem, or when it is loose
-    (LOOSE_CAP_RATIO; such a cap is only solved with when the answer without it exceeded it, so it binds). A cap of
-    100x the load taken as F_ref left min-force optima 1e-4 above the true one with a passing certificate (its
-    objective was 1e-4 in the form's units, its gap an absolute 1e-8). 1 N when nothing sizes the problem.
+    (LOOSE_CAP_RATIO; such a cap is only solved with when the answer without it exceeded it, so it binds). A loose cap
+    is not a reference: it would make the min objectives tiny in the form's units, and an absolute duality gap would
+    then pass optima well above the true one. 1 N when nothing sizes the problem.
     """
     reference = sizing_force(problem, with_cap=False)
     cap = problem.options.max_normal_force

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidOptionsError
-from ..optimize.problem import checked_torque_limits, nominal_uncontrollable
+from ..optimize.problem import MIN_SOLVE_BUDGET, checked_torque_limits, nominal_uncontrollable
 from .closure import closure_margin
 from .hull import HullMeasures, hull_measures
 from .primitives import primitive_wrenches
@@ -37,7 +37,8 @@ CONE_EDGES_RANGE = (3, 64)
 @dataclass(frozen=True)
 class QualityOptions:
     """torque_scale rho [m] (None: the largest distance from the origin to a contact); cone_edges per friction cone
-    for the hull; max_normal_force [N] the normal-force budget of the resistance measure; task_wrenches (k, 6)."""
+    for the hull; max_normal_force [N] the normal-force budget of the resistance measure; task_wrenches (k, 6);
+    time_limit [s]: one budget for every cone program of the report (closure, hull distance, each task)."""
 
     torque_scale: float | None = None
     cone_edges: int = 8
@@ -86,10 +87,17 @@ def evaluate_quality(analysis, options: QualityOptions | None = None) -> Quality
                                   field="options.quality.cone_edges")
     timings: dict[str, float] = {}
     clock = time.perf_counter()
-    margin, _ = closure_margin(analysis, options.time_limit)
+    # one time budget for the request: each cone program gets what the ones before it left (at least
+    # MIN_SOLVE_BUDGET, so the whole report takes at most the limit plus a millisecond per program)
+    deadline = clock + options.time_limit
+
+    def remaining() -> float:
+        return max(deadline - time.perf_counter(), MIN_SOLVE_BUDGET)
+
+    margin, _ = closure_margin(analysis, remaining())
     timings["closure_ms"] = (time.perf_counter() - clock) * 1e3
     clock = time.perf_counter()
-    hull = hull_measures(primitive_wrenches(grasp, rho, options.cone_edges))
+    hull = hull_measures(primitive_wrenches(grasp, rho, options.cone_edges), remaining)
     timings["hull_ms"] = (time.perf_counter() - clock) * 1e3
     clock = time.perf_counter()
     sigma_min, isotropy, volume = grasp_matrix_measures(grasp.W, rho, grasp.moment_mask)
@@ -99,7 +107,7 @@ def evaluate_quality(analysis, options: QualityOptions | None = None) -> Quality
     fh2 = nominal_uncontrollable(analysis, options.uncontrollable_internal)
     limits = checked_torque_limits(grasp, options.torque_limits)
     resistance = [task_resistance(analysis, np.asarray(d, dtype=float), max_normal_force=options.max_normal_force,
-                                  fh2_nominal=fh2, torque_limits=limits, time_limit=options.time_limit)
+                                  fh2_nominal=fh2, torque_limits=limits, time_limit=remaining())
                   for d in options.task_wrenches]
     timings["resistance_ms"] = (time.perf_counter() - clock) * 1e3
     closure = analysis.rank_W == 6 and margin is not None and margin > CLOSURE_MARGIN_TOL

@@ -13,6 +13,8 @@ A flat hull (the primitives span fewer than 6 dimensions, e.g. rank W < 6) has e
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,8 +24,9 @@ from scipy.spatial import ConvexHull, QhullError
 FLAT_RTOL = 1e-9
 #: Joggled input ("QJ": the points are perturbed by ~1e-11 relative so that no facet is degenerate) is 2x faster than
 #: Qhull's 6-D default (exact pre-merging, "Qx") on these symmetric point sets and agrees with it to ~1e-9 relative;
-#: its seed is fixed, so answers are identical from run to run. Plain "Q0" (no merging) is 3x faster but was seen to
-#: return a wrong volume (1 grasp in 200). On a precision error the default options are tried. Volumes are accurate
+#: its seed is fixed, so answers are identical from run to run. Plain "Q0" (no merging) is faster but does not merge
+#: the coplanar facets of these symmetric sets, which makes its volume unreliable. On a precision error the default
+#: options are tried. Volumes are accurate
 #: to ~1e-10 absolute (wrenches of order one): relative accuracy is lost only on hulls that are nearly flat anyway.
 QHULL_OPTIONS = "QJ"
 
@@ -36,8 +39,9 @@ class HullMeasures:
     message: str = ""
 
 
-def hull_measures(G: np.ndarray) -> HullMeasures:
-    """Epsilon and volume of conv(columns of G (6, N))."""
+def hull_measures(G: np.ndarray, time_left: Callable[[], float] | None = None) -> HullMeasures:
+    """Epsilon and volume of conv(columns of G (6, N)); ``time_left()`` [s]: the budget of the distance program run
+    when the origin is outside the hull (1 s when not given)."""
     if G.shape[1] < 7:
         return HullMeasures(0.0, 0.0, 0, f"{G.shape[1]} primitive wrenches cannot enclose a 6-D volume")
     s = np.linalg.svd(G, compute_uv=False)
@@ -55,7 +59,7 @@ def hull_measures(G: np.ndarray) -> HullMeasures:
     offsets = hull.equations[:, -1]
     epsilon = float(np.min(-offsets))
     if epsilon < 0.0:
-        epsilon = -distance_to_hull(G)
+        epsilon = -distance_to_hull(G, 1.0 if time_left is None else time_left())
     return HullMeasures(epsilon, float(hull.volume), int(len(hull.equations)))
 
 

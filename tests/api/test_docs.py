@@ -7,6 +7,7 @@ import copy
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from graspforce.schemas.examples import PAPER_GRASPS, fig2_compliant
@@ -14,8 +15,8 @@ from graspforce.schemas.examples import PAPER_GRASPS, fig2_compliant
 ROOT = Path(__file__).resolve().parents[2]
 DOCUMENTS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
-#: free-form maps whose keys are documented in words (wall-clock times, verification residuals)
-OPAQUE = ("timing", "residuals", "quality.timing")
+#: free-form maps whose keys are documented in words (wall-clock times)
+OPAQUE = ("timing", "quality.timing")
 
 
 @pytest.mark.parametrize("document", DOCUMENTS, ids=lambda p: p.name)
@@ -70,7 +71,9 @@ def _requests() -> list[dict]:
              "joint_positions": {"j": 2.0},
              "contacts": [{"model": "point_friction", "mu": 0.5, "link": "b", "position": [0.02, 0, 0],
                            "normal": [-1, 0, 0]}]}
-    return docs + [limited, flipped, model]
+    pyramid_qp = PAPER_GRASPS["fig2_dexterous"]()  # a QP backend: its residuals carry objective_gap
+    pyramid_qp["options"].update(friction_cone="pyramid", solver="osqp")
+    return docs + [limited, flipped, model, pyramid_qp]
 
 
 def test_api_md_documents_every_answer_field_and_only_those(client):
@@ -97,13 +100,37 @@ def test_api_md_documents_every_answer_field_and_only_those(client):
         assert not missing, f"docs/api.md describes /v1/{operation} fields no answer carries: {sorted(missing)}"
 
 
-def test_readme_library_snippet_prints_what_it_computes():
+def python_snippets(document: Path, after: str | None = None) -> list[str]:
+    """The ```python blocks of a document (from the heading ``after`` on, when given)."""
+    text = document.read_text()
+    if after is not None:
+        text = text.split(after, 1)[1]
+    return re.findall(r"```python\n(.*?)```", text, re.S)
+
+
+def run_snippet(code: str, name: str, namespace: dict | None = None) -> str:
     import contextlib
     import io
-    text = (ROOT / "README.md").read_text()
-    snippet = text.split("## Library use", 1)[1].split("```python", 1)[1].split("```", 1)[0]
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        exec(compile(snippet, "README.md", "exec"), {})
-    printed = out.getvalue()
-    assert "dexterous" in printed and "joint torques" in printed
+        exec(compile(code, name, "exec"), {} if namespace is None else namespace)
+    return out.getvalue()
+
+
+def test_readme_library_snippet_prints_the_independent_optimum():
+    """The README's library example, run as written; its numbers against the cvxpy statement of the same problem."""
+    from tests.helpers import grasp_of
+    from tests.reference_socp import reference_solve
+
+    printed = run_snippet(python_snippets(ROOT / "README.md", "## Library use")[0], "README.md").splitlines()
+    assert printed[0].split() == ["dexterous", "optimal", "6"]
+    torques = np.array(eval(printed[1].split(":", 1)[1]))  # the printed list, rounded to 1e-5 N·m
+    objective = float(printed[2].split(":", 1)[1])
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    grasp = grasp_of(doc)
+    status, value, f = reference_solve(grasp, np.array(doc["wrench"]), objective="min_torque")
+    assert status == "optimal"
+    assert objective == pytest.approx(value, rel=1e-7)  # the sum of squared torques, not some other objective
+    # min_torque's optimum is unique in tau: the reference's J^T f, to the printed rounding
+    np.testing.assert_allclose(torques, grasp.J.T @ f, atol=1e-5)
+    assert float(torques @ torques) == pytest.approx(objective, rel=1e-3)

@@ -33,7 +33,7 @@ def test_small_grasps_stay_on_the_loop_and_large_ones_go_to_the_pool(client, poo
     assert client.post("/v1/analyze", json=PAPER_GRASPS["fig3_intermediate"]()).status_code == 200
     assert pool_calls == []
     large = fingertip_grasp(20)  # n x m = 60 x 60 > inline_max_work
-    assert inline_work(parse_request(json.dumps(large))) > get_settings().inline_max_work
+    assert inline_work(parse_request("optimize", json.dumps(large))) > get_settings().inline_max_work
     assert client.post("/v1/optimize", json=large).status_code == 200
     assert client.post("/v1/quality", json=PAPER_GRASPS["fig2_dexterous"]()).status_code == 200
     assert pool_calls == ["answer_request", "answer_request"]
@@ -42,7 +42,7 @@ def test_small_grasps_stay_on_the_loop_and_large_ones_go_to_the_pool(client, poo
 def test_model_hands_always_go_to_the_pool():
     body = '{"hand": {"urdf": "<robot name=\\"x\\"/>"}, "contacts": [{"model": "point_friction", "mu": 0.5, ' \
            '"position": [0, 0, 0], "normal": [0, 0, 1], "link": "tip"}]}'
-    assert inline_work(parse_request(body)) == float("inf")
+    assert inline_work(parse_request("optimize", body)) == float("inf")
 
 
 @pytest.mark.parametrize("operation", ["analyze", "optimize"])

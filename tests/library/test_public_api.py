@@ -18,6 +18,7 @@ from graspforce.app.main import app
 from graspforce.schemas.examples import REQUEST_EXAMPLES, fig2_dexterous, fig4_power
 from graspforce.solver import analyze as analyze_grasp
 from graspforce.solver.errors import InvalidOptionsError
+from tests.helpers import without_timings
 from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions, optimize as optimize_analysis
 
 OPERATIONS = {"analyze": graspforce.analyze, "optimize": graspforce.optimize, "quality": graspforce.quality}
@@ -27,15 +28,6 @@ OPERATIONS = {"analyze": graspforce.analyze, "optimize": graspforce.optimize, "q
 def http():
     with TestClient(app) as c:
         yield c
-
-
-def without_timing(doc):
-    """A document with its wall-clock fields removed (they differ between any two calls)."""
-    if isinstance(doc, dict):
-        return {k: without_timing(v) for k, v in doc.items() if k not in ("timing", "build_time_ms", "solve_time_ms")}
-    if isinstance(doc, list):
-        return [without_timing(v) for v in doc]
-    return doc
 
 
 def request_for(operation: str, make) -> dict:
@@ -54,7 +46,7 @@ def test_library_answer_is_the_http_answer_byte_for_byte(http, operation, exampl
     response = http.post(f"/v1/{operation}", content=orjson.dumps(body), headers={"content-type": "application/json"})
     assert response.status_code == 200, response.text
     answer = OPERATIONS[operation](body)
-    assert orjson.dumps(without_timing(answer)) == orjson.dumps(without_timing(orjson.loads(response.content)))
+    assert orjson.dumps(without_timings(answer)) == orjson.dumps(without_timings(orjson.loads(response.content)))
     # plain Python values: the standard library's json can write the answer too
     import json
     json.dumps(answer)
@@ -64,14 +56,14 @@ def test_json_text_bytes_and_dict_give_the_same_answer():
     body = fig2_dexterous()
     answers = [graspforce.optimize(body), graspforce.optimize(orjson.dumps(body)),
                graspforce.optimize(orjson.dumps(body).decode())]
-    assert len({orjson.dumps(without_timing(a)) for a in answers}) == 1
+    assert len({orjson.dumps(without_timings(a)) for a in answers}) == 1
 
 
 def test_numpy_arrays_in_a_request_are_taken_as_their_values():
     body = fig2_dexterous()
     with_arrays = fig2_dexterous()
     with_arrays["wrench"] = np.array(with_arrays["wrench"])
-    assert without_timing(graspforce.optimize(with_arrays)) == without_timing(graspforce.optimize(body))
+    assert without_timings(graspforce.optimize(with_arrays)) == without_timings(graspforce.optimize(body))
 
 
 HOSTILE = {

@@ -9,7 +9,7 @@ import pytest
 
 import graspforce
 from graspforce.schemas.examples import fig2_dexterous, fig3_intermediate
-from tests.library.test_public_api import without_timing
+from tests.helpers import without_timings
 from tests.server.conftest import start_server
 
 
@@ -38,7 +38,7 @@ def test_client_single_calls_are_the_library_answers(small_batches):
         for operation in ("analyze", "optimize"):
             body = fig2_dexterous()
             got = getattr(client, operation)(body)
-            assert without_timing(got) == without_timing(getattr(graspforce, operation)(body))
+            assert without_timings(got) == without_timings(getattr(graspforce, operation)(body))
 
 
 def test_batch_of_200_keeps_order_and_equals_single_answers(small_batches):
@@ -61,10 +61,10 @@ def test_batch_of_200_keeps_order_and_equals_single_answers(small_batches):
                 continue
             assert item["ok"] and item["error"] is None
             if i % 20 == 0:  # the single-request path, item by item
-                assert without_timing(item["result"]) == without_timing(client.optimize(requests[i]))
+                assert without_timings(item["result"]) == without_timings(client.optimize(requests[i]))
             assert item["result"]["status"] == "optimal"
         # the answers are the service's: the same grasp through the library gives the same numbers
-        assert without_timing(items[5]["result"]) == without_timing(graspforce.optimize(requests[5]))
+        assert without_timings(items[5]["result"]) == without_timings(graspforce.optimize(requests[5]))
 
 
 def test_a_refused_single_request_is_a_request_error(small_batches):

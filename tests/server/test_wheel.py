@@ -22,7 +22,7 @@ from fastapi.testclient import TestClient
 
 from graspforce.app.main import app
 from graspforce.schemas.examples import fig2_dexterous
-from tests.library.test_public_api import without_timing
+from tests.helpers import without_timings
 from tests.server.conftest import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -80,7 +80,7 @@ def test_base_install_imports_without_web_framework_and_answers_as_http(venv):
     with TestClient(app) as http:
         response = http.post("/v1/optimize", content=orjson.dumps(fig2_dexterous()),
                              headers={"content-type": "application/json"})
-    assert orjson.dumps(without_timing(out["answer"])) == orjson.dumps(without_timing(response.json()))
+    assert orjson.dumps(without_timings(out["answer"])) == orjson.dumps(without_timings(response.json()))
     site = Path(run(venv / "env/bin/python", "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])",
                     cwd=venv).strip())
     ours = {p.name for p in site.iterdir() if p.name.lower().startswith(("graspforce", "app", "solver", "schemas"))}

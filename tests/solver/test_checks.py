@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import graspforce
+import graspforce.solver
 from graspforce.schemas.examples import RADIUS, fig2_dexterous, fig4_power
 from graspforce.solver.checks import FRICTION_LIMIT_RTOL
 
@@ -101,3 +102,34 @@ def test_a_contact_given_in_link_coordinates_is_flagged(kind):
     (warning,) = codes(graspforce.analyze(_tip_request(kind, in_link_coordinates)), "contact_far_from_link")
     assert warning["contacts"] == [0]
     assert "0.117 m" in warning["message"] and "0.0566 m" in warning["message"]
+
+
+def test_quality_shares_one_time_budget_across_its_programs(monkeypatch):
+    """Each cone program of a quality report gets what the ones before it left, not the whole limit again."""
+    import graspforce.solver.quality as quality_module
+    from graspforce.solver.optimize.problem import MIN_SOLVE_BUDGET
+    from graspforce.solver.quality import QualityOptions, evaluate_quality
+    from tests.helpers import grasp_of
+
+    class Clock:  # 0.15 s pass at every reading: the budget of 1 s is spent after a few programs
+        now = 0.0
+
+        @classmethod
+        def perf_counter(cls):
+            cls.now += 0.15
+            return cls.now
+
+    given = []
+    real = quality_module.task_resistance
+
+    def recorded(*args, time_limit, **kwargs):
+        given.append(time_limit)
+        return real(*args, time_limit=time_limit, **kwargs)
+
+    monkeypatch.setattr(quality_module, "time", Clock)
+    monkeypatch.setattr(quality_module, "task_resistance", recorded)
+    analysis = graspforce.solver.analyze(grasp_of(fig2_dexterous()))
+    evaluate_quality(analysis, QualityOptions(task_wrenches=((0, 0, -1, 0, 0, 0),) * 8, time_limit=1.0))
+    assert len(given) == 8
+    assert all(t < 1.0 for t in given)
+    assert given == sorted(given, reverse=True) and given[-1] == MIN_SOLVE_BUDGET

@@ -182,8 +182,8 @@ def test_grasp_stiffness_matches_syngrasp_formula():
     Kg_syngrasp = G @ Kceq @ G.T
     from graspforce.app.config import Settings
     from graspforce.app.services import analyze_document
-    from graspforce.schemas.requests import GraspRequest
-    out = analyze_document(GraspRequest.model_validate(doc), Settings())
+    from graspforce.schemas.requests import AnalyzeRequest
+    out = analyze_document(AnalyzeRequest.model_validate(doc), Settings())
     assert out["metric"] == "compliance"
     np.testing.assert_allclose(out["compliance"]["grasp_stiffness"], Kg_syngrasp, rtol=1e-9,
                                atol=1e-9 * np.abs(Kg_syngrasp).max())

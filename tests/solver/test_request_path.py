@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 import pytest
 
-from graspforce.schemas.convert import solution_document
+from graspforce.schemas.documents import solution_document
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.solver import analyze
 from graspforce.solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
@@ -167,7 +167,7 @@ def test_world_forces_match_each_contacts_axes(seed):
     f = np.random.default_rng(seed).normal(size=analysis.n)  # any force: the document maps it the same way
     solution.f = f
     solution.margins = np.zeros(len(analysis.grasp.contact_slices))
-    document = solution_document(analysis, solution, include_bases=False)
+    document = solution_document(analysis, solution, include_bases=False, warnings=[])
     for c, s, entry in zip(analysis.grasp.contacts, analysis.grasp.contact_slices, document["contacts"]):
         forces, moments = c.component_axes()
         k = forces.shape[0]

@@ -1,0 +1,354 @@
+"""A grasp as plain values (a :class:`GraspSpec`: names, numbers and lists, as a request document holds them),
+and its validated :class:`~graspforce.solver.grasp.Grasp`.
+
+    spec = GraspSpec(contacts=(ContactSpec(model="point_friction", position=..., normal=..., mu=0.5,
+                                           finger="index", link=3), ...),
+                     hand=HandSpec(fingers=(FingerSpec("index", (JointSpec("abd", "revolute", axis, point), ...)),)))
+    grasp = build_grasp(spec)          # joint chains, a URDF/MJCF model (hand.urdf / hand.mjcf) or raw matrices
+    metric = metric_of(spec)           # Euclidean, or the compliance metric from every contact's stiffness
+
+The request documents (graspforce.schemas) hand a request to the solver once, as a spec; everything that can be
+wrong with a grasp beyond its JSON types (unknown fingers and links, missing points, parameters out of range, model
+files, couplings) is found here, and each error names the request field (``contacts[2].link``). Field names follow
+the request document's, so a message reads the same from the library as from HTTP.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from .contacts import ContactModel, validate_parameters
+from .couplings import Couplings
+from .couplings import from_matrix as couplings_from_matrix
+from .errors import InvalidGraspError
+from .grasp import Grasp
+from .hand_models import link_distance_warnings, load_hand_model
+from .metric import Metric
+
+Vector = Sequence[float]
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """One contact: ``model`` a ContactModel value; position, normal, direction (3,) [m, unit, unit] world frame; mu,
+    torsion [m], length [m], half_extents (2,) [m]; finger (joint chains) and link (k >= 1, or a model's link name);
+    stiffness (size,) [N/m, N·m/rad] per component; name None for the default ``c<index>``."""
+
+    model: str = "point_friction"
+    position: Vector | None = None
+    normal: Vector | None = None
+    direction: Vector | None = None
+    mu: float | None = None
+    torsion: float | None = None
+    length: float | None = None
+    half_extents: Vector | None = None
+    finger: str | None = None
+    link: int | str | None = None
+    stiffness: Vector | None = None
+    name: str | None = None
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """A one-DOF joint of a chain: ``type`` "revolute" or "prismatic", unit ``axis`` (3,), ``point`` (3,) [m] on the
+    axis (revolute joints)."""
+
+    name: str
+    type: str
+    axis: Vector
+    point: Vector | None = None
+
+
+@dataclass(frozen=True)
+class FingerSpec:
+    name: str
+    joints: tuple[JointSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class CouplingsSpec:
+    """qdot = S zdot: S (m, z) as rows, one name per actuator, optional synergy stiffness (z,)."""
+
+    S: Sequence[Vector]
+    actuators: Sequence[str]
+    stiffness: Vector | None = None
+
+
+@dataclass(frozen=True)
+class HandSpec:
+    """Joint chains (``fingers``), or a model string (``urdf`` or ``mjcf``); ``couplings`` for either."""
+
+    fingers: tuple[FingerSpec, ...] = ()
+    urdf: str | None = None
+    mjcf: str | None = None
+    couplings: CouplingsSpec | None = None
+
+
+@dataclass(frozen=True)
+class BasePoseSpec:
+    """Where a model hand's root sits in the world: position (3,) [m]; quaternion [x, y, z, w] or rotation 3 x 3."""
+
+    position: Vector = (0.0, 0.0, 0.0)
+    quaternion: Vector | None = None
+    rotation: Sequence[Vector] | None = None
+
+
+@dataclass(frozen=True)
+class MatricesSpec:
+    """Raw W (6, n) and J (n, m), as rows."""
+
+    W: Sequence[Vector]
+    J: Sequence[Vector]
+
+
+@dataclass(frozen=True)
+class GraspSpec:
+    """A whole grasp: the contacts, the hand, the object's origin [m] (the reference point of wrenches), a model
+    hand's joint positions [rad or m] and base pose, or raw matrices; ``couplings_mode`` "model" or "none"
+    (every joint independent); ``joint_stiffness`` joint name -> [N·m/rad or N/m]."""
+
+    contacts: tuple[ContactSpec, ...]
+    hand: HandSpec = field(default_factory=HandSpec)
+    origin: Vector = (0.0, 0.0, 0.0)
+    joint_positions: Mapping[str, float] | None = None
+    base_pose: BasePoseSpec | None = None
+    matrices: MatricesSpec | None = None
+    couplings_mode: str = "model"
+    joint_stiffness: Mapping[str, float] | None = None
+
+
+def contact_names(spec: GraspSpec) -> list[str]:
+    return [c.name if c.name is not None else f"c{i}" for i, c in enumerate(spec.contacts)]
+
+
+def build_grasp(spec: GraspSpec) -> Grasp:
+    """The :class:`Grasp` of a spec, validated: joint chains, a hand model (URDF, MJCF) or raw matrices, with
+    couplings and the grasp's own warnings; an error names the request field it concerns."""
+    names = contact_names(spec)
+    if len(set(names)) != len(names):
+        raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
+    if spec.matrices is not None:
+        grasp = _grasp_from_matrices(spec, names)
+    elif spec.hand.urdf is not None or spec.hand.mjcf is not None:
+        return _grasp_from_model(spec, names)
+    else:
+        grasp = _grasp_from_chains(spec, names)
+    return grasp.with_couplings(_requested_couplings(spec, grasp, None))
+
+
+def _requested_couplings(spec: GraspSpec, grasp: Grasp, model_couplings: Couplings | None) -> Couplings | None:
+    """hand.couplings when given, else the model's own; none at all with options.couplings = "none"."""
+    if spec.couplings_mode == "none":
+        return None
+    given = spec.hand.couplings
+    if given is None:
+        return model_couplings
+    return couplings_from_matrix(given.S, given.actuators, grasp.m, given.stiffness)
+
+
+def _grasp_from_chains(spec: GraspSpec, names: list[str]) -> Grasp:
+    if spec.joint_positions is not None or spec.base_pose is not None:
+        field = "joint_positions" if spec.joint_positions is not None else "base_pose"
+        raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) only", field=field)
+    fingers = spec.hand.fingers
+    for fi, finger in enumerate(fingers):
+        for ji, joint in enumerate(finger.joints):
+            if joint.type == "revolute" and joint.point is None:
+                raise InvalidGraspError("is required for a revolute joint (a point on its axis) [m]",
+                                        field=f"hand.fingers[{fi}].joints[{ji}].point")
+    finger_index = {f.name: i for i, f in enumerate(fingers)}
+    finger_sizes = [len(f.joints) for f in fingers]
+    joints = [j for f in fingers for j in f.joints]
+    positions, normals, directions, has_direction, models, parameters = _contact_geometry(spec)
+    contact_finger, contact_link = [], []
+    for i, c in enumerate(spec.contacts):
+        field = f"contacts[{i}]"
+        finger, link = -1, 0
+        if c.finger is not None:
+            if c.finger not in finger_index:
+                raise InvalidGraspError(f"names no finger of the hand ({', '.join(finger_index) or 'none'})",
+                                        field=f"{field}.finger")
+            finger = finger_index[c.finger]
+            count = finger_sizes[finger]
+            if count == 0:
+                raise InvalidGraspError("that finger has no joints: put the contact on the palm (finger null)",
+                                        field=f"{field}.finger")
+            if isinstance(c.link, str):
+                raise InvalidGraspError("link names apply to model hands; a joint chain's link is a number",
+                                        field=f"{field}.link")
+            link = count if c.link is None else c.link
+            if link > count:
+                raise InvalidGraspError(f"must be between 1 and {count} (the joints of finger {c.finger!r})",
+                                        field=f"{field}.link")
+        elif c.link is not None:
+            raise InvalidGraspError("a palm contact (no finger) has no link", field=f"{field}.link")
+        contact_finger.append(finger)
+        contact_link.append(link)
+    palm = [i for i, c in enumerate(spec.contacts) if c.finger is None]
+    warnings = []
+    if fingers and palm:
+        listed = ", ".join(f"contacts[{i}]" for i in palm[:8])
+        warnings.append({"code": "palm_contact", "contacts": palm,
+                         "message": f"{listed} name{'s' if len(palm) == 1 else ''} no finger: "
+                                    f"{'it is a palm contact' if len(palm) == 1 else 'they are palm contacts'} "
+                                    "(no joint moves it); give 'finger' (and 'link') if a finger touches there"})
+    grasp = Grasp.from_arrays(
+        origin=np.asarray(spec.origin, dtype=float), names=names, models=models, positions=positions,
+        normals=normals, directions=directions, has_direction=has_direction, parameters=parameters,
+        contact_finger=contact_finger, contact_link=contact_link,
+        joint_axes=np.array([j.axis for j in joints], dtype=float).reshape(-1, 3),
+        joint_points=np.array([j.point if j.point is not None else (0.0, 0.0, 0.0) for j in joints],
+                              dtype=float).reshape(-1, 3),
+        prismatic=np.array([j.type == "prismatic" for j in joints], dtype=bool),
+        joint_names=[j.name for j in joints], finger_sizes=finger_sizes)
+    return grasp.with_warnings(warnings)
+
+
+_MODELS = {model.value: model for model in ContactModel}
+_NO_DIRECTION = (0.0, 0.0, 0.0)
+
+
+def _contact_geometry(spec: GraspSpec):
+    """Positions, normals, directions (k, 3), has_direction (k,), models and parameters of geometric contacts."""
+    k = len(spec.contacts)
+    positions, normals, directions, has_direction, models, parameters = [], [], [], [], [], []
+    for i, c in enumerate(spec.contacts):
+        if c.position is None or c.normal is None:
+            raise InvalidGraspError("a geometric contact needs 'position' and 'normal' (or give 'matrices')",
+                                    field=f"contacts[{i}]")
+        model = _MODELS[c.model]
+        if model in (ContactModel.LINE, ContactModel.PLANE) and c.direction is None:
+            raise InvalidGraspError(f"is required for a {c.model} contact", field=f"contacts[{i}].direction")
+        positions.append(c.position)
+        normals.append(c.normal)
+        directions.append(_NO_DIRECTION if c.direction is None else c.direction)
+        has_direction.append(c.direction is not None)
+        models.append(model)
+        extents = None if c.half_extents is None else tuple(c.half_extents)
+        try:
+            parameters.append(_checked_parameters(model, c.mu, c.torsion, c.length, extents))
+        except InvalidGraspError:  # the same check again, to name this contact's field
+            validate_parameters(model, c.mu, c.torsion, c.length, extents, field=f"contacts[{i}]")
+            raise
+    # one conversion per array (the same float64 values as filling them row by row)
+    return (np.array(positions, dtype=float).reshape(k, 3), np.array(normals, dtype=float).reshape(k, 3),
+            np.array(directions, dtype=float).reshape(k, 3), np.array(has_direction, dtype=bool), models, parameters)
+
+
+@lru_cache(maxsize=4096)
+def _checked_parameters(model: ContactModel, mu, torsion, length, extents):
+    """validate_parameters, once per distinct parameter set (a hand's contacts share a few)."""
+    return validate_parameters(model, mu, torsion, length, extents, field="contacts")
+
+
+#: A base_pose.rotation is accepted when R^T R = I and det R = 1 within this tolerance.
+ROTATION_TOLERANCE = 1e-6
+
+
+def _base_rotation(pose) -> np.ndarray:
+    if pose is None or (pose.quaternion is None and pose.rotation is None):
+        return np.eye(3)
+    if pose.rotation is not None:
+        R = np.asarray(pose.rotation, dtype=float)
+        if (np.abs(R.T @ R - np.eye(3)).max() > ROTATION_TOLERANCE or abs(np.linalg.det(R) - 1.0) > ROTATION_TOLERANCE):
+            raise InvalidGraspError(f"must be a rotation matrix (orthonormal rows, determinant +1, within "
+                                    f"{ROTATION_TOLERANCE:g})", field="base_pose.rotation")
+        return R
+    return _quaternion_matrix(pose.quaternion)
+
+
+def _quaternion_matrix(q: list[float]) -> np.ndarray:
+    """[x, y, z, w] (scalar last) -> 3 x 3 rotation."""
+    x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _grasp_from_model(spec: GraspSpec, names: list[str]) -> Grasp:
+    kind = "urdf" if spec.hand.urdf is not None else "mjcf"
+    links = []
+    for i, c in enumerate(spec.contacts):
+        if c.finger is not None:
+            raise InvalidGraspError("model hands name the touching link in 'link'; 'finger' is for joint chains",
+                                    field=f"contacts[{i}].finger")
+        if not isinstance(c.link, str):
+            raise InvalidGraspError("must name a link of the hand model", field=f"contacts[{i}].link")
+        links.append(c.link)
+    hand = load_hand_model(kind, spec.hand.urdf if kind == "urdf" else spec.hand.mjcf)
+    pose = spec.base_pose
+    origin = np.asarray(spec.origin, dtype=float)
+    kin = hand.kinematics(spec.joint_positions or {},
+                          np.zeros(3) if pose is None else np.asarray(pose.position, dtype=float),
+                          _base_rotation(pose), links, origin)
+    positions, normals, directions, has_direction, models, parameters = _contact_geometry(spec)
+    grasp = Grasp.from_kinematics(origin=origin, names=names, models=models, positions=positions, normals=normals,
+                                  directions=directions, has_direction=has_direction, parameters=parameters,
+                                  twists=kin.twists, moves=kin.moves, prismatic=kin.prismatic,
+                                  joint_names=kin.joint_names)
+    warnings = list(kin.warnings)
+    if kin.link_origins is not None:
+        warnings += link_distance_warnings(positions, kin.link_origins, links, kin.link_length)
+    return grasp.with_couplings(_requested_couplings(spec, grasp, kin.couplings)).with_warnings(warnings)
+
+
+def _grasp_from_matrices(spec: GraspSpec, names: list[str]) -> Grasp:
+    models = []
+    for i, c in enumerate(spec.contacts):
+        field = f"contacts[{i}]"
+        if c.position is not None or c.normal is not None or c.finger is not None:
+            raise InvalidGraspError("with 'matrices', contacts give only 'model' and its parameters", field=field)
+        model = ContactModel(c.model)
+        mu, torsion, length, extents = validate_parameters(model, c.mu, c.torsion, c.length,
+                                                           None if c.half_extents is None else tuple(c.half_extents),
+                                                           field=field)
+        models.append((names[i], model, mu, torsion, length, extents))
+    W = np.asarray(spec.matrices.W, dtype=float)
+    J = np.asarray(spec.matrices.J, dtype=float).reshape(W.shape[1], -1)
+    return Grasp.from_matrices(W, J, models)
+
+
+_COMPONENTS = {"point_frictionless": "fn", "point_friction": "fn, ft1, ft2", "soft_finger": "fn, ft1, ft2, mn",
+               "line": "fn, ft1, ft2, mn, mb", "plane": "fn, ft1, ft2, mn, mt1, mt2"}
+
+
+def metric_of(spec: GraspSpec) -> Metric:
+    """The metric of the complements: Euclidean, or C = K^-1 from every contact's ``stiffness``."""
+    given = [i for i, c in enumerate(spec.contacts) if c.stiffness is not None]
+    if not given:
+        if spec.joint_stiffness is not None:
+            raise InvalidGraspError("the compliance model needs contacts[].stiffness on every contact as well",
+                                    field="joint_stiffness")
+        return Metric.euclidean()
+    values = []
+    for i, c in enumerate(spec.contacts):
+        field = f"contacts[{i}].stiffness"
+        if c.stiffness is None:
+            raise InvalidGraspError(f"is required on every contact once one contact has it (contacts[{given[0]}] "
+                                    "does): the compliance metric needs all of K", field=field)
+        size = ContactModel(c.model).size
+        if len(c.stiffness) != size:
+            raise InvalidGraspError(f"a {c.model} contact has {size} component{'s' if size > 1 else ''} "
+                                    f"({_COMPONENTS[c.model]}): give {size} value{'s' if size > 1 else ''}, "
+                                    f"not {len(c.stiffness)}", field=field)
+        values.extend(c.stiffness)
+    return Metric.from_stiffness(np.asarray(values, dtype=float))
+
+
+def joint_compliance(spec: GraspSpec, grasp: Grasp) -> np.ndarray | None:
+    """Kq^-1 as its diagonal (m,) [rad/(N·m) or m/N]; rigid (0) for joints ``joint_stiffness`` does not name."""
+    if spec.joint_stiffness is None:
+        return None
+    index = {name: j for j, name in enumerate(grasp.joint_names)}
+    compliance = np.zeros(grasp.m)
+    for name, k in spec.joint_stiffness.items():
+        if name not in index:
+            shown = ", ".join(grasp.joint_names[:12]) + (", ..." if grasp.m > 12 else "")
+            raise InvalidGraspError(f"names no joint of the hand (joints: {shown or 'none'})",
+                                    field=f"joint_stiffness.{name}")
+        compliance[index[name]] = 1.0 / k
+    return compliance
