@@ -66,7 +66,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def serve(args) -> int:
-    import uvicorn
+    try:
+        import uvicorn
+    except ImportError:
+        print("graspforce: error: serving needs the server extra: pip install 'graspforce[server]'", file=sys.stderr)
+        return 1
 
     uvicorn.run("graspforce.app.main:app", host=args.host, port=args.port, workers=args.workers, access_log=False,
                 timeout_graceful_shutdown=10)

@@ -250,10 +250,6 @@ async function solve() {
     setState("error");
     return;
   }
-  request.options = { ...(request.options || {}), objective: $("objective").value };
-  if (request.options.objective === "max_margin" && !request.options.max_normal_force && !request.options.torque_limits) {
-    request.options.max_normal_force = 10.0;
-  }
   const answer = await post("/v1/optimize", JSON.stringify(request));
   if (!answer.ok) {
     showProblem(answer.body);
@@ -277,7 +273,32 @@ async function loadExample(key) {
   const examples = schema.paths["/v1/optimize"].post.requestBody.content["application/json"].examples;
   $("request").value = JSON.stringify(examples[name].value, null, 2);
   $("example").value = key;
+  showObjective();
   return true;
+}
+
+// The request is solved as written: the objective menu shows the request's objective and, when the user picks
+// another one, writes it into the request (and any bound max_margin needs, said in the note) before solving.
+function showObjective() {
+  try {
+    const options = JSON.parse($("request").value).options || {};
+    $("objective").value = options.objective || "min_torque";
+  } catch (error) { /* not JSON yet: solving says so */ }
+}
+
+function pickObjective() {
+  let request;
+  try { request = JSON.parse($("request").value); } catch (error) { return solve(); }
+  const options = { ...(request.options || {}), objective: $("objective").value };
+  let note = "";
+  if (options.objective === "max_margin" && options.max_normal_force == null && options.torque_limits == null) {
+    options.max_normal_force = 10.0;
+    note = "added options.max_normal_force = 10 N: max_margin needs a bound on the forces (edit it in the request)";
+  }
+  request.options = options;
+  $("request").value = JSON.stringify(request, null, 2);
+  $("note").textContent = note;
+  return solve();
 }
 
 async function main() {
@@ -288,12 +309,18 @@ async function main() {
     if (lastAnswer) draw(lastRequest, lastAnswer);
   });
   $("example").addEventListener("change", async (event) => { if (await loadExample(event.target.value)) solve(); });
+  $("objective").addEventListener("change", pickObjective);
+  $("request").addEventListener("input", showObjective);
   $("file").addEventListener("change", async (event) => {
     const file = event.target.files[0];
-    if (file) { $("request").value = await file.text(); solve(); }
+    if (file) { $("request").value = await file.text(); showObjective(); solve(); }
   });
   const key = new URLSearchParams(window.location.search).get("example");
-  if (key && await loadExample(key)) {
+  if (key && !EXAMPLES[key]) {
+    showProblem({ title: "Unknown example", status: 404, errors: [],
+                  detail: `no example '${key}'; the examples are ${Object.keys(EXAMPLES).join(", ")}` });
+    setState("error");
+  } else if (key && await loadExample(key)) {
     await solve();
   } else {
     setState("ready");

@@ -82,3 +82,38 @@ def test_viewer_is_linked_from_the_docs(server):
     import urllib.request
     with urllib.request.urlopen(f"http://127.0.0.1:{server}/openapi.json") as r:
         assert b"/viewer" in r.read()
+
+
+def test_an_unknown_example_is_an_error_naming_the_known_ones(browser, server):
+    page = _page(browser, server, [])
+    page.goto(f"http://127.0.0.1:{server}/viewer?example=fig9")
+    page.wait_for_selector("body[data-state=error]", timeout=30000)
+    text = page.locator("#summary").inner_text()
+    assert "fig9" in text and all(name in text for name in ("fig2", "fig3", "fig4"))
+    page.close()
+
+
+def test_a_pasted_objective_is_solved_as_written_and_added_defaults_are_shown(browser, server):
+    import json
+
+    from graspforce.schemas.examples import fig2_dexterous
+
+    page = _page(browser, server, [])
+    page.goto(f"http://127.0.0.1:{server}/viewer")
+    page.wait_for_selector("body[data-state=ready]", timeout=30000)
+    doc = fig2_dexterous()
+    doc["options"] = {"objective": "min_force"}
+    page.fill("#request", json.dumps(doc))
+    page.dispatch_event("#request", "input")
+    assert page.locator("#objective").input_value() == "min_force"
+    page.click("#solve")
+    page.wait_for_selector("body[data-state=ready]", timeout=30000)
+    assert "objective min_force" in page.locator("#summary").inner_text()
+    assert json.loads(page.locator("#request").input_value()) == doc  # nothing added behind the user's back
+    page.select_option("#objective", "max_margin")
+    page.wait_for_selector("body[data-state=ready]", timeout=30000)
+    page.wait_for_function("document.querySelector('#summary').innerText.includes('objective max_margin')")
+    written = json.loads(page.locator("#request").input_value())
+    assert written["options"] == {"objective": "max_margin", "max_normal_force": 10.0}
+    assert "max_normal_force = 10 N" in page.locator("#note").inner_text()
+    page.close()
