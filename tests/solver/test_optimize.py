@@ -310,7 +310,7 @@ def test_an_unloaded_grasp_squeezed_is_optimal(name, objective, bounds, cone):
         ours = optimize(analyze(grasp), wrench, options)
         assert ours.status is Status.OPTIMAL, ours.message
         _assert_honest(grasp, wrench, ours)
-    assert np.abs(ours.f).max() >= 0.5  # a real squeeze, not the zero force
+    assert np.abs(ours.f).max() >= 0.5 * (1 - 1e-9)  # a real squeeze (to the solver's tolerance), not zero
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -407,11 +407,10 @@ def test_a_binding_cap_above_the_loose_ratio_is_still_solved_with():
         assert any("left out" in a for a in ours.info.attempts) == left_out
 
 
-@pytest.mark.parametrize("solver", ["auto", "clarabel", "highs"])
+@pytest.mark.parametrize("solver", ["osqp", "clarabel", "highs"])
 def test_a_failed_qp_backend_is_retried_on_the_same_pyramids(monkeypatch, solver):
-    """The retry after a failed pyramid QP solves the same pyramids (Clarabel direct, the other formulation). It
-    used to be Clarabel on the exact cones, for a qpsolvers 'clarabel' that failed: another problem's optimum, whose
-    forces can leave the requested pyramids, returned as optimal."""
+    """The retry after a failed pyramid QP solves the same pyramids (Clarabel direct, the other formulation), never
+    the exact cones, whose optimum can leave the requested pyramids."""
     from graspforce.solver.optimize import qpsolvers_
 
     def failing(self, problem, formulation=None):
@@ -430,6 +429,23 @@ def test_a_failed_qp_backend_is_retried_on_the_same_pyramids(monkeypatch, solver
     assert ours.info.formulation == "pyramid-full"
     assert ours.objective_value == pytest.approx(float(reference.f @ reference.f), rel=1e-7)
     assert ours.objective_value > exact.objective_value * (1 + 1e-3)  # the pyramids' optimum, not the cones'
+
+
+def test_auto_pyramids_are_clarabel_direct_in_one_certified_solve():
+    """solver auto on pyramids: Clarabel on the pyramid QP, certified by its own KKT residuals, answered without a
+    second solve; the optimum is the pyramids' (above the exact cones') and a QP backend's agrees with it."""
+    doc = PAPER_GRASPS["fig3_intermediate"]()
+    grasp, wrench = grasp_of(doc), np.array([2.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    analysis = analyze(grasp)
+    exact = optimize(analysis, wrench, OptimizeOptions(objective=Objective.MIN_FORCE))
+    ours = optimize(analysis, wrench, OptimizeOptions(objective="min_force", friction_cone="pyramid"))
+    assert ours.status is Status.OPTIMAL and ours.info.name == "clarabel"
+    assert ours.info.formulation.startswith("pyramid-") and len(ours.info.attempts) == 1
+    assert ours.residuals["duality_gap"] <= 1e-7 and "objective_gap" not in ours.residuals
+    osqp = optimize(analysis, wrench, OptimizeOptions(objective="min_force", friction_cone="pyramid", solver="osqp"))
+    assert osqp.status is Status.OPTIMAL
+    assert ours.objective_value == pytest.approx(osqp.objective_value, rel=1e-6)
+    assert ours.objective_value > exact.objective_value * (1 + 1e-3)
 
 
 def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
