@@ -24,18 +24,20 @@ RUN if [ "$WITH_MODELS" = "1" ]; then \
 
 # Dependencies first (the library, the `server` extra and, unless WITH_MODELS=0, `models`): this layer is rebuilt
 # only when pyproject.toml (or WITH_MODELS) changes.
-COPY pyproject.toml README.md ./
-RUN python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; extras = p['optional-dependencies']; deps = p['dependencies'] + extras['server'] + (extras['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
+COPY pyproject.toml README.md /tmp/src/
+RUN cd /tmp/src && python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; extras = p['optional-dependencies']; deps = p['dependencies'] + extras['server'] + (extras['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
  && python -m pip install -r /tmp/requirements.txt \
  && rm /tmp/requirements.txt
 
-# The application itself. app/static/node_modules holds the viewer's three.js, installed from the npm registry by
-# the Makefile (`make install`) from the pinned app/static/package-lock.json before the image is built.
-COPY graspforce ./graspforce
-COPY app ./app
-COPY solver ./solver
-COPY schemas ./schemas
-RUN python -m pip install --no-deps . \
+# The application itself, installed as the one package graspforce; the sources are removed after, so nothing in
+# the working directory shadows the installed package. app/static/node_modules holds the viewer's three.js,
+# installed from the npm registry by the Makefile (`make install`) from the pinned package-lock.json.
+COPY graspforce /tmp/src/graspforce
+COPY app /tmp/src/app
+COPY solver /tmp/src/solver
+COPY schemas /tmp/src/schemas
+RUN python -m pip install --no-deps /tmp/src \
+ && rm -rf /tmp/src \
  && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin graspforce
 
 USER 10001

@@ -20,6 +20,9 @@ class Settings(BaseSettings):
     max_joints: int = Field(default=_LIMITS.max_joints, gt=0)
     max_components: int = Field(default=_LIMITS.max_components, gt=0, description="n: the columns of W")
     max_batch: int = Field(default=64, gt=0, description="items per /v1/batch/optimize request")
+    max_scene_bodies: int = Field(default=_LIMITS.max_scene_bodies, gt=0)
+    max_scene_geoms: int = Field(default=_LIMITS.max_scene_geoms, gt=0)
+    max_asset_bytes: int = Field(default=_LIMITS.max_asset_bytes, gt=0, description="a scene's assets, decoded")
     solver_time_limit: float = Field(default=_LIMITS.solver_time_limit, gt=0,
                                      description="one time budget [s] for all the solves of a request")
     workers: int = Field(default=2, gt=0)

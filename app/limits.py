@@ -17,12 +17,16 @@ ENV_PREFIX = "GRASPFORCE_"
 @dataclass(frozen=True)
 class RequestLimits:
     """max_contacts, max_joints and max_components (n, the columns of W) per request; solver_time_limit [s]: one
-    budget for every solve of a request (retries, cross-checks, diagnosis and quality's solves share it)."""
+    budget for every solve of a request (retries, cross-checks, diagnosis and quality's solves share it); scenes:
+    max_scene_bodies, max_scene_geoms and max_asset_bytes (their assets decoded, all together)."""
 
     max_contacts: int = 200
     max_joints: int = 256
     max_components: int = 1200
     solver_time_limit: float = 1.0
+    max_scene_bodies: int = 500
+    max_scene_geoms: int = 2000
+    max_asset_bytes: int = 8 * 1024 * 1024
 
     def __post_init__(self) -> None:
         for spec in fields(self):

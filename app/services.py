@@ -26,6 +26,7 @@ from graspforce.solver.compliance import ComplianceSolution, solve_compliance
 from graspforce.solver.contacts import ContactModel
 from graspforce.solver.errors import GraspError, InvalidGraspError
 from graspforce.solver.grasp_spec import GraspSpec, build_grasp, joint_compliance, metric_of
+from graspforce.solver.hand_models.scene import SceneLimits
 from graspforce.solver.optimize import optimize
 from graspforce.solver.quality import evaluate_quality
 
@@ -60,11 +61,20 @@ def request_analysis(request: GraspRequest, limits: RequestLimits, spec: GraspSp
     """The request's grasp, within the limits (a model hand's joints are counted once it is parsed), analyzed."""
     check_limits(request, limits)
     spec = grasp_spec(request) if spec is None else spec
-    grasp = build_grasp(spec)
+    grasp = build_grasp(spec, SceneLimits(max_bodies=limits.max_scene_bodies, max_geoms=limits.max_scene_geoms,
+                                          max_contacts=limits.max_contacts, max_asset_bytes=limits.max_asset_bytes))
     if grasp.m > limits.max_joints:
         raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
                                 "(GRASPFORCE_MAX_JOINTS)", field="hand")
     return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=metric_of(spec))
+
+
+def wrench_of(request: GraspRequest, analysis) -> np.ndarray:
+    """The request's wrench [N, N·m] about object.origin; a scene's object, when none is given, bears its weight."""
+    scene = analysis.grasp.scene
+    if scene is not None and "wrench" not in request.model_fields_set:
+        return scene.weight
+    return np.asarray(request.wrench, dtype=float)
 
 
 def grasp_warnings(analysis) -> list[dict]:
@@ -76,7 +86,7 @@ def compliance_of(request: GraspRequest, spec: GraspSpec, analysis) -> Complianc
     """The compliance model for the request's wrench, when the request carries stiffness."""
     if analysis.metric.is_euclidean:
         return None
-    return solve_compliance(analysis, np.asarray(request.wrench, dtype=float), joint_compliance(spec, analysis.grasp))
+    return solve_compliance(analysis, wrench_of(request, analysis), joint_compliance(spec, analysis.grasp))
 
 
 def analyze_document(request: AnalyzeRequest, limits: RequestLimits) -> dict[str, Any]:
@@ -97,7 +107,7 @@ def optimize_document(request: GraspRequest, limits: RequestLimits) -> dict[str,
     spec = grasp_spec(request)
     analysis = request_analysis(request, limits, spec)
     t_opt = time.perf_counter()
-    solution = optimize(analysis, np.asarray(request.wrench, dtype=float), to_options(request, limits.solver_time_limit))
+    solution = optimize(analysis, wrench_of(request, analysis), to_options(request, limits.solver_time_limit))
     warnings = grasp_warnings(analysis) + solution_warnings(solution)
     doc = solution_document(analysis, solution, include_bases=request.options.include_bases, warnings=warnings,
                             compliance=compliance_of(request, spec, analysis))
@@ -140,7 +150,7 @@ def run_json(operation: str, body: bytes | str, limits: RequestLimits) -> dict[s
 def inline_work(request: GraspRequest) -> float:
     """An upper estimate of n x m, the size that bounds the work of a joint-chain or raw-matrix request (n: force
     components, m: joints); infinite for model hands, whose first parse costs milliseconds."""
-    if request.hand.urdf is not None or request.hand.mjcf is not None:
+    if request.hand.urdf is not None or request.hand.mjcf is not None or request.scene is not None:
         return float("inf")
     n = sum(ContactModel(c.model).size for c in request.contacts)
     return float(n * max(requested_joints(request), 1))

@@ -1,6 +1,7 @@
-"""A URDF hand request beside the same grasp in joint-chain form (in-process, the model already parsed).
+"""A URDF hand request beside the same grasp in joint-chain form (in-process, the model already parsed), and a
+MuJoCo scene request beside the same grasp sent as an MJCF hand with the contacts the scene reports.
 
-Both: validate the request, build the grasp, analyze and optimize. Target: URDF at most 2x the chain form.
+All: validate the request, build the grasp, analyze and optimize. Target: URDF at most 2x the chain form.
 Run: make bench-models  (or: python -m bench.bench_models)
 """
 
@@ -52,6 +53,40 @@ def main() -> None:
             hand_models._cache.clear()
             hand_models.load_hand_model(kind, text)
         print(f"first request with a new {kind} model: {fmt_us(median_seconds(cold, min_time=0.5))} to parse it")
+    scenes()
+
+
+def scenes() -> None:
+    """The jaw-gripper scene: per request (compiled scene cached; set qpos, mj_forward, read the contacts) and at
+    first sight (compiled apart, under bounds), against the same grasp as hand.mjcf + contacts."""
+    import xml.etree.ElementTree as ET
+
+    from graspforce.app.limits import RequestLimits
+    from graspforce.app.services import run_json
+    from graspforce.schemas.scene_examples import jaw_box
+    from graspforce.solver.hand_models import scene as scene_module
+
+    limits = RequestLimits()
+    request = jaw_box()
+    answer = run_json("optimize", json.dumps(request), limits)
+    root = ET.fromstring(request["scene"]["mjcf"])
+    world = root.find("worldbody")
+    world.remove(next(b for b in world.findall("body") if b.get("name") == "box"))
+    as_hand = {"hand": {"mjcf": ET.tostring(root, encoding="unicode")}, "object": {"origin": answer["scene"]["origin"]},
+               "contacts": [c["contact"] for c in answer["scene"]["contacts"]],
+               "wrench": [0.0, 0.0, -9.81 * answer["scene"]["mass"], 0.0, 0.0, 0.0], "options": request["options"]}
+    bodies = {"scene": json.dumps(request), "hand.mjcf + contacts": json.dumps(as_hand)}
+    values = {label: run_json("optimize", body, limits)["objective_value"] for label, body in bodies.items()}
+    hand = median_seconds(lambda: run_json("optimize", bodies["hand.mjcf + contacts"], limits), min_time=0.5)
+    scene = median_seconds(lambda: run_json("optimize", bodies["scene"], limits), min_time=0.5)
+    print(f"jaw-gripper scene: {fmt_us(scene)} per request, {scene / hand:.2f}x the same grasp as hand.mjcf + contacts "
+          f"({fmt_us(hand)}); objectives {values['scene']:.9g} and {values['hand.mjcf + contacts']:.9g}")
+
+    def cold():
+        scene_module._cache.clear()
+        run_json("optimize", bodies["scene"], limits)
+    print(f"first request with a new scene: {fmt_us(median_seconds(cold, min_time=0.5))} (compiled apart, then "
+          "cached by content hash)")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 __version__ = "0.2.0"
 
+# Run from a source checkout without installing it (the repository root on sys.path), the repository's own folders
+# are the subpackages, as the packaging maps them; an installed graspforce has no pyproject.toml beside it.
+_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if os.path.isfile(os.path.join(_root, "pyproject.toml")) and os.path.isdir(os.path.join(_root, "solver")):
+    __path__.append(_root)
+
 from graspforce.app.library import analyze, optimize, quality  # noqa: E402
 from graspforce.app.limits import RequestLimits  # noqa: E402
 from graspforce.app.problems import RequestError  # noqa: E402

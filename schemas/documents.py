@@ -65,6 +65,7 @@ def analysis_document(analysis, *, include_bases: bool, warnings: list[dict], co
         "length_scale": grasp.length_scale,
         "rank_tolerance": analysis.rank_tolerance,
         "rank_threshold": analysis.threshold,
+        "scene": None if grasp.scene is None else grasp.scene.report(),
         "timing": {"analysis_ms": analysis.analysis_time * 1e3},
     }
 
@@ -136,6 +137,7 @@ def quality_document(analysis, report, *, warnings: list[dict]) -> dict:
         "connectivity": analysis.connectivity, "grasp_type": analysis.grasp_type.value,
         "metric": analysis.metric.kind,
         "warnings": warnings,
+        "scene": None if grasp.scene is None else grasp.scene.report(),
         "quality": {
             "torque_scale": report.torque_scale, "cone_edges": report.cone_edges,
             "force_closure": report.force_closure, "closure_margin": report.closure_margin,

@@ -149,3 +149,33 @@ def _cross(a: list[float], b: list[float]) -> list[float]:
 def _unit(v: list[float]) -> list[float]:
     norm = math.sqrt(sum(x * x for x in v))
     return [x / norm for x in v]
+
+
+#: One prismatic finger closing on a box against a fixed base, as URDF and as MJCF (docs/api.md's worked examples).
+FINGER_URDF = ("<robot name='finger'><link name='base'/><link name='pad'/><joint name='slide' type='prismatic'>"
+               "<parent link='base'/><child link='pad'/><origin xyz='-0.05 0 0'/><axis xyz='1 0 0'/>"
+               "<limit lower='-0.1' upper='0.1' effort='10' velocity='1'/></joint></robot>")
+FINGER_MJCF = ("<mujoco><worldbody><body name='base'><body name='pad' pos='-0.05 0 0'><joint name='slide' "
+               "type='slide' axis='1 0 0'/></body></body></worldbody></mujoco>")
+
+
+def _finger_request(hand: dict[str, Any]) -> dict[str, Any]:
+    return {"hand": hand,
+            "contacts": [{"model": "point_friction", "mu": 0.5, "link": "pad", "position": [-0.03, 0, 0],
+                          "normal": [1, 0, 0]},
+                         {"model": "point_friction", "mu": 0.5, "link": "base", "position": [0.03, 0, 0],
+                          "normal": [-1, 0, 0]}],
+            "wrench": [0, 0, -1, 0, 0, 0], "options": {"objective": "min_force"}}
+
+
+def urdf_finger() -> dict[str, Any]:
+    """A URDF hand: one prismatic finger closing on a box against its base."""
+    return _finger_request({"urdf": FINGER_URDF})
+
+
+def mjcf_finger() -> dict[str, Any]:
+    """An MJCF hand: the same finger, as MuJoCo compiles it."""
+    return _finger_request({"mjcf": FINGER_MJCF})
+
+
+MODEL_HAND_EXAMPLES = {"urdf_finger": urdf_finger, "mjcf_finger": mjcf_finger}

@@ -25,7 +25,7 @@ def _force_rows(w: list[float]) -> list[float]:
         raise ValueError(f"the force entries [fx, fy, fz] must be within +-{MAX_FORCE:g} N (the supported range)")
     return w
 
-ContactModelName = Literal["point_frictionless", "point_friction", "soft_finger", "line", "plane"]
+ContactModelName = Literal["point_frictionless", "point_friction", "soft_finger", "line", "plane", "soft_rolling"]
 
 
 def _nonzero(v: list[float] | None) -> list[float] | None:
@@ -114,15 +114,17 @@ class ContactSpec(StrictModel):
     direction: Direction3 | None = Field(default=None, description="Tangent t1 (projected on the tangent plane); "
                                          "required for line (the line's direction) and plane.")
     mu: Friction | None = Field(default=None, description="Coulomb friction coefficient [-], in (0, 1e3].")
-    torsion: Length | None = Field(default=None, description="Torsional friction length gamma [m] (soft_finger), "
-                                   "in [1e-6, 1e3] m.")
+    torsion: Length | None = Field(default=None, description="Torsional friction length gamma [m] (soft_finger, "
+                                   "soft_rolling), in [1e-6, 1e3] m.")
+    rolling: Length | None = Field(default=None, description="Rolling friction length rho [m] (soft_rolling), in "
+                                   "[1e-6, 1e3] m.")
     length: Length | None = Field(default=None, description="Line contact length L [m], in [1e-6, 1e3] m.")
     half_extents: Annotated[list[Length], Field(min_length=2, max_length=2)] | None = Field(
         default=None, description="Plane contact half extents [a, b] [m] along t1 and t2, each in [1e-6, 1e3] m.")
     stiffness: Annotated[list[Stiffness], Field(min_length=1, max_length=6)] | None = Field(
         default=None, description="Contact stiffness, one value > 0 per component of the contact, normal first "
                                   "[N/m for forces, N·m/rad for moments], each in [1e-6, 1e12] (point_frictionless 1, point_friction 3, "
-                                  "soft_finger 4, line 5, plane 6). Give it on every contact or on none: with it the "
+                                  "soft_finger 4, line 5, plane 6, soft_rolling 6). Give it on every contact or on none: with it the "
                                   "complements use the compliance metric C = K^-1 and the answer carries `compliance`.")
     finger: Name | None = Field(default=None, description="Finger name; absent or null = the palm.")
     link: Annotated[int, Field(ge=1)] | Name | None = Field(
@@ -196,6 +198,23 @@ class Options(StrictModel):
         return self
 
 
+class SceneRequest(StrictModel):
+    """A MuJoCo scene holding the hand, the object and anything else; MuJoCo's collision detection finds the
+    contacts (docs/api.md, Scenes)."""
+
+    mjcf: str = Field(min_length=1, max_length=MAX_MODEL_CHARS, description="the scene as one MJCF string")
+    assets: dict[Annotated[str, Field(min_length=1, max_length=256)], str] | None = Field(
+        default=None, max_length=256, description="the files the model names (meshes, textures): file name -> "
+                                                  "base64 content; nothing is read from the server's disk")
+    object: Name = Field(description="the grasped body (its subtree is the object; a free joint on it is allowed)")
+    qpos: list[Annotated[float, Field(ge=-MAX_JOINT_POSITION, le=MAX_JOINT_POSITION, allow_inf_nan=False)]] | None = (
+        Field(default=None, max_length=100000, description="the whole configuration in MuJoCo's order (model.nq "
+                                                          "values); default the model's reference qpos0"))
+    keyframe: Name | None = Field(default=None, description="a keyframe of the model, instead of qpos")
+    margin: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = Field(
+        default=0.0, description="[m] also take contacts whose distance is at most this (within the geoms' margin)")
+
+
 class QualityRequestOptions(Options):
     """/v1/quality's options: the common ones and how the quality measures are taken."""
 
@@ -232,7 +251,14 @@ class GraspRequest(StrictModel):
 
     object: ObjectSpec = Field(default_factory=ObjectSpec)
     hand: HandSpec = Field(default_factory=HandSpec)
-    contacts: list[ContactSpec] = Field(min_length=1, max_length=MAX_CONTACTS)
+    contacts: list[ContactSpec] = Field(default_factory=list, max_length=MAX_CONTACTS,
+                                        description="The contacts (at least one), unless a scene brings them.")
+    scene: SceneRequest | None = Field(default=None, description="A MuJoCo scene instead of hand + contacts: its "
+                                                                 "contacts come from MuJoCo's collision detection.")
+    locked_joints: list[Name] | None = Field(
+        default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
+        description="Model hands and scenes: joints held fixed, their columns left out of J (an arm carrying the "
+                    "hand).")
     matrices: MatricesSpec | None = None
     joint_positions: dict[Name, JointPosition] | None = Field(
         default=None, max_length=MAX_FINGERS * MAX_JOINTS_PER_FINGER,
@@ -243,7 +269,8 @@ class GraspRequest(StrictModel):
         description="Joint name -> stiffness > 0 [N·m/rad revolute, N/m prismatic] for the compliance model; joints "
                     "not named are rigid. Names as in the answer's joint_names (raw matrices: j0, j1, ...). Needs "
                     "contacts[].stiffness.")
-    wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin.")
+    wrench: Wrench = Field(default=[0.0] * 6, description="External wrench on the object about object.origin "
+                                                          "(scenes: default the object's weight).")
     options: Options = Field(default_factory=Options)
 
     _wrench_forces = field_validator("wrench")(_force_rows)

@@ -86,6 +86,26 @@ class AnalysisTiming(_Out):
     optimization_ms: float | None = None
 
 
+class SceneContactOut(_Out):
+    name: str = Field(description="'<object geom>|<other geom>' (geom<id> for unnamed geoms)")
+    geoms: list[str] = Field(description="[object geom, other geom]")
+    body: str = Field(description="the other geom's body: the contact's link (world or a body no hand joint moves: "
+                                  "palm-like)")
+    dist: float = Field(description="MuJoCo's signed distance [m] (negative: penetration)")
+    condim: int = Field(description="MuJoCo's contact dimension: 1, 3, 4 or 6")
+    contact: dict[str, Any] = Field(description="the contact as a request gives it (hand.mjcf form): model, "
+                                                "position, normal, direction, mu, torsion, rolling, link")
+
+
+class SceneOut(_Out):
+    object: str
+    mass: float = Field(description="the object's subtree mass [kg]")
+    origin: list[float] = Field(description="object.origin [m]: the request's, or the subtree's centre of mass")
+    hand_joints: list[str] = Field(description="the hinge and slide joints outside the object that J's columns are")
+    locked_joints: list[str]
+    contacts: list[SceneContactOut] = Field(description="in the order of contact_slices")
+
+
 class AnalyzeResponse(_Out):
     n: int = Field(description="number of contact constraints")
     m: int = Field(description="number of joints")
@@ -116,6 +136,7 @@ class AnalyzeResponse(_Out):
                                 "dimensionless before ranks are counted; no subspace depends on it")
     rank_tolerance: float
     rank_threshold: float = Field(description="absolute singular-value threshold on the dimensionless W and J")
+    scene: SceneOut | None = Field(description="what MuJoCo found in a scene request; null otherwise")
     timing: AnalysisTiming
 
 
@@ -210,6 +231,7 @@ class QualityResponse(_Out):
     grasp_type: Literal["dexterous", "intermediate", "power"]
     metric: Literal["euclidean", "compliance"]
     warnings: list[dict[str, Any]]
+    scene: SceneOut | None
     quality: QualityOut
     timing: AnalysisTiming
 

@@ -7,16 +7,20 @@ the pydantic models; every check beyond the JSON types, and every array, is the 
 
 from __future__ import annotations
 
+import base64
+import binascii
+
+from graspforce.solver.errors import InvalidGraspError
 from graspforce.solver.grasp import Grasp
 from graspforce.solver.grasp_spec import (
-    BasePoseSpec, ContactSpec, CouplingsSpec, FingerSpec, GraspSpec, HandSpec, JointSpec, MatricesSpec, build_grasp,
-    metric_of,
+    BasePoseSpec, ContactSpec, CouplingsSpec, FingerSpec, GraspSpec, HandSpec, JointSpec, MatricesSpec, SceneSpec,
+    build_grasp, metric_of,
 )
 from graspforce.solver.metric import Metric
 from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions
 from graspforce.solver.quality import QualityOptions
 
-from .requests import GraspRequest
+from .requests import GraspRequest, SceneRequest
 
 
 def grasp_spec(request: GraspRequest) -> GraspSpec:
@@ -27,20 +31,35 @@ def grasp_spec(request: GraspRequest) -> GraspSpec:
     return GraspSpec(
         contacts=tuple(ContactSpec(model=c.model, position=c.position, normal=c.normal, direction=c.direction,
                                    mu=c.mu, torsion=c.torsion, length=c.length, half_extents=c.half_extents,
-                                   finger=c.finger, link=c.link, stiffness=c.stiffness, name=c.name)
+                                   finger=c.finger, link=c.link, stiffness=c.stiffness, name=c.name,
+                                   rolling=c.rolling)
                        for c in request.contacts),
         hand=HandSpec(fingers=tuple(FingerSpec(f.name, tuple(JointSpec(j.name, j.type, j.axis, j.point)
                                                              for j in f.joints)) for f in hand.fingers),
                       urdf=hand.urdf, mjcf=hand.mjcf,
                       couplings=None if couplings is None else CouplingsSpec(couplings.S, couplings.actuators,
                                                                              couplings.stiffness)),
-        origin=request.object.origin,
+        origin=request.object.origin if "object" in request.model_fields_set else None,
         joint_positions=request.joint_positions,
         base_pose=None if pose is None else BasePoseSpec(pose.position, pose.quaternion, pose.rotation),
         matrices=None if request.matrices is None else MatricesSpec(request.matrices.W, request.matrices.J),
         couplings_mode=request.options.couplings,
         joint_stiffness=request.joint_stiffness,
+        locked_joints=tuple(request.locked_joints or ()),
+        scene=None if request.scene is None else scene_spec(request.scene),
     )
+
+
+def scene_spec(scene: SceneRequest) -> SceneSpec:
+    """The scene of a request, its assets decoded from base64."""
+    assets = {}
+    for name, text in (scene.assets or {}).items():
+        try:
+            assets[name] = base64.b64decode(text, validate=True)
+        except (binascii.Error, ValueError) as exc:
+            raise InvalidGraspError(f"is not base64 ({exc})", field=f"scene.assets.{name}") from exc
+    return SceneSpec(mjcf=scene.mjcf, object=scene.object, assets=assets, qpos=scene.qpos, keyframe=scene.keyframe,
+                     margin=scene.margin)
 
 
 def to_options(request: GraspRequest, time_limit: float):

@@ -9,6 +9,7 @@ tangent plane, t2 = n x t1 (right-handed).
 | point_frictionless | 1    | fn                         | fn >= 0                                            |
 | point_friction     | 3    | fn, ft1, ft2               | ||(ft1, ft2)|| <= mu fn                            |
 | soft_finger        | 4    | fn, ft1, ft2, mn           | ||(ft1/mu, ft2/mu, mn/gamma)|| <= fn                |
+| soft_rolling       | 6    | fn, ft1, ft2, mn, mt1, mt2 | ||(ft1/mu, ft2/mu, mn/gamma, mt1/rho, mt2/rho)|| <= fn |
 | line               | 5    | fn, ft1, ft2, mn, mb       | sum of two hard fingers at p +- (L/2) t1           |
 | plane              | 6    | fn, ft1, ft2, mn, mt1, mt2 | sum of four hard fingers at p +- a t1 +- b t2      |
 
@@ -18,6 +19,10 @@ a unit axis e. Its column of the grasp matrix (about the object origin o) is [d;
 Friction sets are written uniformly as ``f_i = L_i g_i`` with ``g_i`` in a product of *elementary cones*
 (one per hard-finger end point or corner, or the soft-finger or frictionless set itself); ``L_i`` is the
 identity except for line and plane contacts, whose lifting is exact by convexity.
+
+soft_rolling is MuJoCo's condim-6 elliptic cone (gamma its spin, rho its rolling friction length, both [m]). A
+contact's parameters are (mu, torsion, length, half_extents) everywhere; ``length`` is the one length a model takes
+besides its torsion: the line's length L, or soft_rolling's rolling length rho.
 """
 
 from __future__ import annotations
@@ -53,6 +58,7 @@ class ContactModel(str, Enum):
     SOFT_FINGER = "soft_finger"
     LINE = "line"
     PLANE = "plane"
+    SOFT_ROLLING = "soft_rolling"
 
     @property
     def size(self) -> int:
@@ -66,6 +72,7 @@ _SIZES = {
     ContactModel.SOFT_FINGER: 4,
     ContactModel.LINE: 5,
     ContactModel.PLANE: 6,
+    ContactModel.SOFT_ROLLING: 6,
 }
 
 
@@ -75,33 +82,39 @@ class ConeKind(str, Enum):
     NONNEGATIVE = "nonnegative"  # g0 >= 0
     HARD = "hard"  # ||(g1, g2)|| <= mu g0
     SOFT = "soft"  # ||(g1/mu, g2/mu, g3/gamma)|| <= g0
+    ROLLING = "rolling"  # ||(g1/mu, g2/mu, g3/gamma, g4/rho, g5/rho)|| <= g0
 
 
 @dataclass(frozen=True)
 class ElementaryCone:
     """One elementary friction cone acting on ``dim`` consecutive lifted variables.
 
-    kind: NONNEGATIVE (dim 1), HARD (dim 3: gn, gt1, gt2), SOFT (dim 4: gn, gt1, gt2, gm).
-    mu: Coulomb friction coefficient [-]; gamma: torsional friction length [m] (SOFT only).
+    kind: NONNEGATIVE (dim 1), HARD (dim 3: gn, gt1, gt2), SOFT (dim 4: gn, gt1, gt2, gm), ROLLING (dim 6: gn, gt1,
+    gt2, gm, gr1, gr2). mu: Coulomb friction coefficient [-]; gamma: torsional friction length [m] (SOFT, ROLLING);
+    rho: rolling friction length [m] (ROLLING).
     """
 
     kind: ConeKind
     mu: float = 0.0
     gamma: float = 0.0
+    rho: float = 0.0
 
     @property
     def dim(self) -> int:
-        return {ConeKind.NONNEGATIVE: 1, ConeKind.HARD: 3, ConeKind.SOFT: 4}[self.kind]
+        return {ConeKind.NONNEGATIVE: 1, ConeKind.HARD: 3, ConeKind.SOFT: 4, ConeKind.ROLLING: 6}[self.kind]
 
     def soc_scale(self) -> np.ndarray:
         """Row scaling s such that (s * g) lies in the standard second-order cone {x0 >= ||x[1:]||}.
 
-        HARD: (mu, 1, 1); SOFT: (mu, 1, 1, mu/gamma). Undefined for NONNEGATIVE.
+        HARD: (mu, 1, 1); SOFT: (mu, 1, 1, mu/gamma); ROLLING: (mu, 1, 1, mu/gamma, mu/rho, mu/rho). Undefined for
+        NONNEGATIVE.
         """
         if self.kind is ConeKind.HARD:
             return np.array([self.mu, 1.0, 1.0])
         if self.kind is ConeKind.SOFT:
             return np.array([self.mu, 1.0, 1.0, self.mu / self.gamma])
+        if self.kind is ConeKind.ROLLING:
+            return np.array([self.mu, 1.0, 1.0, self.mu / self.gamma, self.mu / self.rho, self.mu / self.rho])
         raise ValueError("a nonnegative cone has no second-order scaling")
 
     def margin_scale(self) -> float:
@@ -184,6 +197,7 @@ class Contact:
             ContactModel.SOFT_FINGER: n[None, :],
             ContactModel.LINE: np.stack((n, t2)),
             ContactModel.PLANE: np.stack((n, t1, t2)),
+            ContactModel.SOFT_ROLLING: np.stack((n, t1, t2)),
         }[self.model]
         return forces, moments
 
@@ -216,6 +230,8 @@ def friction_set(model: ContactModel, mu: float, torsion: float, length: float, 
         return FrictionSet(np.eye(3), (ElementaryCone(ConeKind.HARD, mu=mu),))
     if model is ContactModel.SOFT_FINGER:
         return FrictionSet(np.eye(4), (ElementaryCone(ConeKind.SOFT, mu=mu, gamma=torsion),))
+    if model is ContactModel.SOFT_ROLLING:  # ``length`` is the rolling length rho
+        return FrictionSet(np.eye(6), (ElementaryCone(ConeKind.ROLLING, mu=mu, gamma=torsion, rho=length),))
     hard = ElementaryCone(ConeKind.HARD, mu=mu)
     if model is ContactModel.LINE:
         s = 0.5 * length
@@ -260,8 +276,13 @@ def validate_parameters(model: ContactModel, mu: float | None, torsion: float | 
         return float(value)
 
     mu_v = positive(mu, "mu", MU_RANGE) if model is not ContactModel.POINT_FRICTIONLESS else 0.0
-    torsion_v = positive(torsion, "torsion") if model is ContactModel.SOFT_FINGER else 0.0
-    length_v = positive(length, "length") if model is ContactModel.LINE else 0.0
+    torsion_v = positive(torsion, "torsion") if model in (ContactModel.SOFT_FINGER, ContactModel.SOFT_ROLLING) else 0.0
+    if model is ContactModel.LINE:
+        length_v = positive(length, "length")
+    elif model is ContactModel.SOFT_ROLLING:  # the rolling length rho, given as ``rolling``
+        length_v = positive(length, "rolling")
+    else:
+        length_v = 0.0
     extents: tuple[float, float] = (0.0, 0.0)
     if model is ContactModel.PLANE:
         if half_extents is None or len(half_extents) != 2:

@@ -56,6 +56,7 @@ class Grasp:
     couplings: Couplings | None = None
     warnings: tuple[dict, ...] = ()
     origin: np.ndarray | None = None  # the object origin [m] of a geometric grasp (None for raw matrices)
+    scene: object | None = field(default=None, repr=False, compare=False)  # the SceneGrasp it came from, if any
 
     @property
     def n(self) -> int:
@@ -93,6 +94,10 @@ class Grasp:
         if couplings is None and self.couplings is None:
             return self
         return replace(self, couplings=couplings)
+
+    def with_scene(self, scene) -> "Grasp":
+        """The grasp with the MuJoCo scene it was read from (solver.hand_models.scene.SceneGrasp)."""
+        return replace(self, scene=scene)
 
     def with_warnings(self, warnings) -> "Grasp":
         if not warnings:

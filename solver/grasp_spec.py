@@ -26,7 +26,8 @@ from .couplings import Couplings
 from .couplings import from_matrix as couplings_from_matrix
 from .errors import InvalidGraspError
 from .grasp import Grasp
-from .hand_models import link_distance_warnings, load_hand_model
+from .hand_models import link_distance_warnings, load_hand_model, lock_joints
+from .hand_models.scene import SceneLimits
 from .metric import Metric
 
 Vector = Sequence[float]
@@ -35,7 +36,8 @@ Vector = Sequence[float]
 @dataclass(frozen=True)
 class ContactSpec:
     """One contact: ``model`` a ContactModel value; position, normal, direction (3,) [m, unit, unit] world frame; mu,
-    torsion [m], length [m], half_extents (2,) [m]; finger (joint chains) and link (k >= 1, or a model's link name);
+    torsion [m], length [m] (line), rolling [m] (soft_rolling), half_extents (2,) [m]; finger (joint chains) and link
+    (k >= 1, or a model's link name);
     stiffness (size,) [N/m, N·m/rad] per component; name None for the default ``c<index>``."""
 
     model: str = "point_friction"
@@ -50,6 +52,12 @@ class ContactSpec:
     link: int | str | None = None
     stiffness: Vector | None = None
     name: str | None = None
+    rolling: float | None = None
+
+    @property
+    def model_length(self) -> float | None:
+        """The length a Contact's parameters carry: the rolling length for soft_rolling, else the line's length."""
+        return self.rolling if self.model == "soft_rolling" else self.length
 
 
 @dataclass(frozen=True)
@@ -106,6 +114,20 @@ class MatricesSpec:
 
 
 @dataclass(frozen=True)
+class SceneSpec:
+    """A MuJoCo scene holding the hand, the object and anything else: ``mjcf`` with the files it names in ``assets``
+    (name -> bytes), the grasped body ``object``, the configuration (``qpos``, model.nq values, or a ``keyframe``
+    name; the model's reference otherwise) and ``margin`` [m]: contacts up to this distance are taken."""
+
+    mjcf: str
+    object: str
+    assets: Mapping[str, bytes] = field(default_factory=dict)
+    qpos: Vector | None = None
+    keyframe: str | None = None
+    margin: float = 0.0
+
+
+@dataclass(frozen=True)
 class GraspSpec:
     """A whole grasp: the contacts, the hand, the object's origin [m] (the reference point of wrenches), a model
     hand's joint positions [rad or m] and base pose, or raw matrices; ``couplings_mode`` "model" or "none"
@@ -113,21 +135,35 @@ class GraspSpec:
 
     contacts: tuple[ContactSpec, ...]
     hand: HandSpec = field(default_factory=HandSpec)
-    origin: Vector = (0.0, 0.0, 0.0)
+    origin: Vector | None = None  # None: [0, 0, 0], or a scene object's centre of mass
     joint_positions: Mapping[str, float] | None = None
     base_pose: BasePoseSpec | None = None
     matrices: MatricesSpec | None = None
     couplings_mode: str = "model"
     joint_stiffness: Mapping[str, float] | None = None
+    locked_joints: tuple[str, ...] = ()
+    scene: SceneSpec | None = None
 
 
 def contact_names(spec: GraspSpec) -> list[str]:
     return [c.name if c.name is not None else f"c{i}" for i, c in enumerate(spec.contacts)]
 
 
-def build_grasp(spec: GraspSpec) -> Grasp:
-    """The :class:`Grasp` of a spec, validated: joint chains, a hand model (URDF, MJCF) or raw matrices, with
-    couplings and the grasp's own warnings; an error names the request field it concerns."""
+def _origin(spec: GraspSpec) -> np.ndarray:
+    return np.zeros(3) if spec.origin is None else np.asarray(spec.origin, dtype=float)
+
+
+def build_grasp(spec: GraspSpec, scene_limits: SceneLimits | None = None) -> Grasp:
+    """The :class:`Grasp` of a spec, validated: joint chains, a hand model (URDF, MJCF), a MuJoCo scene or raw
+    matrices, with couplings and the grasp's own warnings; an error names the request field it concerns."""
+    if spec.scene is not None:
+        return _grasp_from_scene(spec, scene_limits)
+    if not spec.contacts:
+        raise InvalidGraspError("must hold at least one contact (or give a scene, whose contacts MuJoCo finds)",
+                                field="contacts")
+    if spec.locked_joints and spec.hand.urdf is None and spec.hand.mjcf is None:
+        raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) and scenes; a joint chain's joints "
+                                "are the request's own", field="locked_joints")
     names = contact_names(spec)
     if len(set(names)) != len(names):
         raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
@@ -197,7 +233,7 @@ def _grasp_from_chains(spec: GraspSpec, names: list[str]) -> Grasp:
                                     f"{'it is a palm contact' if len(palm) == 1 else 'they are palm contacts'} "
                                     "(no joint moves it); give 'finger' (and 'link') if a finger touches there"})
     grasp = Grasp.from_arrays(
-        origin=np.asarray(spec.origin, dtype=float), names=names, models=models, positions=positions,
+        origin=_origin(spec), names=names, models=models, positions=positions,
         normals=normals, directions=directions, has_direction=has_direction, parameters=parameters,
         contact_finger=contact_finger, contact_link=contact_link,
         joint_axes=np.array([j.axis for j in joints], dtype=float).reshape(-1, 3),
@@ -230,9 +266,9 @@ def _contact_geometry(spec: GraspSpec):
         models.append(model)
         extents = None if c.half_extents is None else tuple(c.half_extents)
         try:
-            parameters.append(_checked_parameters(model, c.mu, c.torsion, c.length, extents))
+            parameters.append(_checked_parameters(model, c.mu, c.torsion, c.model_length, extents))
         except InvalidGraspError:  # the same check again, to name this contact's field
-            validate_parameters(model, c.mu, c.torsion, c.length, extents, field=f"contacts[{i}]")
+            validate_parameters(model, c.mu, c.torsion, c.model_length, extents, field=f"contacts[{i}]")
             raise
     # one conversion per array (the same float64 values as filling them row by row)
     return (np.array(positions, dtype=float).reshape(k, 3), np.array(normals, dtype=float).reshape(k, 3),
@@ -281,10 +317,11 @@ def _grasp_from_model(spec: GraspSpec, names: list[str]) -> Grasp:
         links.append(c.link)
     hand = load_hand_model(kind, spec.hand.urdf if kind == "urdf" else spec.hand.mjcf)
     pose = spec.base_pose
-    origin = np.asarray(spec.origin, dtype=float)
+    origin = _origin(spec)
     kin = hand.kinematics(spec.joint_positions or {},
                           np.zeros(3) if pose is None else np.asarray(pose.position, dtype=float),
                           _base_rotation(pose), links, origin)
+    kin = lock_joints(kin, spec.locked_joints)
     positions, normals, directions, has_direction, models, parameters = _contact_geometry(spec)
     grasp = Grasp.from_kinematics(origin=origin, names=names, models=models, positions=positions, normals=normals,
                                   directions=directions, has_direction=has_direction, parameters=parameters,
@@ -296,6 +333,49 @@ def _grasp_from_model(spec: GraspSpec, names: list[str]) -> Grasp:
     return grasp.with_couplings(_requested_couplings(spec, grasp, kin.couplings)).with_warnings(warnings)
 
 
+def _grasp_from_scene(spec: GraspSpec, limits: SceneLimits | None) -> Grasp:
+    """The grasp MuJoCo's collision detection finds in a scene (solver.hand_models.scene)."""
+    for given, name in ((spec.contacts, "contacts"), (spec.hand.fingers or spec.hand.urdf or spec.hand.mjcf, "hand"),
+                        (spec.matrices, "matrices"), (spec.base_pose, "base_pose")):
+        if given:
+            raise InvalidGraspError("a scene brings its own hand and contacts: send a scene or these, not both",
+                                    field=name)
+    from .hand_models import available
+    from .hand_models.scene import load_scene
+
+    if not available("mjcf"):
+        raise InvalidGraspError("scenes need the optional extra: pip install 'graspforce[models]' (MuJoCo)",
+                                field="scene")
+    limits = limits or SceneLimits()
+    scene = spec.scene
+    found = load_scene(scene.mjcf, scene.assets, limits).evaluate(
+        scene.object, qpos=scene.qpos, keyframe=scene.keyframe, joint_positions=spec.joint_positions,
+        margin=scene.margin, locked_joints=spec.locked_joints, origin=spec.origin, max_contacts=limits.max_contacts)
+    contacts = found.contacts
+    k = len(contacts)
+    parameters = []
+    for i, c in enumerate(contacts):
+        try:
+            parameters.append(validate_parameters(c.model, c.mu, c.torsion, c.rolling, None,
+                                                  field=f"scene contact {c.name!r}"))
+        except InvalidGraspError as exc:
+            raise InvalidGraspError(f"MuJoCo's contact {c.name!r} (condim {c.condim}, friction {c.mu:g}, "
+                                    f"{c.torsion:g}, {c.rolling:g}): {exc.message.replace('is required', 'is zero')} "
+                                    "for graspforce's friction set; give its geoms friction", field="scene.mjcf") from exc
+    grasp = Grasp.from_kinematics(
+        origin=found.origin, names=[c.name for c in contacts], models=[c.model for c in contacts],
+        positions=np.array([c.position for c in contacts], dtype=float).reshape(k, 3),
+        normals=np.array([c.normal for c in contacts], dtype=float).reshape(k, 3),
+        directions=np.array([c.t1 for c in contacts], dtype=float).reshape(k, 3),
+        has_direction=np.ones(k, dtype=bool), parameters=parameters, twists=found.twists, moves=found.moves,
+        prismatic=found.prismatic, joint_names=found.joint_names)
+    couplings = None if spec.couplings_mode == "none" else found.couplings
+    if spec.hand.couplings is not None and spec.couplings_mode != "none":
+        couplings = couplings_from_matrix(spec.hand.couplings.S, spec.hand.couplings.actuators, grasp.m,
+                                          spec.hand.couplings.stiffness)
+    return grasp.with_couplings(couplings).with_warnings(list(found.warnings)).with_scene(found)
+
+
 def _grasp_from_matrices(spec: GraspSpec, names: list[str]) -> Grasp:
     models = []
     for i, c in enumerate(spec.contacts):
@@ -303,7 +383,7 @@ def _grasp_from_matrices(spec: GraspSpec, names: list[str]) -> Grasp:
         if c.position is not None or c.normal is not None or c.finger is not None:
             raise InvalidGraspError("with 'matrices', contacts give only 'model' and its parameters", field=field)
         model = ContactModel(c.model)
-        mu, torsion, length, extents = validate_parameters(model, c.mu, c.torsion, c.length,
+        mu, torsion, length, extents = validate_parameters(model, c.mu, c.torsion, c.model_length,
                                                            None if c.half_extents is None else tuple(c.half_extents),
                                                            field=field)
         models.append((names[i], model, mu, torsion, length, extents))
@@ -313,6 +393,7 @@ def _grasp_from_matrices(spec: GraspSpec, names: list[str]) -> Grasp:
 
 
 _COMPONENTS = {"point_frictionless": "fn", "point_friction": "fn, ft1, ft2", "soft_finger": "fn, ft1, ft2, mn",
+               "soft_rolling": "fn, ft1, ft2, mn, mt1, mt2",
                "line": "fn, ft1, ft2, mn, mb", "plane": "fn, ft1, ft2, mn, mt1, mt2"}
 
 

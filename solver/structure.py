@@ -30,6 +30,7 @@ COMPONENT_TEMPLATES: dict[ContactModel, tuple[tuple[int, bool], ...]] = {
     ContactModel.SOFT_FINGER: ((0, False), (1, False), (2, False), (0, True)),
     ContactModel.LINE: ((0, False), (1, False), (2, False), (0, True), (2, True)),
     ContactModel.PLANE: ((0, False), (1, False), (2, False), (0, True), (1, True), (2, True)),
+    ContactModel.SOFT_ROLLING: ((0, False), (1, False), (2, False), (0, True), (1, True), (2, True)),
 }
 
 #: (name, model, mu, torsion, length, half_extents) of one contact: the key of its part of the structure.

@@ -41,6 +41,12 @@ def friction_constraints(grasp, f):
             cons.append(cp.norm(cp.hstack([fi[1] / c.mu, fi[2] / c.mu, fi[3] / c.torsion])) <= fi[0])
             equivalent = cp.hstack([fi[1], fi[2], c.mu / c.torsion * fi[3]])
             margins.append((c.mu * fi[0] - cp.norm(equivalent)) / math.sqrt(1 + c.mu ** 2))
+        elif c.model is ContactModel.SOFT_ROLLING:  # MuJoCo's condim-6 elliptic cone; the contact's length is rho
+            rho = c.length
+            cons.append(cp.norm(cp.hstack([fi[1] / c.mu, fi[2] / c.mu, fi[3] / c.torsion, fi[4] / rho,
+                                           fi[5] / rho])) <= fi[0])
+            equivalent = cp.hstack([fi[1], fi[2], c.mu / c.torsion * fi[3], c.mu / rho * fi[4], c.mu / rho * fi[5]])
+            margins.append((c.mu * fi[0] - cp.norm(equivalent)) / math.sqrt(1 + c.mu ** 2))
         else:
             if c.model is ContactModel.LINE:
                 offsets = [sgn * 0.5 * c.length * t1 for sgn in (1, -1)]

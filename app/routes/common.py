@@ -2,7 +2,8 @@
 
 from typing import Any
 
-from graspforce.schemas.examples import PAPER_GRASPS, REQUEST_EXAMPLES
+from graspforce.schemas.examples import MODEL_HAND_EXAMPLES, PAPER_GRASPS, REQUEST_EXAMPLES
+from graspforce.schemas.scene_examples import SCENE_EXAMPLES
 from graspforce.schemas.responses import Problem
 
 PROBLEM_CONTENT = {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
@@ -21,7 +22,8 @@ GRAVITY_TASK = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0]
 
 def paper_examples(objective: bool, quality: bool = False) -> dict[str, dict[str, Any]]:
     examples = {}
-    for name, make in (PAPER_GRASPS if quality else REQUEST_EXAMPLES).items():
+    for name, make in (PAPER_GRASPS if quality else {**REQUEST_EXAMPLES, **MODEL_HAND_EXAMPLES,
+                                                     **SCENE_EXAMPLES}).items():
         value = make()
         if not objective:
             value.pop("options", None)

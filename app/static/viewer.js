@@ -3,7 +3,9 @@
 import * as THREE from "three";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 
-const EXAMPLES = { fig2: "fig2_dexterous", fig3: "fig3_intermediate", fig4: "fig4_power" };
+const EXAMPLES = { fig2: "fig2_dexterous", fig3: "fig3_intermediate", fig4: "fig4_power", jaw_box: "jaw_box",
+                   three_finger_ball: "three_finger_ball", finger_on_table: "finger_on_table",
+                   rolling_pad: "rolling_pad" };
 const COMPONENT_NAMES = ["active", "passive", "controllable_internal", "uncontrollable_internal"];
 const $ = (id) => document.getElementById(id);
 
@@ -258,12 +260,21 @@ async function solve() {
   }
   const qualityRequest = { ...request, options: { quality: {} } };
   const quality = await post("/v1/quality", JSON.stringify(qualityRequest)).catch(() => null);
-  lastRequest = request;
+  lastRequest = drawnRequest(request, answer.body);
   lastAnswer = answer.body;
-  const forceScale = draw(request, answer.body);
+  const forceScale = draw(lastRequest, answer.body);
   if (renderer) resetView();
   showSummary(answer.body, quality && quality.ok ? quality.body.quality : null, forceScale);
   setState("ready");
+}
+
+// A scene request carries no contacts: draw the ones MuJoCo found (as a request would give them), about the origin
+// and under the load the service used (the object's weight unless the request gave a wrench).
+function drawnRequest(request, answer) {
+  if (!request.scene || !answer.scene) return request;
+  const weight = [0, 0, -9.81 * answer.scene.mass, 0, 0, 0];
+  return { ...request, contacts: answer.scene.contacts.map((c) => c.contact),
+           object: { origin: answer.scene.origin }, wrench: request.wrench || weight };
 }
 
 async function loadExample(key) {

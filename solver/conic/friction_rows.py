@@ -8,7 +8,9 @@ equality L_i g_i = f_i on their corner forces g.
 Pyramids: each round cone replaced by an inscribed polyhedral cone, so every feasible point is also inside the exact
 cone. Hard finger: the k-edge pyramid, facets a_j . z <= 0 with a_j = (-mu cos(pi/k), cos th_j, sin th_j),
 th_j = (2j + 1) pi / k. Soft finger: the inscribed bipyramid with poles on the torsion axis, facets
-a_j± = (-mu cos(pi/k), cos th_j, sin th_j, ±cos(pi/k)). With a margin each facet row reads a . z + ||a|| t <= 0.
+a_j± = (-mu cos(pi/k), cos th_j, sin th_j, ±cos(pi/k)). soft_rolling: the free sum of that k-gon and the octahedron
+of its three moment axes (all vertices on the round cone), facets (-mu cos(pi/k), cos th_j, sin th_j, ±c, ±c, ±c),
+c = cos(pi/k). With a margin each facet row reads a . z + ||a|| t <= 0.
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ def pyramid_facets(cone, edges: int) -> np.ndarray:
     ring = np.column_stack((np.full(edges, -cone.mu * c), np.cos(theta), np.sin(theta)))
     if cone.kind is ConeKind.HARD:
         return ring
+    if cone.kind is ConeKind.ROLLING:  # the free sum of the k-gon and the octahedron of the three moment axes
+        signs = np.array([[a, b, d] for a in (1.0, -1.0) for b in (1.0, -1.0) for d in (1.0, -1.0)]) * c
+        return np.vstack([np.column_stack((ring, np.tile(sign, (edges, 1)))) for sign in signs])
     return np.vstack((np.column_stack((ring, np.full(edges, c))), np.column_stack((ring, np.full(edges, -c)))))
 
 

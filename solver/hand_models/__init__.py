@@ -19,7 +19,7 @@ from __future__ import annotations
 import hashlib
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -117,6 +117,30 @@ def link_distance_warnings(positions: np.ndarray, link_origins: np.ndarray, link
              "message": f"contacts[{c}] is {distances[c]:.3g} m from the frame of its link {links[c]!r}, more than "
                         f"{CONTACT_LINK_DISTANCE_FACTOR:g} x the model's longest link ({link_length_m:.3g} m): check "
                         "the link name, the base pose, and that the position is in world coordinates"} for c in far]
+
+
+def lock_joints(kin: Kinematics, locked, field: str = "locked_joints") -> Kinematics:
+    """``kin`` with the joints named in ``locked`` held fixed: their columns leave the twists, the moves mask and the
+    joint names. With couplings, an actuator that drives a locked joint is held too (its column of S leaves with it),
+    and S keeps the rows of the joints left."""
+    if not locked:
+        return kin
+    index = {name: j for j, name in enumerate(kin.joint_names)}
+    for name in locked:
+        if name not in index:
+            shown = ", ".join(kin.joint_names[:12]) + (", ..." if len(kin.joint_names) > 12 else "")
+            raise InvalidGraspError(f"names no joint of the hand (joints: {shown or 'none'})", field=f"{field}.{name}")
+    keep = np.array([name not in set(locked) for name in kin.joint_names], dtype=bool)
+    couplings = kin.couplings
+    if couplings is not None:
+        free_actuators = ~np.any(couplings.S[~keep] != 0.0, axis=0)
+        S = couplings.S[keep][:, free_actuators]
+        stiffness = None if couplings.stiffness is None else couplings.stiffness[free_actuators]
+        names = tuple(n for n, free in zip(couplings.actuator_names, free_actuators) if free)
+        couplings = Couplings(S, names, stiffness, couplings.source) if names else None
+    return replace(kin, twists=kin.twists[:, keep], moves=kin.moves[:, keep],
+                   joint_names=tuple(n for n, k in zip(kin.joint_names, keep) if k), prismatic=kin.prismatic[keep],
+                   couplings=couplings)
 
 
 def joint_limit_warnings(names, values: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[dict]:

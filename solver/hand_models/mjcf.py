@@ -23,6 +23,7 @@ from ..linalg import cross3
 from ..couplings import from_constraints
 from ..errors import InvalidGraspError
 from . import Kinematics, joint_limit_warnings, link_length
+from .compile import compile_mjcf
 from .xml import parse_checked
 
 #: Top-level sections and elements dropped before compiling (none of them changes the kinematic tree).
@@ -60,6 +61,31 @@ def kinematic_xml(root: ET.Element) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
+def joint_description(model, j: int) -> str:
+    """A joint the way the model names it: its name, or for an unnamed one 'the free joint of body 'box''."""
+    name = model.joint(j).name
+    if name:
+        return repr(name)
+    kind = ("free", "ball", "slide", "hinge")[int(model.jnt_type[j])]
+    body = model.body(int(model.jnt_bodyid[j])).name or f"body{int(model.jnt_bodyid[j])}"
+    return f"the {kind} joint of body {body!r}"
+
+
+def column_name(model, j: int) -> str:
+    """The name a joint's column carries: its own, or '<body>:<kind><k>' (k-th of its kind on that body)."""
+    name = model.joint(j).name
+    if name:
+        return name
+    body = int(model.jnt_bodyid[j])
+    kind = int(model.jnt_type[j])
+    k = sum(1 for i in range(j) if int(model.jnt_bodyid[i]) == body and int(model.jnt_type[i]) == kind)
+    return f"{model.body(body).name or f'body{body}'}:{('free', 'ball', 'slide', 'hinge')[kind]}{k}"
+
+
+def geom_name(model, g: int) -> str:
+    return model.geom(g).name or f"geom{g}"
+
+
 class MjcfHand:
     """A compiled MjModel and its joint and body tables. Thread-safe: MjData is created per call."""
 
@@ -73,12 +99,13 @@ class MjcfHand:
         hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
         names = []
         for j in range(model.njnt):
-            name = model.joint(j).name or f"joint{j}"
             if int(model.jnt_type[j]) not in (hinge, slide):
                 kind = "free" if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE) else "ball"
-                raise InvalidGraspError(f"joint {name!r} is a {kind} joint; only one-DOF joints (hinge, slide) are "
-                                        "supported (send the hand without a floating base or free object)", field="hand.mjcf")
-            names.append(name)
+                what = joint_description(model, j)
+                raise InvalidGraspError(f"{what if what.startswith('the ') else 'joint ' + what} is a {kind} joint; "
+                                        "only one-DOF joints (hinge, slide) are supported (send the hand without a "
+                                        "floating base, or send a scene)", field="hand.mjcf")
+            names.append(column_name(model, j))
         self.joint_names = tuple(names)
         self.prismatic = np.array([int(model.jnt_type[j]) == slide for j in range(model.njnt)], dtype=bool)
         self.joint_index = {name: j for j, name in enumerate(names)}
@@ -113,11 +140,7 @@ class MjcfHand:
         import mujoco
 
         xml = kinematic_xml(parse_checked("mjcf", text))
-        try:
-            model = mujoco.MjModel.from_xml_string(xml)
-        except ValueError as exc:
-            raise InvalidGraspError(f"the model could not be compiled: {str(exc).strip()[:300]}", field="hand.mjcf") from exc
-        return cls(model)
+        return cls(compile_mjcf(xml, field="hand.mjcf"))
 
     def data(self, joint_positions: dict[str, float]):
         """MjData at the configuration: qpos0 (the model's reference) with the named joints set [rad or m]."""

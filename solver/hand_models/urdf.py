@@ -125,7 +125,8 @@ class UrdfHand:
         # a joint's column of the WORLD Jacobian of any link it supports is its twist at the world origin
         twists_model = np.zeros((6, m))
         for col, jid in enumerate(self.joint_ids):
-            J = pin.getJointJacobian(self.model, data, jid, pin.ReferenceFrame.WORLD)
+            # (6, nv); Pinocchio hands a one-DOF model's back as a (6,) vector
+            J = np.asarray(pin.getJointJacobian(self.model, data, jid, pin.ReferenceFrame.WORLD)).reshape(6, -1)
             twists_model[:, col] = J[:, self.model.joints[jid].idx_v]
         # model root placed in the world by (R, p): omega' = R omega, v'_0 = R v_0 + p x omega'
         omega = base_rotation @ twists_model[3:]

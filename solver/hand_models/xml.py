@@ -7,9 +7,10 @@ import xml.etree.ElementTree as ET
 from ..errors import InvalidGraspError
 
 
-def parse_checked(kind: str, text: str) -> ET.Element:
-    """The XML root of a URDF (``<robot>``) or MJCF (``<mujoco>``) string, with DOCTYPE, entities and includes refused."""
-    field = f"hand.{kind}"
+def parse_checked(kind: str, text: str, field: str | None = None) -> ET.Element:
+    """The XML root of a URDF (``<robot>``) or MJCF (``<mujoco>``) string, with DOCTYPE, entities and includes refused;
+    errors name ``field`` (default ``hand.<kind>``)."""
+    field = field or f"hand.{kind}"
     if "<!DOCTYPE" in text or "<!ENTITY" in text:
         raise InvalidGraspError("DOCTYPE and entity declarations are not allowed in a model string", field=field)
     try:

@@ -6,6 +6,8 @@ t1 towards t2 (so the k edges are among the 2k ones):
     point_frictionless  (1)
     point_friction      (1, mu cos th_j, mu sin th_j)
     soft_finger         (1, mu cos th_j, mu sin th_j, 0) and (1, 0, 0, +-gamma)
+    soft_rolling        (1, mu cos th_j, mu sin th_j, 0, 0, 0), (1, 0, 0, +-gamma, 0, 0), (1, 0, 0, 0, +-rho, 0),
+                        (1, 0, 0, 0, 0, +-rho)
     line, plane         L_e (1, mu cos th_j, mu sin th_j) for each end point / corner e (L_e its block of the lifting)
 
 Every primitive lies in the exact friction set (on its boundary), so the hull of the primitive wrenches is inside
@@ -39,6 +41,13 @@ def contact_primitives(contact_slice, edges: int) -> np.ndarray:
         hard = np.hstack((ring(cone.mu, edges), np.zeros((edges, 1))))
         torsion = np.array([[1.0, 0.0, 0.0, cone.gamma], [1.0, 0.0, 0.0, -cone.gamma]])
         return np.vstack((hard, torsion)).T
+    if model is ContactModel.SOFT_ROLLING:
+        hard = np.hstack((ring(cone.mu, edges), np.zeros((edges, 3))))
+        poles = np.zeros((6, 6))
+        poles[:, 0] = 1.0
+        for axis, length in ((3, cone.gamma), (4, cone.rho), (5, cone.rho)):
+            poles[2 * (axis - 3), axis], poles[2 * (axis - 3) + 1, axis] = length, -length
+        return np.vstack((hard, poles)).T
     blocks, offset = [], 0  # line and plane: the hard-finger edges of every corner, through the lifting
     for corner in fs.cones:
         assert corner.kind is ConeKind.HARD

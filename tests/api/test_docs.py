@@ -15,8 +15,9 @@ from graspforce.schemas.examples import PAPER_GRASPS, fig2_compliant
 ROOT = Path(__file__).resolve().parents[2]
 DOCUMENTS = [ROOT / "README.md"] + sorted((ROOT / "docs").glob("*.md"))
 LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
-#: free-form maps whose keys are documented in words (wall-clock times)
-OPAQUE = ("timing", "quality.timing")
+#: free-form maps whose keys are documented in words (wall-clock times), or elsewhere (a scene's contacts are
+#: request contacts, documented with the request fields)
+OPAQUE = ("timing", "quality.timing", "scene.contacts[].contact")
 
 
 @pytest.mark.parametrize("document", DOCUMENTS, ids=lambda p: p.name)
@@ -44,6 +45,7 @@ def _documented() -> dict[str, set[str]]:
         elif current and line.startswith("| `"):
             sections[current].add(line.split("`")[1])
     sections["optimize"] |= sections["analyze"]
+    sections["quality"] |= {f for f in sections["analyze"] if f.startswith("scene.")}  # "as in /v1/analyze"
     return sections
 
 
@@ -73,7 +75,8 @@ def _requests() -> list[dict]:
                            "normal": [-1, 0, 0]}]}
     pyramid_qp = PAPER_GRASPS["fig2_dexterous"]()  # a QP backend: its residuals carry objective_gap
     pyramid_qp["options"].update(friction_cone="pyramid", solver="osqp")
-    return docs + [limited, flipped, model, pyramid_qp]
+    from graspforce.schemas.scene_examples import jaw_box
+    return docs + [limited, flipped, model, pyramid_qp, jaw_box()]
 
 
 def test_api_md_documents_every_answer_field_and_only_those(client):
@@ -134,3 +137,21 @@ def test_readme_library_snippet_prints_the_independent_optimum():
     # min_torque's optimum is unique in tau: the reference's J^T f, to the printed rounding
     np.testing.assert_allclose(torques, grasp.J.T @ f, atol=1e-5)
     assert float(torques @ torques) == pytest.approx(objective, rel=1e-3)
+
+
+@pytest.mark.parametrize("kind", ["urdf", "mjcf"])
+def test_api_md_worked_model_examples_are_the_openapi_examples_and_are_answered(client, kind):
+    """The worked URDF and MJCF requests of api.md are the examples /openapi.json carries, and they are answered:
+    the pad's slide force is what the hand-solved grasp needs (each side carries half the load: fn = 1 N / (2 mu))."""
+    import json
+    from graspforce.schemas.examples import MODEL_HAND_EXAMPLES
+
+    text = (ROOT / "docs" / "api.md").read_text().split(f"### A worked {kind.upper()} hand", 1)[1]
+    documented = json.loads(text.split("```json", 1)[1].split("```", 1)[0])
+    assert documented == MODEL_HAND_EXAMPLES[f"{kind}_finger"]()
+    examples = client.get("/openapi.json").json()["paths"]["/v1/optimize"]["post"]["requestBody"]["content"][
+        "application/json"]["examples"]
+    assert examples[f"{kind}_finger"]["value"] == documented
+    answer = client.post("/v1/optimize", json=documented).json()
+    assert answer["status"] == "optimal" and answer["joint_names"] == ["slide"]
+    assert answer["joint_torques"][0] == pytest.approx(1.0 / (2 * 0.5), rel=1e-6)

@@ -4,7 +4,8 @@ import re
 
 from openapi_spec_validator import validate
 
-from graspforce.schemas.examples import REQUEST_EXAMPLES
+from graspforce.schemas.examples import MODEL_HAND_EXAMPLES, REQUEST_EXAMPLES
+from graspforce.schemas.scene_examples import SCENE_EXAMPLES
 
 
 def test_schema_is_valid_openapi_31(client):
@@ -17,7 +18,7 @@ def test_paper_grasps_are_named_examples(client):
     spec = client.get("/openapi.json").json()
     for path in ("/v1/analyze", "/v1/optimize"):
         examples = spec["paths"][path]["post"]["requestBody"]["content"]["application/json"]["examples"]
-        assert set(examples) == set(REQUEST_EXAMPLES)
+        assert set(examples) == set(REQUEST_EXAMPLES) | set(MODEL_HAND_EXAMPLES) | set(SCENE_EXAMPLES)
         for name, example in examples.items():
             r = client.post(path, json=example["value"])
             assert r.status_code == 200, (path, name)

@@ -213,3 +213,31 @@ def test_blank_lines_are_error_lines(tmp_path):
     result = _run("run", "optimize", str(source), "-o", "-", "--workers", "1")
     items = [json.loads(line) for line in result.stdout.decode().splitlines()]
     assert [i["ok"] for i in items] == [True, False, True] and "empty line" in items[1]["error"]["detail"]
+
+
+def test_scene_lines_and_a_scene_batch_give_the_single_answers(tmp_path):
+    """Scene requests run through the command line and the batch endpoint like any other: the same answers as one
+    by one, a bad scene an error line naming its field."""
+    from fastapi.testclient import TestClient
+
+    from graspforce.app.main import app
+    from graspforce.schemas.scene_examples import SCENE_EXAMPLES
+
+    requests = [make() for make in SCENE_EXAMPLES.values()]
+    bad = SCENE_EXAMPLES["jaw_box"]()
+    bad["scene"]["object"] = "cup"
+    requests.insert(2, bad)
+    source, target = tmp_path / "scenes.jsonl", tmp_path / "answers.jsonl"
+    source.write_text("\n".join(json.dumps(r) for r in requests) + "\n")
+    _run("run", "optimize", str(source), "-o", str(target), "--workers", "1")
+    lines = [json.loads(line) for line in target.read_text().splitlines()]
+    singles = [run_item("optimize", json.dumps(r), Settings(), index=i, instance="line") for i, r in enumerate(requests)]
+    for item in singles:
+        if item["result"] is not None:
+            strip_timings(item["result"])
+    assert lines == json.loads(orjson.dumps(singles, option=orjson.OPT_SERIALIZE_NUMPY))
+    assert not lines[2]["ok"] and lines[2]["error"]["errors"][0]["field"] == "scene.object"
+    with TestClient(app) as client:
+        batch = client.post("/v1/batch/optimize", json={"requests": requests}).json()["results"]
+    assert [item["ok"] for item in batch] == [item["ok"] for item in lines]
+    assert strip_timings(batch[0]["result"]) == lines[0]["result"]

@@ -117,3 +117,15 @@ def test_a_pasted_objective_is_solved_as_written_and_added_defaults_are_shown(br
     assert written["options"] == {"objective": "max_margin", "max_normal_force": 10.0}
     assert "max_normal_force = 10 N" in page.locator("#note").inner_text()
     page.close()
+
+
+@pytest.mark.parametrize("example,grasp_type", [("jaw_box", "intermediate"), ("rolling_pad", "power")])
+def test_scene_examples_are_drawn_from_the_contacts_mujoco_found(browser, server, example, grasp_type):
+    page = _page(browser, server, [])
+    page.goto(f"http://127.0.0.1:{server}/viewer?example={example}")
+    page.wait_for_selector("body[data-state=ready]", timeout=30000)
+    summary = page.locator("#summary").inner_text()
+    assert grasp_type in summary and "optimal" in summary
+    page.wait_for_timeout(300)
+    assert page.evaluate(VARIANCE) > 20.0, "the canvas is blank"
+    page.close()
