@@ -2,20 +2,26 @@
 
     graspforce serve [--host H] [--port P] [--workers N]
     graspforce run {analyze|optimize|quality} INPUT -o OUTPUT [--workers N] [--engine local|ray]
-                   [--ray-address ADDR] [--resume] [--chunk-size K] [--progress]
+                   [--ray-address ADDR] [--resume] [--chunk-size K] [--progress] [--no-bases] [--fields a,b,...]
 
 Data goes to OUTPUT (or stdout with -o -), progress and the summary to stderr. Exit status: 0 when every line has an
-answer (error lines included), 1 on a usage error, an unreadable input or an unwritable output, 130 when interrupted.
+answer (error lines included), 1 on a usage error, an unreadable input or an unwritable output, 130 when interrupted
+(Ctrl-C), 143 when stopped (SIGTERM); a stopped run leaves only complete lines and no process behind, and --resume
+continues it.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 
-from .datasets import DatasetError, count_lines, run_dataset
+from .datasets import AnswerShape, DatasetError, Stopped, count_lines, run_dataset
+
+#: Exit statuses of a run that did not finish: Ctrl-C (SIGINT) and SIGTERM, as a shell reports a signal's end.
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 
 EXAMPLES = """examples:
   graspforce run optimize grasps.jsonl -o answers.jsonl
@@ -55,6 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
     run.add_argument("--timings", action="store_true", help="keep the wall-clock fields of the answers (then two "
                      "runs of one input differ in those fields only)")
+    run.add_argument("--no-bases", action="store_true", help="leave the subspace bases out (options.include_bases "
+                     "false) where a line does not say; a Fig. 2 answer is 7 kB with them")
+    run.add_argument("--fields", default=None, help="keep only these top-level fields of each answer, comma-separated "
+                     "(e.g. status,objective_value,joint_torques)")
     return parser
 
 
@@ -85,6 +95,19 @@ def run(args) -> int:
         print("graspforce: error: --ray-address needs --engine ray", file=sys.stderr)
         return 1
     try:
+        shape = AnswerShape(include_bases=not args.no_bases, fields=answer_fields(args.operation, args.fields))
+    except ValueError as exc:
+        print(f"graspforce: error: {exc}", file=sys.stderr)
+        return 1
+    terminated = []
+
+    def stop(signum, frame):  # SIGTERM: end like Ctrl-C, after the chunks already answered are written
+        terminated.append(signum)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the run is already ending
+        raise Stopped()
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
         total = count_lines(args.input)
         if args.engine == "ray":
             from .engines import RayEngine
@@ -94,14 +117,36 @@ def run(args) -> int:
             engine = LocalEngine(args.workers)
         bar = _progress_bar(total, args.progress)
         summary = run_dataset(args.operation, args.input, args.output, engine, chunk_size=args.chunk_size,
-                              resume=args.resume, progress=bar.update if bar else None, timings=args.timings)
+                              resume=args.resume, progress=bar.update if bar else None, timings=args.timings,
+                              shape=shape, on_resume=bar.resumed if bar else None)
         if bar:
             bar.close()
     except DatasetError as exc:
         print(f"graspforce: {exc}", file=sys.stderr)
         return 1
+    except Stopped:  # stopped before the run began
+        return EXIT_TERMINATED
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(summary.line(), file=sys.stderr)
-    return 130 if summary.interrupted else 0
+    if summary.interrupted:
+        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+    return 0
+
+
+def answer_fields(operation: str, text: str | None) -> frozenset[str]:
+    """The --fields names, checked against the operation's answer document."""
+    if not text:
+        return frozenset()
+    from graspforce.schemas.responses import AnalyzeResponse, OptimizeResponse, QualityResponse
+
+    known = {"analyze": AnalyzeResponse, "optimize": OptimizeResponse, "quality": QualityResponse}[operation].model_fields
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"--fields: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not a field of the "
+                         f"{operation} answer (fields: {', '.join(known)})")
+    return frozenset(names)
 
 
 class _Bar:
@@ -109,6 +154,12 @@ class _Bar:
 
     def __init__(self, total: int | None) -> None:
         self.total, self.done, self.start, self.shown = total, 0, time.perf_counter(), 0.0
+        self.resumed_from = 0
+
+    def resumed(self, count: int) -> None:
+        """The output already holds ``count`` lines (--resume): the bar starts there; the rate counts this run."""
+        self.resumed_from = count
+        self.update(count)
 
     def update(self, count: int) -> None:
         self.done += count
@@ -116,7 +167,7 @@ class _Bar:
         if now - self.shown < 0.1 and (self.total is None or self.done < self.total):
             return
         self.shown = now
-        rate = self.done / max(now - self.start, 1e-9)
+        rate = (self.done - self.resumed_from) / max(now - self.start, 1e-9)
         if self.total:
             left = (self.total - self.done) / rate if rate > 0 else 0.0
             width = 30

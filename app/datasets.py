@@ -35,7 +35,8 @@ class DatasetError(Exception):
     """An input or output file cannot be used (the CLI exits 1 with this message)."""
 
 
-def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = False) -> list[bytes]:
+def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = False,
+              shape: AnswerShape | None = None) -> list[bytes]:
     """Answer lines start, start + 1, ...: one encoded output line (ending in a newline) per input line.
 
     Without ``timings`` the wall-clock fields are left out, so the same input gives the same bytes on any engine
@@ -47,9 +48,14 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
         if not line.strip():
             item = {"index": index, "ok": False, "result": None, "error": _empty_line_problem(index)}
         else:
-            item = run_item(operation, line, settings, index=index, instance="line")
-            if not timings and item["result"] is not None:
-                strip_timings(item["result"])
+            if shape is not None and not shape.include_bases:
+                line = _without_bases(line)
+            item = run_item(operation, line, settings, index=index, where=f"line {index + 1}")
+            if item["result"] is not None:
+                if not timings:
+                    strip_timings(item["result"])
+                if shape is not None and shape.fields:
+                    item["result"] = {k: v for k, v in item["result"].items() if k in shape.fields}
         out.append(orjson.dumps(item, option=ENCODE_OPTIONS) + b"\n")
     return out
 
@@ -77,9 +83,37 @@ def _worker_settings() -> RequestLimits:
     return _limits
 
 
+@dataclass(frozen=True)
+class AnswerShape:
+    """What a run's answers hold: ``include_bases`` the default for lines whose options do not say; ``fields`` the
+    top-level fields kept (all when empty)."""
+
+    include_bases: bool = True
+    fields: frozenset[str] = frozenset()
+
+
+def _without_bases(line: bytes) -> bytes:
+    """The line with options.include_bases false unless it says otherwise (a line that is no JSON object is left
+    as it is: its refusal is the request's own)."""
+    try:
+        document = orjson.loads(line)
+    except orjson.JSONDecodeError:
+        return line
+    if not isinstance(document, dict):
+        return line
+    options = document.get("options")
+    if options is None:
+        document["options"] = {"include_bases": False}
+    elif isinstance(options, dict) and "include_bases" not in options:
+        options["include_bases"] = False
+    else:
+        return line
+    return orjson.dumps(document)
+
+
 def _empty_line_problem(index: int) -> dict:
     from .problems import problem
-    return problem(422, "an empty line: every line holds one JSON request", instance=f"line#{index}")
+    return problem(422, "an empty line: every line holds one JSON request", instance=f"line {index + 1}")
 
 
 # --- input --------------------------------------------------------------------------------------------------------
@@ -223,24 +257,32 @@ class RunSummary:
         return text
 
 
+class Stopped(Exception):
+    """The run was asked to stop (SIGTERM): what is answered is written, and the run ends."""
+
+
 def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = 64,
-                resume: bool = False, progress=None, timings: bool = False) -> RunSummary:
+                resume: bool = False, progress=None, timings: bool = False, shape: AnswerShape | None = None,
+                on_resume=None) -> RunSummary:
     """Answer every line of INPUT into OUTPUT with ``engine`` (see app.engines); ``progress(done)`` is called after
-    every written chunk. KeyboardInterrupt stops the run after the chunks already answered are written."""
+    every written chunk, ``on_resume(done)`` once with the lines a resumed OUTPUT already holds. KeyboardInterrupt
+    (Ctrl-C) and :class:`Stopped` (SIGTERM) end the run after the chunks already answered are written."""
     summary = RunSummary()
     output = Output(output_path, resume=resume)
     summary.resumed_from = output.done
+    if on_resume is not None and output.done:
+        on_resume(output.done)
     start = time.perf_counter()
     stream = open_input(input_path)
     try:
         chunks = read_chunks(stream, chunk_size, output.done)
-        for result in engine.map_ordered(operation, chunks, timings):
+        for result in engine.map_ordered(operation, chunks, timings, shape):
             output.write(result)
             summary.total += len(result)
             summary.errors += sum(1 for line in result if b',"ok":false,' in line[:48])
             if progress is not None:
                 progress(len(result))
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Stopped):
         summary.interrupted = True
     finally:
         engine.close()

@@ -43,9 +43,9 @@ class LocalEngine:
         context = multiprocessing.get_context("forkserver")
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_ignore_sigint)
 
-    def map_ordered(self, operation: str, chunks, timings: bool = False) -> Iterator[list[bytes]]:
+    def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
         self._pool = self._new_pool()
-        self._timings = timings
+        self._timings, self._shape = timings, shape
         pending: deque = deque()
         limit = IN_FLIGHT_PER_WORKER * self.workers
         for start, lines in chunks:
@@ -56,7 +56,7 @@ class LocalEngine:
             yield self._result(operation, pending)
 
     def _submit(self, operation: str, start: int, lines: list[bytes]):
-        return self._pool.submit(run_chunk, operation, start, lines, self._timings)
+        return self._pool.submit(run_chunk, operation, start, lines, self._timings, self._shape)
 
     def _result(self, operation: str, pending: deque) -> list[bytes]:
         start, lines, future = pending.popleft()
@@ -76,9 +76,32 @@ class LocalEngine:
         raise AssertionError("unreachable")
 
     def close(self) -> None:
+        """Stop the pool and every process it started: the workers (even mid-chunk: a stopped run keeps only the
+        chunks written), the forkserver they were forked from and multiprocessing's resource tracker, so no process
+        of the run outlives it or holds the caller's pipes."""
         if self._pool is not None:
+            workers = list((getattr(self._pool, "_processes", None) or {}).values())
             self._pool.shutdown(wait=False, cancel_futures=True)
+            for process in workers:
+                if process.is_alive():
+                    process.kill()
+            for process in workers:
+                process.join(timeout=5)
             self._pool = None
+        _stop_helpers()
+
+
+def _stop_helpers() -> None:
+    """End the forkserver and the resource tracker this process started (they would stay for minutes otherwise)."""
+    from multiprocessing import forkserver, resource_tracker
+
+    for helper in (forkserver._forkserver, resource_tracker._resource_tracker):
+        stop = getattr(helper, "_stop", None)
+        if stop is not None:
+            try:
+                stop()
+            except (OSError, ChildProcessError):
+                pass
 
 
 class RayEngine:
@@ -106,13 +129,13 @@ class RayEngine:
             self._started = True
         self._task = ray.remote(num_cpus=1, max_retries=POOL_RESTARTS)(run_chunk)
 
-    def map_ordered(self, operation: str, chunks, timings: bool = False) -> Iterator[list[bytes]]:
+    def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
         ray = self._ray
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = IN_FLIGHT_PER_WORKER * max(cpus, 1)
         pending: deque = deque()
         for start, lines in chunks:
-            pending.append(self._task.remote(operation, start, lines, timings))
+            pending.append(self._task.remote(operation, start, lines, timings, shape))
             while len(pending) >= limit:
                 yield ray.get(pending.popleft())
         while pending:

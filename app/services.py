@@ -177,10 +177,11 @@ def _guarded(handler, request: GraspRequest, limits: RequestLimits) -> dict[str,
 
 
 def run_item(operation: str, item: dict[str, Any] | bytes | str, limits: RequestLimits, *, index: int = 0,
-             instance: str | None = None) -> dict[str, Any]:
+             instance: str | None = None, where: str | None = None) -> dict[str, Any]:
     """One request (a parsed object, or raw JSON text) -> {"index", "ok", "result", "error"}; errors are problem
-    documents, exactly as the batch endpoints return them."""
-    where = f"{instance}#{index}" if instance else f"#{index}"
+    documents, exactly as the batch endpoints return them, their ``instance`` ``where`` (default
+    ``<instance>#<index>``: a batch item's 0-based index)."""
+    where = where or (f"{instance}#{index}" if instance else f"#{index}")
     try:
         if isinstance(item, (bytes, str)):
             request = parse_request(operation, item)

@@ -85,7 +85,7 @@ def test_every_index_once_in_order_with_errors_naming_the_field(dataset, referen
             assert any(f in ("$", "contacts[0].mu", "contacts[1].normal") for f in fields), fields
     settings = Settings()
     for i in range(0, 1000, 97):  # good lines equal the in-process answers
-        expected = run_item("optimize", lines[i], settings, index=i, instance="line")
+        expected = run_item("optimize", lines[i], settings, index=i, where=f"line {i + 1}")
         if expected["result"] is not None:
             strip_timings(expected["result"])
         assert orjson.loads(orjson.dumps(expected, option=orjson.OPT_SERIALIZE_NUMPY)) == items[i]
@@ -231,7 +231,8 @@ def test_scene_lines_and_a_scene_batch_give_the_single_answers(tmp_path):
     source.write_text("\n".join(json.dumps(r) for r in requests) + "\n")
     _run("run", "optimize", str(source), "-o", str(target), "--workers", "1")
     lines = [json.loads(line) for line in target.read_text().splitlines()]
-    singles = [run_item("optimize", json.dumps(r), Settings(), index=i, instance="line") for i, r in enumerate(requests)]
+    singles = [run_item("optimize", json.dumps(r), Settings(), index=i, where=f"line {i + 1}")
+               for i, r in enumerate(requests)]
     for item in singles:
         if item["result"] is not None:
             strip_timings(item["result"])
@@ -241,3 +242,73 @@ def test_scene_lines_and_a_scene_batch_give_the_single_answers(tmp_path):
         batch = client.post("/v1/batch/optimize", json={"requests": requests}).json()["results"]
     assert [item["ok"] for item in batch] == [item["ok"] for item in lines]
     assert strip_timings(batch[0]["result"]) == lines[0]["result"]
+
+
+def _processes_with(marker: str) -> list[int]:
+    """The processes whose environment holds ``marker`` (a run's own processes inherit its environment)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                if marker.encode() in Path(f"/proc/{entry}/environ").read_bytes():
+                    found.append(int(entry))
+            except OSError:
+                continue
+    return found
+
+
+def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(dataset, reference_output):
+    """SIGTERM to `graspforce run`: it exits 143 with only complete lines, no process of the run (workers,
+    forkserver, resource tracker) is left, the caller's communicate() returns, and --resume finishes the file."""
+    import uuid
+
+    folder, path, _, _ = dataset
+    out = folder / "terminated.jsonl"
+    marker = f"GRASPFORCE_TEST_RUN={uuid.uuid4().hex}"
+    name, value = marker.split("=")
+    process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "2",
+                                      "--chunk-size", "16", "--progress"],
+                               env={**ENV, name: value}, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _wait_for_lines(out, 200, process)
+    assert len(_processes_with(marker)) >= 3  # the run, its forkserver and workers
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)  # returns: nothing of the run holds the pipes
+    assert process.returncode == 143, stderr.decode()[-1000:]
+    deadline = time.time() + 5
+    while _processes_with(marker) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not _processes_with(marker)
+    partial = out.read_bytes()
+    assert partial.endswith(b"\n") and reference_output.startswith(partial)
+    done = partial.count(b"\n")
+    result = _run("run", "optimize", str(path), "-o", str(out), "--workers", "1", "--resume", "--progress")
+    assert out.read_bytes() == reference_output
+    # the bar starts at the lines already done
+    first = result.stderr.decode().split("\r")[1]
+    assert int(first.split("]")[1].split("/")[0]) >= done
+
+
+def test_error_lines_name_the_input_line_from_one(tmp_path):
+    source, target = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
+    source.write_text(json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n" + json.dumps(PAPER_GRASPS["fig2_dexterous"]())
+                      + "\n" + '{"contacts": [' + "\n")
+    _run("run", "analyze", str(source), "-o", str(target), "--workers", "1")
+    third = json.loads(target.read_text().splitlines()[2])
+    assert third["index"] == 2 and third["error"]["instance"] == "line 3"
+
+
+def test_no_bases_and_fields_shape_the_answers(tmp_path):
+    source, target = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
+    keeps = PAPER_GRASPS["fig2_dexterous"]()
+    keeps["options"]["include_bases"] = True  # a line that says so keeps its bases
+    source.write_text(json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n" + json.dumps(keeps) + "\n")
+    _run("run", "optimize", str(source), "-o", str(target), "--workers", "1", "--no-bases")
+    first, second = (json.loads(line)["result"] for line in target.read_text().splitlines())
+    assert first["subspaces"]["active"]["basis"] is None and second["subspaces"]["active"]["basis"] is not None
+    assert first["objective_value"] == second["objective_value"]
+    assert len(json.dumps(first)) < len(json.dumps(second))
+    _run("run", "optimize", str(source), "-o", str(target), "--workers", "1", "--fields", "status,objective_value")
+    for line in target.read_text().splitlines():
+        assert set(json.loads(line)["result"]) == {"status", "objective_value"}
+    bad = _run("run", "optimize", str(source), "-o", str(target), "--fields", "status,torque", check=False)
+    assert bad.returncode == 1 and b"torque" in bad.stderr and b"joint_torques" in bad.stderr
