@@ -110,14 +110,12 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     problems = []
     if pyramid:  # the QP backends against each other (the cvxpy statement has exact cones only)
         base = answers["auto"]
-        # max_margin's objective_value is the smallest exact-cone margin of the returned force, and pyramid optima
-        # differ in it (the pyramid margin is what is maximized): statuses only
-        compare_values = doc["options"]["objective"] != "max_margin"
+        # every objective by value: max_margin's objective_value is the pyramid margin maximized, a unique optimum
         for solver, result in answers.items():
             if result["status"] != base["status"]:
                 problems.append(f"{seed} pyramid {solver}: {result['status']} against auto's {base['status']} "
                                 f"({(result['message'] or base['message'] or '')[:120]})")
-            elif compare_values and result["status"] == "optimal" and not _close(result["objective_value"],
+            elif result["status"] == "optimal" and not _close(result["objective_value"],
                                                                                  base["objective_value"], 1e-5):
                 problems.append(f"{seed} pyramid {solver}: {result['objective_value']!r} against auto's "
                                 f"{base['objective_value']!r}")

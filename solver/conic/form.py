@@ -33,6 +33,12 @@ class ConicForm:
     row_labels: list | None = None  # (kind, index) or None per row, when built ``labelled``
     relax_coef: np.ndarray | None = None  # slack added per unit relaxation of the row's constraint
     A_dense: np.ndarray | None = None  # A itself when the form is small and dense (reduced): cheaper products
+    margin_index: int | None = None  # max_margin: the variable t (the margin [N] is x[margin_index] * variable_scale)
+
+    def margin(self, x: np.ndarray) -> float | None:
+        """The margin [N] a max_margin solution x maximized (exact cones: the friction margin; pyramids: the
+        distance to the inscribed pyramids); None for other forms."""
+        return None if self.margin_index is None else float(x[self.margin_index]) * self.variable_scale
 
     @property
     def structure_key(self) -> tuple | None:

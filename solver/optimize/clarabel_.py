@@ -34,6 +34,7 @@ class ClarabelBackend:
             if not failure:
                 if r.kind == "error":
                     info.message = f"{r.message}, certified"
+                info.maximized_margin = form.margin(r.x)
                 return BackendResult(Status.OPTIMAL, form.force_map @ r.x + form.force_offset, info)
             if r.kind == "solved":
                 info.message = f"optimality certificate failed: {failure}"

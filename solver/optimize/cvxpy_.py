@@ -106,7 +106,7 @@ class CvxpyBackend:
         import cvxpy as cp
 
         t0 = time.perf_counter()
-        cvx_problem, f, _ = build_cvxpy_problem(problem)
+        cvx_problem, f, margin = build_cvxpy_problem(problem)
         build = time.perf_counter() - t0
         kwargs: dict[str, object] = {}
         solver = self.solver or next((s for s in DEFAULT_ORDER if s.lower() in installed()), None)
@@ -128,6 +128,8 @@ class CvxpyBackend:
                           iterations=stats.num_iters, solve_time=stats.solve_time or (time.perf_counter() - t1),
                           build_time=build, formulation="cvxpy", message=str(cvx_problem.status))
         if cvx_problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and f.value is not None:
+            if margin is not None and margin.value is not None:
+                info.maximized_margin = float(margin.value)
             return BackendResult(Status.OPTIMAL, np.asarray(f.value, dtype=float), info)
         if cvx_problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             return BackendResult(Status.INFEASIBLE, None, info)

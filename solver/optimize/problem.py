@@ -176,6 +176,7 @@ class SolverInfo:
     message: str = ""
     attempts: list[str] = field(default_factory=list)
     certificate: dict[str, float] = field(default_factory=dict)  # optimality residuals (relative), see solve.py
+    maximized_margin: float | None = None  # max_margin: the margin t [N] the solver maximized (pyramids: theirs)
 
 
 @dataclass

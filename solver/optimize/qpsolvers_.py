@@ -85,6 +85,7 @@ class QpsolversBackend:
         info = SolverInfo(name=self.name, iterations=iterations, solve_time=elapsed, build_time=form.build_time,
                           formulation=f"pyramid-{form.formulation}")
         if solution.found and solution.x is not None and np.all(np.isfinite(solution.x)):
+            info.maximized_margin = form.margin(solution.x)
             return BackendResult(Status.OPTIMAL, form.force_map @ solution.x + form.force_offset, info)
         info.message = str(getattr(info_obj, "status", "not found"))
         # backends report infeasibility in their own words: let Clarabel certify it on the same QP, within what

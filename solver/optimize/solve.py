@@ -23,7 +23,9 @@ from .clarabel_ import ClarabelBackend
 from .diagnose import blocking_constraints, describe_blocking
 from .problem import (MIN_SOLVE_BUDGET, BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective,
                       OptimizeOptions, SolverInfo, Status)
-from .standard_form import LOOSE_CAP_RATIO, cap_is_loose, choose_formulation, other_formulation, sizing_force
+from .standard_form import (
+    LOOSE_CAP_RATIO, cap_is_loose, choose_formulation, force_reference, other_formulation, sizing_force,
+)
 from .margins import friction_margins
 from .verify import verify
 
@@ -91,12 +93,51 @@ def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None)
         return _explained(_fixed_force(problem))
     start = time.perf_counter()
     deadline = start + options.time_limit  # one budget for every solve of the request: it bounds the answer's time
+    solution = _optimum(problem, backend, start, deadline)
+    if options.objective is Objective.MAX_MARGIN and solution.status is Status.OPTIMAL:
+        return _least_squares_at_best_margin(problem, solution, backend, start, deadline)
+    return solution
+
+
+def _optimum(problem: ForceProblem, backend, start: float, deadline: float) -> ForceSolution:
     uncapped = _without_loose_cap(problem)
     if uncapped is not None:
         solution = _answer_without_cap(problem, _solved(uncapped, backend, start, deadline), deadline)
         if solution is not None:
             return solution
     return _explained(_solved(problem, backend, start, deadline), deadline)
+
+
+#: max_margin's answer is the least-squares force among those whose margin is within this fraction of
+#: max(t*, F_ref) of the best margin t* (the margin is linear: its optimal set is a face, and on it the forces of
+#: two formulations or two contact orders differ by anything up to the face's size).
+MARGIN_TIE_RTOL = 1e-6
+
+
+def _least_squares_at_best_margin(problem: ForceProblem, best: ForceSolution, backend, start: float,
+                                  deadline: float) -> ForceSolution:
+    """The unique max_margin answer: the best margin t* [N] (the margin maximized: pyramids' own for pyramids) and
+    the force of least ||f||^2 that keeps every contact's margin at least t* - MARGIN_TIE_RTOL max(t*, F_ref),
+    found as the min_force problem with that minimum friction margin (verified and certified as every answer)."""
+    t_star = best.info.maximized_margin if best.info.maximized_margin is not None else best.objective_value
+    tie = MARGIN_TIE_RTOL * max(abs(t_star), force_reference(problem))
+    options = problem.options
+    second = replace(problem, options=replace(options, objective=Objective.MIN_FORCE,
+                                              min_friction_margin=max(options.min_friction_margin, t_star - tie)))
+    if _budgeted(second, deadline) is None:
+        best.info.attempts.append("least-squares stage: no time left; the first optimum stands")
+        return best
+    unique = _optimum(second, backend, start, deadline)
+    if unique.status is not Status.OPTIMAL:
+        best.info.attempts.append(f"least-squares stage: {unique.status.value} ({unique.message}); the first "
+                                  "optimum stands")
+        return best
+    unique.problem = problem
+    unique.objective_value = t_star
+    unique.info.maximized_margin = t_star
+    unique.info.attempts = best.info.attempts + [f"least-squares force within {tie:.3g} N of the best margin "
+                                                 f"{t_star:.9g} N: " + "; ".join(unique.info.attempts)]
+    return unique
 
 
 def _without_loose_cap(problem: ForceProblem) -> ForceProblem | None:

@@ -271,4 +271,4 @@ def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str
                      A_dense=A if formulation == "reduced" else None,
                      cones=cones, force_map=F, force_offset=layout.f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs,
-                     variable_scale=F_ref)
+                     variable_scale=F_ref, margin_index=layout.t0 if layout.margin else None)

@@ -123,7 +123,9 @@ def test_optimize_options(client, options):
     assert body["status"] == "optimal", body["message"]
     assert body["objective"] == options.get("objective", "min_torque")
     if options.get("objective") == "max_margin":
-        assert abs(body["objective_value"] - min(c["friction_margin"] for c in body["contacts"])) < 1e-9
+        # the best margin t*, and the least-squares force within 1e-6 x max(t*, F_ref) of it (F_ref: the 5 N cap)
+        smallest = min(c["friction_margin"] for c in body["contacts"])
+        assert body["objective_value"] - 1e-6 * 5.0 * (1 + 1e-5) <= smallest <= body["objective_value"] + 1e-9
 
 
 def test_batch_keeps_order_and_isolates_bad_items(client):
