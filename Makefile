@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz campaign bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets load-test container-check chaos screenshots worst-case clean
+.PHONY: install install-serve serve test fuzz campaign bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets load-test container-check chaos screenshots worst-case clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -55,7 +55,7 @@ fuzz: install
 campaign: install
 	$(BIN)/python -m tests.campaign --seeds $${SEEDS:-300} $${START:+--start $$START}
 
-bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets
+bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets
 
 bench-analysis: install
 	$(BIN)/python -m bench.bench_analysis
@@ -78,6 +78,10 @@ bench-quality: install
 
 bench-cli: install
 	$(BIN)/python -m bench.bench_cli
+
+# The dataset targets (issue: grasp datasets at the solver's speed), each printed with its value and PASS/MISS.
+bench-datasets: install
+	$(BIN)/python -m bench.datasets
 
 load-test: install
 	$(BIN)/python -m bench.load_test --seconds $${SECONDS_LIMIT:-120}

@@ -10,7 +10,8 @@ and its validated :class:`~graspforce.solver.grasp.Grasp`.
 The request documents (graspforce.schemas) hand a request to the solver once, as a spec; everything that can be
 wrong with a grasp beyond its JSON types (unknown fingers and links, missing points, parameters out of range, model
 files, couplings) is found here, and each error names the request field (``contacts[2].link``). Field names follow
-the request document's, so a message reads the same from the library as from HTTP.
+the request document's, so a message reads the same from the library as from HTTP. Contacts, joints and fingers are
+named tuples: a request builds dozens of them, and a tuple is the cheapest record Python makes.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,8 +35,7 @@ from .metric import Metric
 Vector = Sequence[float]
 
 
-@dataclass(frozen=True)
-class ContactSpec:
+class ContactSpec(NamedTuple):
     """One contact: ``model`` a ContactModel value; position, normal, direction (3,) [m, unit, unit] world frame; mu,
     torsion [m], length [m] (line), rolling [m] (soft_rolling), half_extents (2,) [m]; finger (joint chains) and link
     (k >= 1, or a model's link name);
@@ -60,8 +61,7 @@ class ContactSpec:
         return self.rolling if self.model == "soft_rolling" else self.length
 
 
-@dataclass(frozen=True)
-class JointSpec:
+class JointSpec(NamedTuple):
     """A one-DOF joint of a chain: ``type`` "revolute" or "prismatic", unit ``axis`` (3,), ``point`` (3,) [m] on the
     axis (revolute joints)."""
 
@@ -71,8 +71,7 @@ class JointSpec:
     point: Vector | None = None
 
 
-@dataclass(frozen=True)
-class FingerSpec:
+class FingerSpec(NamedTuple):
     name: str
     joints: tuple[JointSpec, ...] = ()
 

@@ -10,7 +10,7 @@
 from .certificate import CERTIFICATE_RTOL, DIVERGED, GAP_FLOOR, certificate
 from .clarabel_ import TOL_FEAS, TOL_GAP, ConicResult, solve_conic
 from .form import ConeRows, ConicForm, plain_form
-from .friction_rows import add_friction_rows, pyramid_facets
+from .friction_rows import add_cone_rows, add_friction_rows, pyramid_facets
 
 __all__ = ["CERTIFICATE_RTOL", "DIVERGED", "GAP_FLOOR", "TOL_FEAS", "TOL_GAP", "ConeRows", "ConicForm", "ConicResult",
-           "add_friction_rows", "certificate", "plain_form", "pyramid_facets", "solve_conic"]
+           "add_cone_rows", "add_friction_rows", "certificate", "plain_form", "pyramid_facets", "solve_conic"]

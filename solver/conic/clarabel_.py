@@ -28,11 +28,14 @@ TOL_FEAS = 1e-11
 def _settings(time_limit: float, equilibrate: bool = True) -> clarabel.DefaultSettings:
     """Settings per time limit, built once (Clarabel only reads them when a solver is constructed).
 
-    Equilibration is skipped for forms that are of order one by construction (ConicForm.well_scaled): it costs
-    a third of the solve time there (Fig. 2: 42 -> 30 us, 9 -> 6 iterations) and changes nothing else.
+    Equilibration and iterative refinement are skipped for forms that are of order one by construction
+    (ConicForm.well_scaled): equilibration costs a third of the solve time there and refinement a quarter, and
+    neither is needed for the answer to pass its KKT certificate (checked on every answer; a failure is retried in
+    the other formulation, which keeps both).
     """
     settings = clarabel.DefaultSettings()
     settings.equilibrate_enable = equilibrate
+    settings.iterative_refinement_enable = equilibrate
     settings.verbose = False
     settings.time_limit = float(time_limit)
     settings.tol_gap_abs = TOL_GAP

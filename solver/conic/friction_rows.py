@@ -129,3 +129,40 @@ def add_friction_rows(rows: ConeRows, grasp, F: np.ndarray, f_offset: np.ndarray
                  norms)
 
     return g
+
+
+def add_cone_rows(rows: ConeRows, grasp, G: np.ndarray, g_offset: np.ndarray, *, margin_column: int | None = None,
+                  min_margin: float = 0.0, pyramid_edges: int | None = None) -> None:
+    """Rows keeping g = G x + g_offset in every elementary cone, g the cone variables of all contacts in order
+    (f_c = L_c g_c: for a point or soft contact g_c is f_c itself, for a line or plane its corner forces). The same
+    rows as :func:`add_friction_rows` gives its cones, without the lifting equalities: the caller has eliminated them."""
+    offset = 0
+    for index, s in enumerate(grasp.contact_slices):
+        for cone in s.friction.cones:
+            Gc, hc = G[offset:offset + cone.dim], g_offset[offset:offset + cone.dim]
+            offset += cone.dim
+            if cone.kind is ConeKind.NONNEGATIVE:
+                A = -Gc.copy()
+                if margin_column is not None:
+                    A[:, margin_column] += 1.0
+                rows.add("nonneg", A, hc - (0.0 if margin_column is not None else min_margin), [("friction", index)],
+                         np.ones(1))
+            elif pyramid_edges is None:
+                scale = cone.soc_scale()
+                A, b = -(scale[:, None] * Gc), scale * hc
+                c = cone.margin_scale()
+                if margin_column is not None:
+                    A[0, margin_column] += c
+                elif min_margin > 0.0:
+                    b[0] -= c * min_margin
+                rows.add_socs(A, b, (cone.dim,), [("friction", index)] + [None] * (cone.dim - 1),
+                              np.r_[c, np.zeros(cone.dim - 1)])
+            else:
+                z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
+                facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]
+                A = facets @ Gc
+                norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
+                if margin_column is not None:
+                    A[:, margin_column] += norms
+                rows.add("nonneg", A, -(facets @ hc) - (0.0 if margin_column is not None else min_margin * norms),
+                         [("friction", index)] * len(norms), norms)

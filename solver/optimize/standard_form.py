@@ -5,8 +5,11 @@ K is a product of zero cones (equalities), nonnegative orthants and second-order
 
 Two formulations of the same problem:
 
-- **reduced**: x = [y (h1), g (lifted line/plane corner forces), t (max_margin only)], f = fixed + B y.
-  Fewest variables; dense in y, so best for small grasps.
+- **reduced**: x = [y (h1), t (max_margin only)], f = fixed + B y, for point and soft contacts. With line or plane
+  contacts the cones are stated on the elementary-cone variables g of every contact (f = L g: the corner forces of
+  a line or plane, f_c itself otherwise) and every equality is eliminated: g = g0 + N z spans exactly the g whose
+  f = L g lies in fixed + R(B) (N an orthonormal basis of N(Q^T L), Q of R(B)^⊥, g0 the least-norm solution), so
+  x = [z, t] and the form has no zero cones. Fewest variables; dense, so best for small grasps.
 - **full**: x = [f (n), g, t] with the equalities U_r^T D_w W f = -U_r^T D_w w (rank W independent rows) and
   B~_h2^T D_f f = B~_h2^T D_f fh2_nom (hold fh2); min_torque's P = 2 J J^T is block-sparse (J is block-diagonal
   by finger). Every cone acts on a few variables, so the KKT system stays sparse and the cost grows about
@@ -32,8 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..conic import ConeRows, ConicForm, add_friction_rows
+from ..conic import ConeRows, ConicForm, add_cone_rows, add_friction_rows
 from ..conic.csc import dense_pattern_csc, dense_to_csc
+from ..linalg import svd_full
 from .problem import ForceProblem, Objective
 
 #: Grasps with at most this many force components use the reduced formulation under "auto".
@@ -131,6 +135,8 @@ class VariableLayout:
     f_offset: np.ndarray
     T: np.ndarray | None
     t_offset: np.ndarray
+    cone_map: np.ndarray | None = None  # lifted reduced form: g = cone_map x + cone_offset, the cone variables
+    cone_offset: np.ndarray | None = None
 
 
 def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
@@ -146,9 +152,14 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
     rows = ConeRows(layout.nx, labelled)
     if formulation == "full":
         _add_equalities(rows, problem)
-    add_friction_rows(rows, problem.analysis.grasp, layout.F, layout.f_offset, layout.g0,
+    if layout.cone_map is not None:
+        add_cone_rows(rows, problem.analysis.grasp, layout.cone_map, layout.cone_offset,
                       margin_column=layout.t0 if layout.margin else None,
                       min_margin=problem.options.min_friction_margin, pyramid_edges=pyramid_edges)
+    else:
+        add_friction_rows(rows, problem.analysis.grasp, layout.F, layout.f_offset, layout.g0,
+                          margin_column=layout.t0 if layout.margin else None,
+                          min_margin=problem.options.min_friction_margin, pyramid_edges=pyramid_edges)
     _add_bounds(rows, problem, layout)
     A, b, cones, row_labels, row_coefs = rows.assemble()
     P, q = _objective(problem, layout, formulation)
@@ -157,6 +168,8 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
 
 def _variables(problem: ForceProblem, formulation: str) -> VariableLayout:
     grasp = problem.analysis.grasp
+    if formulation == "reduced" and grasp.friction.lifted:
+        return _lifted_reduced_variables(problem)
     n, m = grasp.n, grasp.z
     slices = grasp.contact_slices
     lifted = grasp.friction.lifted
@@ -182,6 +195,41 @@ def _variables(problem: ForceProblem, formulation: str) -> VariableLayout:
             T = None
             f_offset, t_offset = np.zeros(n), np.zeros(m)
     return VariableLayout(nf, g0, t0, nx, margin, F, f_offset, T, t_offset)
+
+
+#: Singular values of Q^T L below this fraction of the largest are zero (L's blocks have full row rank: none is).
+LIFTED_RANK_RTOL = 1e-12
+
+
+def _lifted_reduced_variables(problem: ForceProblem) -> VariableLayout:
+    """x = [z, t]: g = g0 + N z the cone variables of every contact, f = L g in fixed + R(B) (module docstring)."""
+    grasp = problem.analysis.grasp
+    slices = grasp.contact_slices
+    n, m = grasp.n, grasp.z
+    sizes = [s.friction.lifted_dim for s in slices]
+    L = np.zeros((n, sum(sizes)))
+    column = 0
+    for s, size in zip(slices, sizes):
+        L[s.start:s.stop, column:column + size] = s.friction.lifting
+        column += size
+    B = problem.B
+    U, _, _ = svd_full(B)
+    Q = U[:, B.shape[1]:]  # R(B)'s orthogonal complement (B has full column rank h1)
+    E = Q.T @ L
+    U2, sigma, Vt = svd_full(E)
+    rank = int(np.count_nonzero(sigma > LIFTED_RANK_RTOL * (sigma[0] if sigma.size else 0.0)))
+    g0 = Vt[:rank].T @ ((U2[:, :rank].T @ (Q.T @ problem.fixed)) / sigma[:rank])
+    N = Vt[rank:].T
+    k = N.shape[1]
+    margin = problem.options.objective is Objective.MAX_MARGIN
+    nx = k + (1 if margin else 0)
+    cone_map = np.zeros((L.shape[1], nx))
+    cone_map[:, :k] = N
+    F = L @ cone_map
+    f_offset = L @ g0
+    J = grasp.J_act
+    return VariableLayout(nf=k, g0=k, t0=k, nx=nx, margin=margin, F=F, f_offset=f_offset, T=J.T @ F,
+                          t_offset=J.T @ f_offset, cone_map=cone_map, cone_offset=g0)
 
 
 def _add_equalities(rows: ConeRows, problem: ForceProblem) -> None:
@@ -266,7 +314,9 @@ def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
     # reduced form, point contacts only: A = -S B with B orthonormal, mu-scaled rows and an O(1) objective
-    well_scaled = formulation == "reduced" and problem.analysis.metric_is_identity and pyramid_edges is None
+    # and the lifted reduced form, whose cone rows act on an orthonormal N (any metric, any contact model)
+    well_scaled = formulation == "reduced" and pyramid_edges is None and (
+        problem.analysis.metric_is_identity or layout.cone_map is not None)
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
                      A_dense=A if formulation == "reduced" else None,
                      cones=cones, force_map=F, force_offset=layout.f_offset, formulation=formulation,

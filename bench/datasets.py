@@ -1,0 +1,181 @@
+"""The dataset targets: each measured in one run and printed with its target and PASS or MISS.
+
+    graspforce run optimize --workers 1, 10,000 Fig. 2-like grasps, per grasp   <= 3x the Clarabel call alone on the
+                                                                                 same forms, >= 60x naive cvxpy
+    the same, Fig. 3-like grasps and 20-fingertip grasps                        <= 2x the Clarabel call alone
+    the Clarabel call alone, Fig. 3 and Fig. 4 forms                             <= 250 us each (naive cvxpy beside)
+    /v1/batch/optimize, 64 Fig. 2 grasps, per grasp                              <= 1.2x the in-process batch path
+    graspforce run quality --workers 1, Fig. 2-like, per grasp                   <= 2x Qhull + the closure solve alone
+    --workers 2 against --workers 1                                              >= 1.8x
+    single-request HTTP p50 (regression guard)                                   >= 12x naive, p99/p50 <= 3
+
+"Per grasp" is the whole command a user runs (process start, reading, answering, writing) over the count, bases
+left out (--no-bases). "The Clarabel call alone" is building or updating the solver and solving, on the forms the
+service builds for the same requests (bench.targets.service_forms), as the service calls it; Qhull alone is
+scipy's ConvexHull on the same primitive wrenches, the closure solve its conic program.
+
+Run: make bench-datasets  (or: python -m bench.datasets [--count N])
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench import bench_http
+from bench.timing import fmt_us, median_seconds
+from bench.targets import service_forms
+from graspforce.app.config import Settings
+from graspforce.app.services import batch_documents, parse_request, request_analysis
+from graspforce.schemas.examples import fig2_dexterous, fig3_intermediate, fig4_power, fingertip_grasp
+from graspforce.solver.conic import solve_conic
+from graspforce.solver.quality.closure import closure_margin
+from graspforce.solver.quality.primitives import primitive_wrenches
+from tests.helpers import random_rotation, transform_document
+
+ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+KINDS = {"Fig. 2-like": fig2_dexterous, "Fig. 3-like": fig3_intermediate, "20 fingertips": lambda: fingertip_grasp(20)}
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "MISS"
+
+
+def dataset(make, count: int, seed: int = 1) -> list[bytes]:
+    """``count`` requests: the grasp under random rigid motions and loads."""
+    rng = np.random.default_rng(seed)
+    lines = []
+    for _ in range(count):
+        doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
+        doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.01, 3))))
+        lines.append(json.dumps(doc).encode())
+    return lines
+
+
+def command_seconds(operation: str, lines: list[bytes], workers: int) -> float:
+    """Wall time of `graspforce run OPERATION` over ``lines`` (the whole command)."""
+    with tempfile.TemporaryDirectory() as folder:
+        source = Path(folder) / "in.jsonl"
+        source.write_bytes(b"\n".join(lines) + b"\n")
+        start = time.perf_counter()
+        result = subprocess.run([sys.executable, "-m", "graspforce.app.cli", "run", operation, str(source), "-o",
+                                 f"{folder}/out.jsonl", "--workers", str(workers), "--no-bases"], env=ENV,
+                                capture_output=True)
+        elapsed = time.perf_counter() - start
+    if result.returncode != 0:
+        raise SystemExit(result.stderr.decode()[-2000:])
+    return elapsed
+
+
+def clarabel_alone(lines: list[bytes]) -> float:
+    """Median Clarabel call on the service's forms of (a sample of) ``lines``, per grasp."""
+    forms = service_forms(lines[:64])
+    state = {"i": 0}
+
+    def once():
+        state["i"] += 1
+        return solve_conic(forms[state["i"] % len(forms)], 1.0)
+
+    return median_seconds(once, min_time=1.0)
+
+
+def hull_and_closure_alone(lines: list[bytes]) -> float:
+    """Qhull on the primitive wrenches plus the closure program, per grasp, on (a sample of) ``lines``."""
+    from scipy.spatial import ConvexHull
+
+    settings = Settings()
+    analyses = [request_analysis(parse_request("quality", line), settings) for line in lines[:32]]
+    prepared = []
+    for analysis in analyses:
+        grasp = analysis.grasp
+        rho = float(np.max(np.linalg.norm(grasp.positions - grasp.origin, axis=1)))
+        prepared.append((analysis, primitive_wrenches(grasp, rho, 8)))
+    state = {"i": 0}
+
+    def once():
+        state["i"] += 1
+        analysis, G = prepared[state["i"] % len(prepared)]
+        ConvexHull(G.T, qhull_options="QJ")
+        closure_margin(analysis, 1.0)
+
+    return median_seconds(once, min_time=1.0)
+
+
+def in_process_batch(lines: list[bytes]) -> float:
+    items = [json.loads(line) for line in lines[:64]]
+    settings = Settings()
+    return median_seconds(lambda: batch_documents(items, settings, "/v1/batch/optimize"), min_time=1.0) / len(items)
+
+
+def naive_cvxpy(make) -> float:
+    from bench.bench_optimize import naive
+    from graspforce.schemas.to_solver import to_grasp
+    from graspforce.schemas.requests import OptimizeRequest
+
+    doc = make()
+    grasp = to_grasp(OptimizeRequest.model_validate(doc))
+    return median_seconds(lambda: naive(grasp, np.array(doc["wrench"])), min_time=1.0, min_runs=10)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--count", type=int, default=10_000)
+    parser.add_argument("--http-seconds", type=int, default=5)
+    count = parser.parse_args().count
+    rows = []
+    naive = {"Fig. 2": naive_cvxpy(fig2_dexterous), "Fig. 3": naive_cvxpy(fig3_intermediate),
+             "Fig. 4": naive_cvxpy(fig4_power)}
+    data = {kind: dataset(make, count if kind == "Fig. 2-like" else max(count // 5, 64)) for kind, make in KINDS.items()}
+    per_grasp = {kind: command_seconds("optimize", lines, 1) / len(lines) for kind, lines in data.items()}
+    alone = {kind: clarabel_alone(lines) for kind, lines in data.items()}
+    fig2 = per_grasp["Fig. 2-like"]
+    rows.append(("run optimize --workers 1, Fig. 2-like, per grasp / Clarabel alone", f"{fmt_us(fig2)} / "
+                 f"{fmt_us(alone['Fig. 2-like'])} = {fig2 / alone['Fig. 2-like']:.1f}x", "<= 3x",
+                 fig2 <= 3 * alone["Fig. 2-like"]))
+    rows.append(("the same, naive cvxpy / per grasp", f"{fmt_us(naive['Fig. 2'])} / {fmt_us(fig2)} = "
+                 f"{naive['Fig. 2'] / fig2:.0f}x", ">= 60x", naive["Fig. 2"] >= 60 * fig2))
+    for kind in ("Fig. 3-like", "20 fingertips"):
+        rows.append((f"run optimize --workers 1, {kind}, per grasp / Clarabel alone",
+                     f"{fmt_us(per_grasp[kind])} / {fmt_us(alone[kind])} = {per_grasp[kind] / alone[kind]:.1f}x",
+                     "<= 2x", per_grasp[kind] <= 2 * alone[kind]))
+    for name, make in (("Fig. 3", fig3_intermediate), ("Fig. 4", fig4_power)):
+        seconds = clarabel_alone([json.dumps(make()).encode()])
+        rows.append((f"Clarabel call alone, {name} form (naive cvxpy {fmt_us(naive[name]).strip()})",
+                     fmt_us(seconds), "<= 250 us", seconds <= 250e-6))
+    workers2 = command_seconds("optimize", data["Fig. 2-like"], 2) / len(data["Fig. 2-like"])
+    rows.append(("run optimize --workers 2 against --workers 1, Fig. 2-like", f"{fig2 / workers2:.2f}x", ">= 1.8x",
+                 fig2 / workers2 >= 1.8))
+    quality_lines = dataset(fig2_dexterous, max(count // 10, 64), seed=2)
+    quality = command_seconds("quality", quality_lines, 1) / len(quality_lines)
+    floor = hull_and_closure_alone(quality_lines)
+    rows.append(("run quality --workers 1, Fig. 2-like, per grasp / Qhull + closure alone",
+                 f"{fmt_us(quality)} / {fmt_us(floor)} = {quality / floor:.1f}x", "<= 2x", quality <= 2 * floor))
+    proc, port = bench_http.start_server(1)
+    try:
+        batch = bench_http.batch_per_grasp(port)
+        lean = bench_http.lean_latency(port, bench_http.fig2_bodies(), 2000)
+    finally:
+        bench_http.stop_server(proc)
+    local = in_process_batch(data["Fig. 2-like"])
+    rows.append(("/v1/batch/optimize, 64 Fig. 2, per grasp / in-process batch path",
+                 f"{fmt_us(batch)} / {fmt_us(local)} = {batch / local:.2f}x", "<= 1.2x", batch <= 1.2 * local))
+    rows.append(("single-request HTTP p50, naive / p50", f"{naive['Fig. 2'] / lean.p50:.1f}x (p50 {fmt_us(lean.p50)})",
+                 ">= 12x", naive["Fig. 2"] >= 12 * lean.p50))
+    rows.append(("single-request HTTP p99 / p50", f"{lean.p99 / lean.p50:.2f}", "<= 3", lean.p99 <= 3 * lean.p50))
+    width = max(len(r[0]) for r in rows)
+    print(f"{count} Fig. 2-like grasps ({len(data['Fig. 3-like'])} of the others); naive cvxpy Fig. 2 "
+          f"{fmt_us(naive['Fig. 2'])}")
+    for name, measured, target, ok in rows:
+        print(f"{name:{width}s}  {measured:32s}  target {target:10s} {verdict(ok)}")
+
+
+if __name__ == "__main__":
+    main()
