@@ -26,6 +26,13 @@ from .problem import BackendResult, ForceProblem, Objective, SolverInfo, Status
 DEFAULT_ORDER = ("CLARABEL", "ECOS", "SCS")
 
 
+def available() -> bool:
+    """cvxpy is installed (the `solvers` extra)."""
+    import importlib.util
+
+    return importlib.util.find_spec("cvxpy") is not None
+
+
 def installed() -> list[str]:
     try:
         import cvxpy as cp

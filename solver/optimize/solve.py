@@ -35,6 +35,8 @@ QP_ONLY = {"osqp", "highs", "proxqp", "quadprog", "daqp", "piqp", "qpalm", "qpoa
 def available_solvers(cone: FrictionCone) -> list[str]:
     if cone is FrictionCone.PYRAMID:
         return ["auto"] + qpsolvers_.available()
+    if not cvxpy_.available():  # without the `solvers` extra: Clarabel alone
+        return ["auto", "clarabel"]
     names = cvxpy_.installed()
     return ["auto", "clarabel", "cvxpy"] + [f"cvxpy-{s}" for s in names] + [s for s in names if s != "clarabel"]
 
@@ -46,6 +48,8 @@ def resolve_backend(name: str, cone: FrictionCone):
         return qpsolvers_.ClarabelPyramidBackend() if key == "auto" else qpsolvers_.QpsolversBackend(key)
     if key in ("auto", "clarabel"):
         return ClarabelBackend()
+    if (key == "cvxpy" or key.startswith("cvxpy-")) and not cvxpy_.available():
+        raise SolverNotFoundError(name, available_solvers(cone))
     if key == "cvxpy":
         return cvxpy_.CvxpyBackend(None)
     if key.startswith("cvxpy-"):

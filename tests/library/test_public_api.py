@@ -175,3 +175,17 @@ def test_contact_model_and_joint_type_strings_are_their_enums():
 def test_power_grasp_through_the_typed_layer_matches_the_document():
     analysis, wrench = _analysis_and_wrench(fig4_power)
     assert analyze_grasp(analysis.grasp).grasp_type.value == graspforce.analyze(fig4_power())["grasp_type"]
+
+
+def test_without_the_solvers_extra_cvxpy_is_a_refusal_listing_the_installed_solvers(monkeypatch):
+    from graspforce.solver.optimize import cvxpy_
+
+    monkeypatch.setattr(cvxpy_, "available", lambda: False)
+    body = fig2_dexterous()
+    body["options"]["solver"] = "cvxpy"
+    with pytest.raises(graspforce.RequestError) as caught:
+        graspforce.optimize(body)
+    assert caught.value.errors[0]["field"] == "options.solver"
+    assert "available: auto, clarabel" in caught.value.errors[0]["message"]
+    body["options"]["solver"] = "auto"
+    assert graspforce.optimize(body)["status"] == "optimal"
