@@ -22,6 +22,10 @@ _UNBOUNDED = {clarabel.SolverStatus.DualInfeasible, clarabel.SolverStatus.Almost
 #: Interior-point tolerances: tighter than Clarabel's defaults so that the verification (1e-7) has room.
 TOL_GAP = 1e-11
 TOL_FEAS = 1e-11
+#: The same for forms of order one by construction (ConicForm.well_scaled), where an absolute 1e-10 is 1e-10 of the
+#: answer: 1e-11 there only adds iterations at the edge of double precision (Fig. 3's lifted form: 11 iterations
+#: ending AlmostSolved, against 9 Solved).
+TOL_WELL_SCALED = 1e-10
 
 
 @lru_cache(maxsize=16)
@@ -38,9 +42,10 @@ def _settings(time_limit: float, equilibrate: bool = True) -> clarabel.DefaultSe
     settings.iterative_refinement_enable = equilibrate
     settings.verbose = False
     settings.time_limit = float(time_limit)
-    settings.tol_gap_abs = TOL_GAP
-    settings.tol_gap_rel = TOL_GAP
-    settings.tol_feas = TOL_FEAS
+    tolerance = TOL_WELL_SCALED if not equilibrate else None
+    settings.tol_gap_abs = tolerance or TOL_GAP
+    settings.tol_gap_rel = tolerance or TOL_GAP
+    settings.tol_feas = tolerance or TOL_FEAS
     settings.presolve_enable = False  # no redundant rows by construction; presolve would also forbid updates
     settings.input_sparse_dropzeros = False  # keep the dense pattern of reduced forms (see csc.dense_pattern_csc)
     return settings
