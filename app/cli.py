@@ -18,7 +18,7 @@ import signal
 import sys
 import time
 
-from .datasets import AnswerShape, DatasetError, Stopped, count_lines, run_dataset
+from .datasets import STOP, AnswerShape, DatasetError, Stopped, count_lines, run_dataset
 
 #: Exit statuses of a run that did not finish: Ctrl-C (SIGINT) and SIGTERM, as a shell reports a signal's end.
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
@@ -103,8 +103,9 @@ def run(args) -> int:
 
     def stop(signum, frame):  # SIGTERM: end like Ctrl-C, after the chunks already answered are written
         terminated.append(signum)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the run is already ending
-        raise Stopped()
+        STOP.set()  # the engine raises Stopped at its next look, outside any lock of the pool
+
+    STOP.clear()
 
     previous = signal.signal(signal.SIGTERM, stop)
     try:
@@ -130,7 +131,11 @@ def run(args) -> int:
         signal.signal(signal.SIGTERM, previous)
     print(summary.line(), file=sys.stderr)
     if summary.interrupted:
-        return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+        # Everything is written and the workers are gone; exit now: the pool's manager thread, which Python's exit
+        # would join, may be waiting on a result a killed worker never finished writing.
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        os._exit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED)
     return 0
 
 

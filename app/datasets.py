@@ -18,6 +18,7 @@ import gzip
 import io
 import os
 import sys
+import threading
 import time
 import zlib
 from collections.abc import Iterator
@@ -261,6 +262,18 @@ class Stopped(Exception):
     """The run was asked to stop (SIGTERM): what is answered is written, and the run ends."""
 
 
+#: Set by a stop request (the command line's SIGTERM handler); engines wait for chunks in short slices and raise
+#: Stopped at the next one, so the stop never lands inside a lock of the pool's machinery.
+STOP = threading.Event()
+#: [s] The longest an engine waits for a chunk before it looks at STOP again.
+STOP_POLL = 0.1
+
+
+def raise_if_stopped() -> None:
+    if STOP.is_set():
+        raise Stopped()
+
+
 def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = 64,
                 resume: bool = False, progress=None, timings: bool = False, shape: AnswerShape | None = None,
                 on_resume=None) -> RunSummary:
@@ -278,6 +291,7 @@ def run_dataset(operation: str, input_path: str, output_path: str, engine, *, ch
         chunks = read_chunks(stream, chunk_size, output.done)
         for result in engine.map_ordered(operation, chunks, timings, shape):
             output.write(result)
+            raise_if_stopped()
             summary.total += len(result)
             summary.errors += sum(1 for line in result if b',"ok":false,' in line[:48])
             if progress is not None:

@@ -15,7 +15,9 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from .datasets import DatasetError, run_chunk
+from concurrent.futures import TimeoutError as FutureTimeout
+
+from .datasets import STOP_POLL, DatasetError, raise_if_stopped, run_chunk
 
 #: Chunks in flight per worker: enough to keep every worker busy while the head of the queue is written.
 IN_FLIGHT_PER_WORKER = 2
@@ -62,7 +64,7 @@ class LocalEngine:
         start, lines, future = pending.popleft()
         for attempt in range(POOL_RESTARTS + 1):
             try:
-                return future.result()
+                return _wait(future)
             except BrokenProcessPool:
                 if attempt == POOL_RESTARTS:
                     raise DatasetError(f"worker processes died {POOL_RESTARTS + 1} times on the chunk starting at "
@@ -89,6 +91,16 @@ class LocalEngine:
                 process.join(timeout=5)
             self._pool = None
         _stop_helpers()
+
+
+def _wait(future):
+    """The future's result, looking at the stop request every STOP_POLL seconds."""
+    while True:
+        raise_if_stopped()
+        try:
+            return future.result(timeout=STOP_POLL)
+        except FutureTimeout:
+            continue
 
 
 def _stop_helpers() -> None:
@@ -137,9 +149,17 @@ class RayEngine:
         for start, lines in chunks:
             pending.append(self._task.remote(operation, start, lines, timings, shape))
             while len(pending) >= limit:
-                yield ray.get(pending.popleft())
+                yield self._get(pending.popleft())
         while pending:
-            yield ray.get(pending.popleft())
+            yield self._get(pending.popleft())
+
+    def _get(self, reference):
+        """The task's result, looking at the stop request every STOP_POLL seconds."""
+        while True:
+            raise_if_stopped()
+            ready, _ = self._ray.wait([reference], timeout=STOP_POLL)
+            if ready:
+                return self._ray.get(reference)
 
     def close(self) -> None:
         if self._started:

@@ -54,15 +54,25 @@ def test_three_frictionless_contacts_never_are():
     assert report.closure_margin is None  # W f = 0 forces every fn to 0: no unit total normal force
 
 
-def test_seven_frictionless_contacts_can_be():
-    """Form closure needs at least seven frictionless contacts in 3-D: a cube face arrangement does it."""
-    pts = [([0.05, 0.02, 0.01], [-1, 0, 0]), ([-0.05, -0.02, 0.01], [1, 0, 0]), ([0.02, 0.05, -0.01], [0, -1, 0]),
-           ([-0.02, -0.05, -0.01], [0, 1, 0]), ([0.01, 0.02, 0.05], [0, 0, -1]), ([-0.01, -0.02, -0.05], [0, 0, 1]),
-           ([-0.03, 0.03, 0.05], [0, 0, -1])]
+def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
+    """Form closure needs at least seven frictionless contacts in 3-D; these seven on a cube's faces achieve it: the
+    closure margin is positive and equals the independent cvxpy statement's, the hull contains the origin, and one
+    contact fewer (six) is never closure."""
+    from tests.reference_quality import reference_closure_margin
+
+    pts = [([0.05, 0.021, 0.023], [-1, 0, 0]), ([-0.05, -0.023, -0.023], [1, 0, 0]),
+           ([0.027, 0.05, 0.037], [0, -1, 0]), ([-0.024, -0.05, 0.003], [0, 1, 0]),
+           ([0.023, 0.028, 0.05], [0, 0, -1]), ([-0.014, -0.003, -0.05], [0, 0, 1]),
+           ([0.025, 0.041, -0.05], [0, 0, 1])]
     doc = {"contacts": [{"model": "point_frictionless", "position": p, "normal": n} for p, n in pts]}
-    report = evaluate_quality(analysis_of(doc))
-    assert analysis_of(doc).rank_W == 6
-    assert report.force_closure == (report.hull.epsilon > 0)
+    analysis = analysis_of(doc)
+    report = evaluate_quality(analysis)
+    assert analysis.rank_W == 6
+    assert report.force_closure and report.closure_margin > 0.05
+    assert report.closure_margin == pytest.approx(reference_closure_margin(analysis.grasp), rel=1e-6)
+    assert report.hull.epsilon > 0
+    six = {"contacts": doc["contacts"][:6]}
+    assert not evaluate_quality(analysis_of(six)).force_closure
 
 
 def test_box_squeezed_by_two_planes_is_force_closure():
