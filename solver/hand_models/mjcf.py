@@ -86,6 +86,72 @@ def geom_name(model, g: int) -> str:
     return model.geom(g).name or f"geom{g}"
 
 
+def ancestor_sets(model) -> list[set[int]]:
+    """Per body b: the bodies on the path from b to the world, b included (the world excluded)."""
+    parents = np.asarray(model.body_parentid)
+    out = []
+    for b in range(model.nbody):
+        chain, node = set(), b
+        while node != 0:
+            chain.add(node)
+            node = int(parents[node])
+        out.append(chain)
+    return out
+
+
+def phalanx_length(model) -> float:
+    """The model's link length [m] (hand_models.link_length): bodies after a joint are the phalanges."""
+    parents = np.asarray(model.body_parentid)
+    moved = np.zeros(model.nbody, dtype=bool)  # moved[b]: a joint on b or on one of its ancestors
+    for b in range(1, model.nbody):
+        moved[b] = bool(model.body_jntnum[b]) or moved[int(parents[b])]
+    bodies = np.arange(1, model.nbody)
+    return link_length(np.asarray(model.body_pos)[bodies], moved[parents[bodies]])
+
+
+def joint_twists_at(data, joints, prismatic: np.ndarray, origin: np.ndarray, rotation: np.ndarray | None = None,
+                    position: np.ndarray | None = None) -> np.ndarray:
+    """T (6, len(joints)): the twists [v_o; omega] of MuJoCo joints at ``data``'s configuration (mj_kinematics
+    done), referred to ``origin``; with ``rotation`` and ``position`` the model's root is placed in the world first."""
+    axes = np.asarray(data.xaxis, dtype=float)[joints]
+    anchors = np.asarray(data.xanchor, dtype=float)[joints]
+    if rotation is not None:
+        axes, anchors = axes @ rotation.T, anchors @ rotation.T + position
+    twists = np.zeros((6, len(axes)))
+    revolute = ~prismatic
+    twists[:3, revolute] = cross3(axes[revolute], origin - anchors[revolute]).T
+    twists[3:, revolute] = axes[revolute].T
+    twists[:3, prismatic] = axes[prismatic].T
+    return twists
+
+
+def equality_rows(model, data):
+    """The equality constraints at ``data``'s configuration: (their Jacobian rows (r, nv), the equality of each row,
+    its residual |pos|), or None when the model has none (mj_forward run here, with a dense Jacobian)."""
+    import mujoco
+
+    if model.neq == 0:
+        return None
+    model.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+    mujoco.mj_forward(model, data)
+    nefc, nv = int(data.nefc), model.nv
+    if nefc == 0:
+        return None
+    rows = np.flatnonzero(np.asarray(data.efc_type[:nefc]) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+    if rows.size == 0:
+        return None
+    J = np.asarray(data.efc_J[:nefc * nv], dtype=float).reshape(nefc, nv)
+    return J[rows], np.asarray(data.efc_id[:nefc])[rows], np.abs(np.asarray(data.efc_pos[:nefc])[rows])
+
+
+def joint_equality_followers(model, names: dict[int, str]) -> tuple[str, ...]:
+    """The joints that joint equalities make followers (eq_obj1id), by the column names given for them."""
+    import mujoco
+
+    return tuple(names[int(model.eq_obj1id[e])] for e in range(model.neq)
+                 if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT) and int(model.eq_obj1id[e]) in names)
+
+
 class MjcfHand:
     """A compiled MjModel and its joint and body tables. Thread-safe: MjData is created per call."""
 
@@ -111,28 +177,14 @@ class MjcfHand:
         self.joint_index = {name: j for j, name in enumerate(names)}
         self.links = {model.body(b).name: b for b in range(model.nbody) if model.body(b).name}
         self.links.setdefault("world", 0)
-        # ancestors[b]: the bodies on the path from b to the world, b included
-        parents = np.asarray(model.body_parentid)
         self.joint_body = np.asarray(model.jnt_bodyid)
-        self.ancestors = []
-        for b in range(model.nbody):
-            chain, node = set(), b
-            while node != 0:
-                chain.add(node)
-                node = int(parents[node])
-            self.ancestors.append(chain)
-        moved = np.zeros(model.nbody, dtype=bool)  # moved[b]: a joint on b or on one of its ancestors
-        for b in range(1, model.nbody):
-            moved[b] = bool(model.body_jntnum[b]) or moved[int(parents[b])]
-        bodies = np.arange(1, model.nbody)
-        self.link_length = link_length(np.asarray(model.body_pos)[bodies], moved[parents[bodies]])
+        self.ancestors = ancestor_sets(model)
+        self.link_length = phalanx_length(model)
         limited = np.asarray(model.jnt_limited, dtype=bool)
         ranges = np.asarray(model.jnt_range, dtype=float).reshape(-1, 2)
         self.lower = np.where(limited, ranges[:, 0], math.nan)
         self.upper = np.where(limited, ranges[:, 1], math.nan)
-        eq_joint = mujoco.mjtEq.mjEQ_JOINT
-        self.followers = tuple(self.joint_names[int(model.eq_obj1id[e])] for e in range(model.neq)
-                               if int(model.eq_type[e]) == int(eq_joint))
+        self.followers = joint_equality_followers(model, dict(enumerate(self.joint_names)))
         self.equality_names = tuple(model.equality(e).name or f"equality {e}" for e in range(model.neq))
 
     @classmethod
@@ -162,13 +214,7 @@ class MjcfHand:
         data = self.data(joint_positions)
         mujoco.mj_kinematics(model, data)
         m = model.njnt
-        axes = np.asarray(data.xaxis, dtype=float).reshape(m, 3) @ base_rotation.T
-        anchors = np.asarray(data.xanchor, dtype=float).reshape(m, 3) @ base_rotation.T + base_position
-        twists = np.zeros((6, m))
-        revolute = ~self.prismatic
-        twists[:3, revolute] = cross3(axes[revolute], origin - anchors[revolute]).T
-        twists[3:, revolute] = axes[revolute].T
-        twists[:3, self.prismatic] = axes[self.prismatic].T
+        twists = joint_twists_at(data, np.arange(m), self.prismatic, origin, base_rotation, base_position)
         moves = np.zeros((len(links), m), dtype=bool)
         link_origins = np.zeros((len(links), 3))
         for c, link in enumerate(links):
@@ -188,23 +234,13 @@ class MjcfHand:
 
     def _couplings(self, data):
         """S from the equality constraints' Jacobian at the configuration (None without equalities)."""
-        mujoco, model = self._mujoco, self.model
-        if model.neq == 0:
+        model = self.model
+        found = equality_rows(model, data)
+        if found is None:
             return None, []
-        model.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
-        mujoco.mj_forward(model, data)
-        nefc, nv = int(data.nefc), model.nv
-        if nefc == 0:
-            return None, []
-        J = np.asarray(data.efc_J[:nefc * nv], dtype=float).reshape(nefc, nv)
-        rows = np.flatnonzero(np.asarray(data.efc_type[:nefc]) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
-        if rows.size == 0:
-            return None, []
-        dof_of_joint = np.asarray(model.jnt_dofadr)
-        J_eq = J[rows][:, dof_of_joint]
+        J, ids, residual = found
+        J_eq = J[:, np.asarray(model.jnt_dofadr)]
         warnings = []
-        residual = np.abs(np.asarray(data.efc_pos[:nefc])[rows])
-        ids = np.asarray(data.efc_id[:nefc])[rows]
         for e in sorted(set(int(i) for i in ids[residual > EQUALITY_RESIDUAL_WARNING])):
             worst = float(residual[ids == e].max())
             warnings.append({"code": "equality_violated", "message": f"the configuration violates the model's "

@@ -38,10 +38,11 @@ import numpy as np
 from ..contacts import ContactModel
 from ..couplings import Couplings, from_constraints
 from ..errors import InvalidGraspError
-from ..linalg import cross3
-from . import joint_limit_warnings, link_length
+from . import joint_limit_warnings
 from .compile import CompileLimits, compile_mjcf
-from .mjcf import column_name, geom_name, joint_description
+from .mjcf import (
+    ancestor_sets, column_name, equality_rows, geom_name, joint_description, joint_equality_followers, joint_twists_at,
+)
 from .xml import parse_checked
 
 #: condim -> contact model.
@@ -70,6 +71,7 @@ class SceneContact:
     name: str
     geoms: tuple[str, str]  # (object geom, other geom)
     body: str  # the other geom's body: the contact's link
+    body_id: int  # its MuJoCo id (unnamed bodies have no name to look up)
     dist: float  # [m] MuJoCo's signed distance (negative: penetration)
     condim: int
     model: ContactModel
@@ -79,7 +81,6 @@ class SceneContact:
     mu: float
     torsion: float  # [m]
     rolling: float  # [m]
-    moved: bool  # a hand joint moves its body
 
     def request_contact(self) -> dict:
         """The contact as a request would give it (hand.mjcf form): read, edit and resend it without the scene."""
@@ -111,7 +112,6 @@ class SceneGrasp:
     mass: float
     origin: np.ndarray
     weight: np.ndarray
-    link_length: float
     warnings: tuple[dict, ...] = field(default=())
 
     def report(self) -> dict:
@@ -131,6 +131,7 @@ class Scene:
         self._mujoco = mujoco
         self.model = model
         self.parents = np.asarray(model.body_parentid)
+        self.ancestors = ancestor_sets(model)
         self.body_names = {model.body(b).name: b for b in range(model.nbody) if model.body(b).name}
         self.hinge_slide = {int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)}
         self.slide = int(mujoco.mjtJoint.mjJNT_SLIDE)
@@ -147,14 +148,6 @@ class Scene:
             if int(self.parents[b]) in inside:
                 inside.add(b)
         return inside
-
-    def ancestors(self, body: int) -> set[int]:
-        """The bodies on the path from ``body`` to the world, ``body`` included (the world excluded)."""
-        chain = set()
-        while body != 0:
-            chain.add(body)
-            body = int(self.parents[body])
-        return chain
 
     def evaluate(self, object_name: str, *, qpos: Sequence[float] | None, keyframe: str | None,
                  joint_positions: Mapping[str, float] | None, margin: float, locked_joints: Sequence[str],
@@ -200,21 +193,11 @@ class Scene:
         weight = np.concatenate((force, np.cross(com - origin, force)))
         contacts = self._contacts(data, inside, margin, max_contacts, object_name)
         # twists of the hand columns, and which of them move each contact's body
-        axes = np.asarray(data.xaxis, dtype=float).reshape(model.njnt, 3)[columns]
-        anchors = np.asarray(data.xanchor, dtype=float).reshape(model.njnt, 3)[columns]
         prismatic = np.array([int(model.jnt_type[j]) == self.slide for j in columns], dtype=bool)
-        m = len(columns)
-        twists = np.zeros((6, m))
-        revolute = ~prismatic
-        twists[:3, revolute] = cross3(axes[revolute], origin - anchors[revolute]).T
-        twists[3:, revolute] = axes[revolute].T
-        twists[:3, prismatic] = axes[prismatic].T
+        twists = joint_twists_at(data, columns, prismatic, origin)
         joint_body = [int(model.jnt_bodyid[j]) for j in columns]
-        moves = np.zeros((len(contacts), m), dtype=bool)
-        for c, contact in enumerate(contacts):
-            chain = self.ancestors(self.body_names.get(contact.body, 0)) if contact.body != "world" else set()
-            moves[c] = [b in chain for b in joint_body]
-        contacts = tuple(_with_moved(contact, bool(moves[c].any())) for c, contact in enumerate(contacts))
+        moves = np.array([[b in self.ancestors[c.body_id] for b in joint_body] for c in contacts],
+                         dtype=bool).reshape(len(contacts), len(columns))
         warnings = []
         if fixed:
             listed = ", ".join(joint_description(model, j) for j in fixed[:6])
@@ -225,13 +208,10 @@ class Scene:
         warnings += joint_limit_warnings([self.names[j] for j in columns], values, self.lower[columns],
                                          self.upper[columns])
         couplings = self._couplings(data, columns)
-        offsets = np.asarray(model.body_pos)[1:]
-        after_joint = np.array([bool(model.body_jntnum[int(self.parents[b])]) for b in range(1, model.nbody)])
-        return SceneGrasp(object=object_name, contacts=contacts, twists=twists, moves=moves,
+        return SceneGrasp(object=object_name, contacts=tuple(contacts), twists=twists, moves=moves,
                           joint_names=tuple(self.names[j] for j in columns), prismatic=prismatic,
                           locked_joints=tuple(self.names[j] for j in locked), couplings=couplings, mass=mass,
-                          origin=origin, weight=weight, link_length=link_length(offsets, after_joint),
-                          warnings=tuple(warnings))
+                          origin=origin, weight=weight, warnings=tuple(warnings))
 
     def _configure(self, data, qpos, keyframe) -> None:
         model = self.model
@@ -281,10 +261,10 @@ class Scene:
             body = int(geom_body[other])
             found.append(SceneContact(
                 name=unique, geoms=(geom_name(model, own), geom_name(model, other)),
-                body=model.body(body).name or ("world" if body == 0 else f"body{body}"), dist=float(contact.dist),
+                body=model.body(body).name or ("world" if body == 0 else f"body{body}"), body_id=body,
+                dist=float(contact.dist),
                 condim=condim, model=CONDIM_MODELS[condim], position=np.array(contact.pos, dtype=float),
-                normal=normal, t1=t1, mu=float(friction[0]), torsion=float(friction[2]), rolling=float(friction[3]),
-                moved=False))
+                normal=normal, t1=t1, mu=float(friction[0]), torsion=float(friction[2]), rolling=float(friction[3])))
             if len(found) > max_contacts:
                 raise InvalidGraspError(f"the object has more than {max_contacts} contacts (GRASPFORCE_MAX_CONTACTS)",
                                         field="scene")
@@ -314,33 +294,16 @@ class Scene:
 
     def _couplings(self, data, columns: list[int]) -> Couplings | None:
         """S from the equality constraints among hand joints (None without them), as for hand.mjcf."""
-        mujoco, model = self._mujoco, self.model
-        if model.neq == 0 or not columns:
+        model = self.model
+        found = equality_rows(model, data) if columns else None
+        if found is None:
             return None
-        model.opt.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
-        mujoco.mj_forward(model, data)
-        nefc, nv = int(data.nefc), model.nv
-        if nefc == 0:
-            return None
-        J = np.asarray(data.efc_J[:nefc * nv], dtype=float).reshape(nefc, nv)
-        rows = np.flatnonzero(np.asarray(data.efc_type[:nefc]) == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
-        if rows.size == 0:
-            return None
-        J_eq = J[rows][:, np.asarray(model.jnt_dofadr)[columns]]
-        J_eq = J_eq[np.abs(J_eq).max(axis=1) > 0] if J_eq.size else J_eq
+        J_eq = found[0][:, np.asarray(model.jnt_dofadr)[columns]]
+        J_eq = J_eq[np.abs(J_eq).max(axis=1) > 0] if J_eq.size else J_eq  # rows among held or object joints only
         if J_eq.shape[0] == 0:
             return None
         names = [self.names[j] for j in columns]
-        followers = tuple(self.names[int(model.eq_obj1id[e])] for e in range(model.neq)
-                          if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT)
-                          and self.names[int(model.eq_obj1id[e])] in names)
-        return from_constraints(J_eq, names, followers)
-
-
-def _with_moved(contact: SceneContact, moved: bool) -> SceneContact:
-    from dataclasses import replace
-
-    return replace(contact, moved=moved)
+        return from_constraints(J_eq, names, joint_equality_followers(model, {j: self.names[j] for j in columns}))
 
 
 _cache: OrderedDict[str, Scene] = OrderedDict()

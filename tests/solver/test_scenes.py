@@ -402,3 +402,14 @@ def test_mutated_scenes_are_answered_or_refused_cleanly():
             assert exc.errors[0]["field"].startswith(("scene", "$")), exc.errors
             outcomes["refused"] += 1
     assert outcomes["answered"] > 20 and outcomes["refused"] > 100, outcomes
+
+
+def test_a_hand_body_without_a_name_is_still_moved_by_its_joint():
+    """The contact's link is the other geom's body by id: an unnamed finger body gives the same J as a named one."""
+    request = jaw_box()
+    named = graspforce.analyze(request)
+    unnamed = copy.deepcopy(request)
+    unnamed["scene"]["mjcf"] = unnamed["scene"]["mjcf"].replace('<body name="left" ', "<body ")
+    answer = graspforce.analyze(unnamed)
+    assert {c["body"] for c in answer["scene"]["contacts"]} == {"body2", "right"}
+    np.testing.assert_allclose(answer["matrices"]["J"], named["matrices"]["J"], atol=0)
