@@ -162,8 +162,10 @@ def build_conic_form(problem: ForceProblem, formulation: str | None = None, pyra
                           min_margin=problem.options.min_friction_margin, pyramid_edges=pyramid_edges)
     _add_bounds(rows, problem, layout)
     A, b, cones, row_labels, row_coefs = rows.assemble()
-    P, q = _objective(problem, layout, formulation)
-    return _scaled_form(problem, layout, formulation, pyramid_edges, A, b, P, q, cones, row_labels, row_coefs, start)
+    F_ref = force_reference(problem)
+    P, q = _objective(problem, layout, formulation, F_ref)
+    return _scaled_form(problem, layout, formulation, pyramid_edges, F_ref, A, b, P, q, cones, row_labels, row_coefs,
+                        start)
 
 
 def _variables(problem: ForceProblem, formulation: str) -> VariableLayout:
@@ -278,7 +280,8 @@ def _add_bounds(rows: ConeRows, problem: ForceProblem, layout: VariableLayout) -
         rows.add("nonneg", -T_rows, (limits + layout.t_offset) / lever, labels, 1.0 / lever)
 
 
-def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str) -> tuple[np.ndarray, np.ndarray]:
+def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str,
+               F_ref: float) -> tuple[np.ndarray, np.ndarray]:
     """(P, q) of the objective before scaling: -t for max_margin; ||tau||^2 or ||f||^2 over objective_scale."""
     options, nx, n = problem.options, layout.nx, problem.analysis.grasp.n
     q = np.zeros(nx)
@@ -286,7 +289,7 @@ def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str) 
     if options.objective is Objective.MAX_MARGIN:
         q[layout.t0] = -1.0
         return P, q
-    scale = objective_scale(problem, force_reference(problem))
+    scale = objective_scale(problem, F_ref)
     if formulation == "full":  # ||tau||^2 = f^T J J^T f (block-sparse) or ||f||^2, on the f variables
         J = problem.analysis.grasp.J_act
         P[:n, :n] = (2.0 / scale) * (J @ J.T if options.objective is Objective.MIN_TORQUE else np.eye(n))
@@ -299,13 +302,12 @@ def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str) 
 
 
 def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str, pyramid_edges: int | None,
-                 A: np.ndarray, b: np.ndarray, P: np.ndarray, q: np.ndarray, cones, row_labels, row_coefs,
+                 F_ref: float, A: np.ndarray, b: np.ndarray, P: np.ndarray, q: np.ndarray, cones, row_labels, row_coefs,
                  start: float) -> ConicForm:
     """The form in units of F_ref. Every row reads in newtons (torque rows were divided by the lever L) and every
     variable is a force or moment, so x = F_ref x' makes the problem one of order one whatever the load and the
     length unit: A x' + s' = b / F_ref, objective (F_ref^2 P, F_ref q) (already divided by its own scale),
     f = (F_ref F) x' + f_0."""
-    F_ref = force_reference(problem)
     b = b / F_ref
     if problem.options.objective is not Objective.MAX_MARGIN:
         P = P * (F_ref * F_ref)
