@@ -27,7 +27,6 @@ from dataclasses import dataclass
 import orjson
 
 from .limits import RequestLimits
-from .services import run_item
 
 ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
@@ -42,6 +41,8 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
 
     Without ``timings`` the wall-clock fields are left out, so the same input gives the same bytes on any engine
     and any machine."""
+    from .services import run_item  # the solver: imported by the workers that answer, not by the run's writer
+
     settings = _worker_settings()
     out = []
     for offset, line in enumerate(lines):
@@ -49,9 +50,8 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
         if not line.strip():
             item = {"index": index, "ok": False, "result": None, "error": _empty_line_problem(index)}
         else:
-            if shape is not None and not shape.include_bases:
-                line = _without_bases(line)
-            item = run_item(operation, line, settings, index=index, where=f"line {index + 1}")
+            item = run_item(operation, line, settings, index=index, where=f"line {index + 1}",
+                            include_bases=None if shape is None else shape.include_bases)
             if item["result"] is not None:
                 if not timings:
                     strip_timings(item["result"])
@@ -91,25 +91,6 @@ class AnswerShape:
 
     include_bases: bool = True
     fields: frozenset[str] = frozenset()
-
-
-def _without_bases(line: bytes) -> bytes:
-    """The line with options.include_bases false unless it says otherwise (a line that is no JSON object is left
-    as it is: its refusal is the request's own)."""
-    try:
-        document = orjson.loads(line)
-    except orjson.JSONDecodeError:
-        return line
-    if not isinstance(document, dict):
-        return line
-    options = document.get("options")
-    if options is None:
-        document["options"] = {"include_bases": False}
-    elif isinstance(options, dict) and "include_bases" not in options:
-        options["include_bases"] = False
-    else:
-        return line
-    return orjson.dumps(document)
 
 
 def _empty_line_problem(index: int) -> dict:

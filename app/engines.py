@@ -23,6 +23,9 @@ from .datasets import STOP_POLL, DatasetError, raise_if_stopped, run_chunk
 IN_FLIGHT_PER_WORKER = 2
 #: How often a chunk is retried on a fresh pool after a worker died under it.
 POOL_RESTARTS = 2
+#: What the forkserver imports once, before it forks the workers: each worker starts with the solver loaded instead
+#: of importing it itself (about 1.5 s of CPU per worker on a 2-core machine, paid while the others compute).
+WORKER_PRELOAD = ["graspforce.app.services"]
 
 
 def _ignore_sigint() -> None:
@@ -43,6 +46,7 @@ class LocalEngine:
 
     def _new_pool(self) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(WORKER_PRELOAD)
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_ignore_sigint)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:

@@ -147,6 +147,15 @@ def run_json(operation: str, body: bytes | str, limits: RequestLimits) -> dict[s
     return answer_request(operation, parse_request(operation, body), limits)
 
 
+def with_bases_default(request: GraspRequest, include_bases: bool) -> GraspRequest:
+    """The request with options.include_bases = ``include_bases`` unless its options say (what `graspforce run
+    --no-bases` does to every line); the request itself is not changed."""
+    options = request.options
+    if "include_bases" in options.model_fields_set or options.include_bases == include_bases:
+        return request
+    return request.model_copy(update={"options": options.model_copy(update={"include_bases": include_bases})})
+
+
 def inline_work(request: GraspRequest) -> float:
     """An upper estimate of n x m, the size that bounds the work of a joint-chain or raw-matrix request (n: force
     components, m: joints); infinite for model hands, whose first parse costs milliseconds."""
@@ -177,16 +186,20 @@ def _guarded(handler, request: GraspRequest, limits: RequestLimits) -> dict[str,
 
 
 def run_item(operation: str, item: dict[str, Any] | bytes | str, limits: RequestLimits, *, index: int = 0,
-             instance: str | None = None, where: str | None = None) -> dict[str, Any]:
+             instance: str | None = None, where: str | None = None,
+             include_bases: bool | None = None) -> dict[str, Any]:
     """One request (a parsed object, or raw JSON text) -> {"index", "ok", "result", "error"}; errors are problem
     documents, exactly as the batch endpoints return them, their ``instance`` ``where`` (default
-    ``<instance>#<index>``: a batch item's 0-based index)."""
+    ``<instance>#<index>``: a batch item's 0-based index). ``include_bases``: the default of options.include_bases
+    for a request whose options do not say (None: the request model's own default)."""
     where = where or (f"{instance}#{index}" if instance else f"#{index}")
     try:
         if isinstance(item, (bytes, str)):
             request = parse_request(operation, item)
         else:
             request = REQUEST_MODELS[operation].model_validate(item)
+        if include_bases is not None:
+            request = with_bases_default(request, include_bases)
         return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, limits), "error": None}
     except ValidationError as exc:
         error = validation_problem(validation_errors(exc.errors(include_url=False)), where)

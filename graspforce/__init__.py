@@ -28,19 +28,29 @@ _root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if os.path.isfile(os.path.join(_root, "pyproject.toml")) and os.path.isdir(os.path.join(_root, "solver")):
     __path__.append(_root)
 
-from graspforce.app.library import analyze, optimize, quality  # noqa: E402
-from graspforce.app.limits import RequestLimits  # noqa: E402
-from graspforce.app.problems import RequestError  # noqa: E402
-from graspforce.solver.errors import GraspError, SolverFailureError  # noqa: E402
+#: The public names, imported on first use: `import graspforce` stays cheap for the command line (whose workers
+#: import the solver themselves) and the Client brings httpx only to those who use it.
+_PUBLIC = {
+    "analyze": "graspforce.app.library", "optimize": "graspforce.app.library", "quality": "graspforce.app.library",
+    "RequestLimits": "graspforce.app.limits", "RequestError": "graspforce.app.problems",
+    "GraspError": "graspforce.solver.errors", "SolverFailureError": "graspforce.solver.errors",
+    "Client": "graspforce.app.client",
+}
 
 __all__ = ["Client", "GraspError", "RequestError", "RequestLimits", "SolverFailureError", "__version__", "analyze",
            "optimize", "quality"]
 
 
 def __getattr__(name: str):
-    # the Client brings httpx; a library user who never talks to a server does not pay for importing it
-    if name == "Client":
-        from graspforce.app.client import Client
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'graspforce' has no attribute {name!r}")
+    import importlib
 
-        return Client
-    raise AttributeError(f"module 'graspforce' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_PUBLIC))

@@ -301,10 +301,14 @@ def test_no_bases_and_fields_shape_the_answers(tmp_path):
     source, target = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
     keeps = PAPER_GRASPS["fig2_dexterous"]()
     keeps["options"]["include_bases"] = True  # a line that says so keeps its bases
-    source.write_text(json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n" + json.dumps(keeps) + "\n")
+    bare = PAPER_GRASPS["fig2_dexterous"]()
+    bare.pop("options", None)  # no options at all: the run's default applies
+    source.write_text(json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n" + json.dumps(keeps) + "\n" + json.dumps(bare)
+                      + "\n")
     _run("run", "optimize", str(source), "-o", str(target), "--workers", "1", "--no-bases")
-    first, second = (json.loads(line)["result"] for line in target.read_text().splitlines())
+    first, second, third = (json.loads(line)["result"] for line in target.read_text().splitlines())
     assert first["subspaces"]["active"]["basis"] is None and second["subspaces"]["active"]["basis"] is not None
+    assert third["subspaces"]["active"]["basis"] is None
     assert first["objective_value"] == second["objective_value"]
     assert len(json.dumps(first)) < len(json.dumps(second))
     _run("run", "optimize", str(source), "-o", str(target), "--workers", "1", "--fields", "status,objective_value")
