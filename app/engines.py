@@ -25,7 +25,8 @@ IN_FLIGHT_PER_WORKER = 2
 POOL_RESTARTS = 2
 #: What the forkserver imports once, before it forks the workers: each worker starts with the solver loaded instead
 #: of importing it itself (about 1.5 s of CPU per worker on a 2-core machine, paid while the others compute).
-WORKER_PRELOAD = ["graspforce.app.services"]
+WORKER_PRELOAD = {"analyze": ["graspforce.app.services"], "optimize": ["graspforce.app.services"],
+                  "quality": ["graspforce.app.services", "scipy.spatial"]}
 
 
 def _ignore_sigint() -> None:
@@ -44,13 +45,13 @@ class LocalEngine:
         self.workers = workers or os.cpu_count() or 1
         self._pool: ProcessPoolExecutor | None = None
 
-    def _new_pool(self) -> ProcessPoolExecutor:
+    def _new_pool(self, operation: str) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(WORKER_PRELOAD)
+        context.set_forkserver_preload(WORKER_PRELOAD[operation])
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_ignore_sigint)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
-        self._pool = self._new_pool()
+        self._pool = self._new_pool(operation)
         self._timings, self._shape = timings, shape
         pending: deque = deque()
         limit = IN_FLIGHT_PER_WORKER * self.workers
@@ -75,7 +76,7 @@ class LocalEngine:
                                        f"line {start}; the lines before it are written (run again with --resume)")
                 # a worker was killed: a fresh pool answers this chunk and everything still pending
                 self._pool.shutdown(wait=False, cancel_futures=True)
-                self._pool = self._new_pool()
+                self._pool = self._new_pool(operation)
                 future = self._submit(operation, start, lines)
                 for i, (s, ls, _) in enumerate(pending):
                     pending[i] = (s, ls, self._submit(operation, s, ls))

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from functools import lru_cache
 
 import numpy as np
-import qpsolvers
 from scipy import sparse
 
 from ..errors import SolverFailureError, SolverNotFoundError
@@ -21,12 +21,23 @@ from .clarabel_ import ClarabelBackend
 from .problem import MIN_SOLVE_BUDGET, BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form, choose_formulation, other_formulation
 
-try:  # OSQP 1.x renamed its polishing option
-    import osqp as _osqp
 
-    POLISH_OPTION = "polishing" if int(_osqp.__version__.split(".")[0]) >= 1 else "polish"
-except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
-    POLISH_OPTION = "polish"
+def _qpsolvers():
+    """qpsolvers, imported on first use: it loads every installed QP backend (~0.15 s), which the default paths
+    (Clarabel direct, exact cones and pyramids alike) never call."""
+    import qpsolvers
+
+    return qpsolvers
+
+
+@lru_cache(maxsize=1)
+def polish_option() -> str:
+    """OSQP's name for solution polishing (1.x renamed it)."""
+    try:
+        import osqp
+    except Exception:  # pragma: no cover - osqp missing: qpsolvers will not list it
+        return "polish"
+    return "polishing" if int(osqp.__version__.split(".")[0]) >= 1 else "polish"
 
 #: Absolute feasibility/optimality tolerance passed to backends that take one (OSQP's eps_abs, eps_rel).
 QP_TOLERANCE = 1e-9
@@ -39,7 +50,7 @@ TIME_LIMIT_OPTION = {"osqp": "time_limit", "scs": "time_limit_secs", "highs": "t
 
 
 def available() -> list[str]:
-    return sorted(qpsolvers.available_solvers)
+    return sorted(_qpsolvers().available_solvers)
 
 
 class QpsolversBackend:
@@ -48,7 +59,7 @@ class QpsolversBackend:
     cone_types = ("pyramid",)
 
     def __init__(self, solver: str = "osqp") -> None:
-        if solver not in qpsolvers.available_solvers:
+        if solver not in _qpsolvers().available_solvers:
             raise SolverNotFoundError(solver, available())
         self.name = solver
 
@@ -62,18 +73,18 @@ class QpsolversBackend:
         A_eq, b_eq = (A[:zero], form.b[:zero]) if zero else (None, None)
         G, h = (A[zero:], form.b[zero:]) if A.shape[0] > zero else (None, None)
         P = sparse.csc_matrix(form.P_dense + 1e-12 * np.eye(form.P_dense.shape[0]))  # some backends need P > 0
-        qp = qpsolvers.Problem(P, form.q, G, h, A_eq, b_eq)
+        qp = _qpsolvers().Problem(P, form.q, G, h, A_eq, b_eq)
         kwargs: dict[str, object] = {}
         if self.name == "osqp":
             kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE, max_iter=200000, raise_error=False,
-                          **{POLISH_OPTION: True})
+                          **{polish_option(): True})
         elif self.name == "scs":
             kwargs.update(eps_abs=QP_TOLERANCE, eps_rel=QP_TOLERANCE)
         if self.name in TIME_LIMIT_OPTION:
             kwargs[TIME_LIMIT_OPTION[self.name]] = QP_TIME_SHARE * problem.options.time_limit
         t0 = time.perf_counter()
         try:
-            solution = qpsolvers.solve_problem(qp, solver=self.name, **kwargs)
+            solution = _qpsolvers().solve_problem(qp, solver=self.name, **kwargs)
         except Exception as exc:
             raise SolverFailureError(f"{self.name} failed: {exc}") from exc
         elapsed = time.perf_counter() - t0

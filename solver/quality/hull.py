@@ -18,7 +18,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 #: Primitive wrenches whose 6th singular value is below this fraction of the largest span a flat hull.
 FLAT_RTOL = 1e-9
@@ -49,6 +48,8 @@ def hull_measures(G: np.ndarray, time_left: Callable[[], float] | None = None) -
         rank = int(np.count_nonzero(s > FLAT_RTOL * s[0]))
         return HullMeasures(0.0, 0.0, 0, f"the primitive wrenches span {rank} < 6 dimensions (rank W < 6 or too few "
                                          "friction directions): the hull is flat, so epsilon and volume are 0")
+    from scipy.spatial import ConvexHull, QhullError  # Qhull loads with scipy.spatial (~0.15 s): on first use
+
     try:
         hull = ConvexHull(G.T, qhull_options=QHULL_OPTIONS)
     except QhullError:
