@@ -2,7 +2,7 @@
 
     graspforce run optimize --workers 1, 10,000 Fig. 2-like grasps, per grasp   <= 3x the Clarabel call alone on the
                                                                                  same forms, >= 60x naive cvxpy
-    the same, Fig. 3-like grasps and 20-fingertip grasps                        <= 2x the Clarabel call alone
+    the same, Fig. 3-like grasps and 20-fingertip grasps (count / 2 of each)    <= 2x the Clarabel call alone
     the Clarabel call alone, Fig. 3 and Fig. 4 forms                             <= 250 us each (naive cvxpy beside)
     /v1/batch/optimize, 64 Fig. 2 grasps, per grasp                              <= 1.2x the in-process batch path
     graspforce run quality --workers 1, Fig. 2-like, per grasp                   <= 2x Qhull + the closure solve alone
@@ -133,7 +133,8 @@ def main() -> None:
     rows = []
     naive = {"Fig. 2": naive_cvxpy(fig2_dexterous), "Fig. 3": naive_cvxpy(fig3_intermediate),
              "Fig. 4": naive_cvxpy(fig4_power)}
-    data = {kind: dataset(make, count if kind == "Fig. 2-like" else max(count // 5, 64)) for kind, make in KINDS.items()}
+    data = {kind: dataset(make, count if kind == "Fig. 2-like" else max(count // 2, 64)) for kind, make in KINDS.items()}
+    fixed = command_seconds("optimize", data["Fig. 2-like"][:20], 1)
     per_grasp = {kind: command_seconds("optimize", lines, 1) / len(lines) for kind, lines in data.items()}
     alone = {kind: clarabel_alone(lines) for kind, lines in data.items()}
     fig2 = per_grasp["Fig. 2-like"]
@@ -153,7 +154,7 @@ def main() -> None:
     workers2 = command_seconds("optimize", data["Fig. 2-like"], 2) / len(data["Fig. 2-like"])
     rows.append(("run optimize --workers 2 against --workers 1, Fig. 2-like", f"{fig2 / workers2:.2f}x", ">= 1.8x",
                  fig2 / workers2 >= 1.8))
-    quality_lines = dataset(fig2_dexterous, max(count // 10, 64), seed=2)
+    quality_lines = dataset(fig2_dexterous, max(count // 2, 64), seed=2)
     quality = command_seconds("quality", quality_lines, 1) / len(quality_lines)
     floor = hull_and_closure_alone(quality_lines)
     rows.append(("run quality --workers 1, Fig. 2-like, per grasp / Qhull + closure alone",
@@ -171,8 +172,9 @@ def main() -> None:
                  ">= 12x", naive["Fig. 2"] >= 12 * lean.p50))
     rows.append(("single-request HTTP p99 / p50", f"{lean.p99 / lean.p50:.2f}", "<= 3", lean.p99 <= 3 * lean.p50))
     width = max(len(r[0]) for r in rows)
-    print(f"{count} Fig. 2-like grasps ({len(data['Fig. 3-like'])} of the others); naive cvxpy Fig. 2 "
-          f"{fmt_us(naive['Fig. 2'])}")
+    print(f"{count} Fig. 2-like grasps ({len(data['Fig. 3-like'])} of the others and for quality); naive cvxpy Fig. 2 "
+          f"{fmt_us(naive['Fig. 2'])}; a run's fixed cost (start, imports, 20 lines) {fixed:.2f} s, in every run "
+          "below")
     for name, measured, target, ok in rows:
         print(f"{name:{width}s}  {measured:32s}  target {target:10s} {verdict(ok)}")
 
