@@ -115,6 +115,44 @@ def in_process_batch(lines: list[bytes]) -> float:
     return median_seconds(lambda: batch_documents(items, settings, "/v1/batch/optimize"), min_time=1.0) / len(items)
 
 
+def stages(lines: list[bytes]) -> list[tuple[str, float]]:
+    """Where one grasp's time goes in a run's worker, stage by stage on ``lines`` (each the mean over the lines, one
+    pass per stage, so that every stage sees all of them): the floor of JSON in and out beside what is built on it."""
+    import orjson
+
+    from graspforce.app.services import grasp_warnings, to_options, wrench_of
+    from graspforce.schemas.documents import solution_document
+    from graspforce.schemas.to_solver import grasp_spec
+    from graspforce.solver import analyze
+    from graspforce.solver.checks import solution_warnings
+    from graspforce.solver.grasp_spec import build_grasp
+    from graspforce.solver.optimize import optimize
+
+    def mean(fn, items):
+        start = time.perf_counter()
+        out = [fn(item) for item in items]
+        return out, (time.perf_counter() - start) / len(items)
+
+    rows = []
+    _, seconds = mean(orjson.loads, lines)
+    rows.append(("JSON parse alone (orjson.loads)", seconds))
+    requests, seconds = mean(lambda line: parse_request("optimize", line), lines)
+    rows.append(("parse and validate (the request model)", seconds))
+    grasps, seconds = mean(lambda r: build_grasp(grasp_spec(r)), requests)
+    rows.append(("the grasp: W, J, frames", seconds))
+    analyses, seconds = mean(analyze, grasps)
+    rows.append(("the analysis: ranks, four bases", seconds))
+    solutions, seconds = mean(lambda pair: optimize(pair[0], wrench_of(pair[1], pair[0]), to_options(pair[1], 1.0)),
+                              list(zip(analyses, requests)))
+    rows.append(("optimize (Clarabel call included)", seconds))
+    documents, seconds = mean(lambda pair: solution_document(pair[0], pair[1], include_bases=False, warnings=
+                              grasp_warnings(pair[0]) + solution_warnings(pair[1])), list(zip(analyses, solutions)))
+    rows.append(("the answer document", seconds))
+    _, seconds = mean(lambda doc: orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY), documents)
+    rows.append(("JSON encode (orjson.dumps)", seconds))
+    return rows
+
+
 def naive_cvxpy(make) -> float:
     from bench.bench_optimize import naive
     from graspforce.schemas.to_solver import to_grasp
@@ -171,12 +209,17 @@ def main() -> None:
     rows.append(("single-request HTTP p50, naive / p50", f"{naive['Fig. 2'] / lean.p50:.1f}x (p50 {fmt_us(lean.p50)})",
                  ">= 12x", naive["Fig. 2"] >= 12 * lean.p50))
     rows.append(("single-request HTTP p99 / p50", f"{lean.p99 / lean.p50:.2f}", "<= 3", lean.p99 <= 3 * lean.p50))
+    breakdown = stages(data["Fig. 2-like"][:2000])
     width = max(len(r[0]) for r in rows)
     print(f"{count} Fig. 2-like grasps ({len(data['Fig. 3-like'])} of the others and for quality); naive cvxpy Fig. 2 "
           f"{fmt_us(naive['Fig. 2'])}; a run's fixed cost (start, imports, 20 lines) {fixed:.2f} s, in every run "
           "below")
     for name, measured, target, ok in rows:
         print(f"{name:{width}s}  {measured:32s}  target {target:10s} {verdict(ok)}")
+    print(f"where a Fig. 2-like grasp's time goes in a worker (in-process, 2,000 lines; Clarabel alone "
+          f"{fmt_us(alone['Fig. 2-like']).strip()}):")
+    for name, seconds in breakdown:
+        print(f"  {name:44s} {fmt_us(seconds)}  {seconds / alone['Fig. 2-like']:5.2f}x Clarabel alone")
 
 
 if __name__ == "__main__":
