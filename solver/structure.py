@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .contacts import ContactModel, FrictionSet, friction_set
+from .contacts import ConeKind, ContactModel, FrictionSet, friction_set
 
 #: Structures kept (an entry is a few kB for a 50-contact hand).
 STRUCTURE_CACHE_SIZE = 1024
@@ -78,6 +78,17 @@ class FrictionLayout:
     lifted_cone_dims: tuple[int, ...]
     lifted_margin_scale: np.ndarray  # (cones,)
     lifted_cone_contacts: np.ndarray  # (cones,) contact index of each corner cone
+    # every contact's elementary cones over the cone variables g (f_c itself, or a line's or plane's corner forces),
+    # contact after contact, as conic.add_cone_rows states them: g_soc_* the second-order cones (rows of g, scaling,
+    # starts within g_soc_rows, dims, margin scale, contact), g_nonneg_* the one-row (frictionless) cones
+    g_soc_rows: np.ndarray
+    g_soc_scale: np.ndarray
+    g_soc_starts: np.ndarray
+    g_soc_dims: tuple[int, ...]
+    g_soc_margin_scale: np.ndarray
+    g_soc_contacts: np.ndarray
+    g_nonneg_rows: np.ndarray
+    g_nonneg_contacts: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -139,6 +150,21 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
     rows, scale, starts, dims, margin_scale, soc_contacts = [], [], [], [], [], []
     frictionless, frictionless_contacts, lifted = [], [], []
     corner_scale, corner_starts, corner_dims, corner_margin, corner_contacts = [], [], [], [], []
+    g_rows, g_scale, g_starts, g_dims, g_margin, g_contacts, g_nonneg, g_nonneg_contacts = ([] for _ in range(8))
+    g = 0
+    for index, s in enumerate(slices):
+        for cone in s.friction.cones:
+            if cone.kind is ConeKind.NONNEGATIVE:
+                g_nonneg.append(g)
+                g_nonneg_contacts.append(index)
+            else:
+                g_starts.append(len(g_rows))
+                g_rows.extend(range(g, g + cone.dim))
+                g_scale.extend(cone.soc_scale())
+                g_dims.append(cone.dim)
+                g_margin.append(cone.margin_scale())
+                g_contacts.append(index)
+            g += cone.dim
     for index, s in enumerate(slices):
         fs = s.friction
         if fs.is_lifted:
@@ -169,7 +195,11 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
         normal_rows=np.array([s.start for s in slices], dtype=np.intp),
         lifted_soc_scale=np.array(corner_scale, dtype=float), lifted_cone_starts=np.array(corner_starts, dtype=np.intp),
         lifted_cone_dims=tuple(corner_dims), lifted_margin_scale=np.array(corner_margin, dtype=float),
-        lifted_cone_contacts=np.array(corner_contacts, dtype=np.intp))
+        lifted_cone_contacts=np.array(corner_contacts, dtype=np.intp),
+        g_soc_rows=np.array(g_rows, dtype=np.intp), g_soc_scale=np.array(g_scale, dtype=float),
+        g_soc_starts=np.array(g_starts, dtype=np.intp), g_soc_dims=tuple(g_dims),
+        g_soc_margin_scale=np.array(g_margin, dtype=float), g_soc_contacts=np.array(g_contacts, dtype=np.intp),
+        g_nonneg_rows=np.array(g_nonneg, dtype=np.intp), g_nonneg_contacts=np.array(g_nonneg_contacts, dtype=np.intp))
 
 
 @lru_cache(maxsize=STRUCTURE_CACHE_SIZE)

@@ -135,7 +135,29 @@ def add_cone_rows(rows: ConeRows, grasp, G: np.ndarray, g_offset: np.ndarray, *,
                   min_margin: float = 0.0, pyramid_edges: int | None = None) -> None:
     """Rows keeping g = G x + g_offset in every elementary cone, g the cone variables of all contacts in order
     (f_c = L_c g_c: for a point or soft contact g_c is f_c itself, for a line or plane its corner forces). The same
-    rows as :func:`add_friction_rows` gives its cones, without the lifting equalities: the caller has eliminated them."""
+    rows as :func:`add_friction_rows` gives its cones, without the lifting equalities: the caller has eliminated them.
+
+    Exact cones are stated as two blocks, the one-row cones and the second-order ones, from the structure's index
+    arrays (``FrictionLayout.g_*``): the rows cone by cone would be the same, bit for bit, in the same order."""
+    if pyramid_edges is not None:
+        _add_cone_pyramids(rows, grasp, G, g_offset, margin_column, min_margin, pyramid_edges)
+        return
+    layout = grasp.friction
+    if layout.g_nonneg_rows.size:
+        A = -G[layout.g_nonneg_rows]
+        if margin_column is not None:
+            A[:, margin_column] += 1.0
+        rows.add("nonneg", A, g_offset[layout.g_nonneg_rows] - (0.0 if margin_column is not None else min_margin),
+                 [("friction", int(i)) for i in layout.g_nonneg_contacts], np.ones(layout.g_nonneg_rows.size))
+    if layout.g_soc_rows.size:
+        _add_round_cones(rows, -(layout.g_soc_scale[:, None] * G[layout.g_soc_rows]),
+                         layout.g_soc_scale * g_offset[layout.g_soc_rows], layout.g_soc_starts,
+                         layout.g_soc_margin_scale, layout.g_soc_contacts, layout.g_soc_dims, margin_column, min_margin)
+
+
+def _add_cone_pyramids(rows: ConeRows, grasp, G: np.ndarray, g_offset: np.ndarray, margin_column: int | None,
+                       min_margin: float, pyramid_edges: int) -> None:
+    """add_cone_rows with every round cone replaced by its inscribed pyramid (one-row cones as they are)."""
     offset = 0
     for index, s in enumerate(grasp.contact_slices):
         for cone in s.friction.cones:
@@ -147,16 +169,6 @@ def add_cone_rows(rows: ConeRows, grasp, G: np.ndarray, g_offset: np.ndarray, *,
                     A[:, margin_column] += 1.0
                 rows.add("nonneg", A, hc - (0.0 if margin_column is not None else min_margin), [("friction", index)],
                          np.ones(1))
-            elif pyramid_edges is None:
-                scale = cone.soc_scale()
-                A, b = -(scale[:, None] * Gc), scale * hc
-                c = cone.margin_scale()
-                if margin_column is not None:
-                    A[0, margin_column] += c
-                elif min_margin > 0.0:
-                    b[0] -= c * min_margin
-                rows.add_socs(A, b, (cone.dim,), [("friction", index)] + [None] * (cone.dim - 1),
-                              np.r_[c, np.zeros(cone.dim - 1)])
             else:
                 z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
                 facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]
