@@ -130,8 +130,10 @@ def fingertip_grasp(k: int, *, radius: float = 0.04, mu: float = 0.8, models: li
                                    "direction": b, "finger": f"f{i}", "link": 3}
         if model != "point_frictionless":
             contact["mu"] = mu
-        if model == "soft_finger":
+        if model in ("soft_finger", "soft_rolling"):
             contact["torsion"] = 0.005
+        if model == "soft_rolling":
+            contact["rolling"] = 0.002
         elif model == "line":
             contact["length"] = 0.02
         elif model == "plane":

@@ -313,6 +313,58 @@ def test_corner_cones_in_one_block_are_the_per_cone_rows(monkeypatch, seed):
                     assert _bitwise_equal(new.relax_coef, old.relax_coef)
 
 
+def _per_cone_rows(rows, grasp, G, g_offset, *, margin_column=None, min_margin=0.0, pyramid_edges=None):
+    """add_cone_rows's exact cones stated one cone at a time over g = G x + g_offset (the statement its two blocks must
+    reproduce): a one-row cone -G_c x <= g_c - m0, a round cone -(s * G_c) x + s_c = s * g_c with c m0 or c t on its
+    first row."""
+    assert pyramid_edges is None
+    offset = 0
+    for index, s in enumerate(grasp.contact_slices):
+        for cone in s.friction.cones:
+            Gc, hc = G[offset:offset + cone.dim], g_offset[offset:offset + cone.dim]
+            offset += cone.dim
+            if cone.dim == 1:
+                A = -Gc.copy()
+                if margin_column is not None:
+                    A[:, margin_column] += 1.0
+                rows.add("nonneg", A, hc - (0.0 if margin_column is not None else min_margin), [("friction", index)],
+                         np.ones(1))
+                continue
+            scale, c = cone.soc_scale(), cone.margin_scale()
+            A, b = -(scale[:, None] * Gc), scale * hc
+            if margin_column is not None:
+                A[0, margin_column] += c
+            elif min_margin > 0.0:
+                b[0] -= c * min_margin
+            rows.add_socs(A, b, (cone.dim,), [("friction", index)] + [None] * (cone.dim - 1),
+                          np.concatenate(([c], np.zeros(cone.dim - 1))))
+
+
+@pytest.mark.parametrize("seed", [2, 5, 11])
+def test_cone_rows_in_two_blocks_are_the_per_cone_rows(monkeypatch, seed):
+    from graspforce.solver.optimize import standard_form
+
+    rng = np.random.default_rng(seed)
+    models = ["line", "plane", "point_friction", "soft_finger", "point_frictionless", "soft_rolling"]
+    # a lifted contact (the reduced form then states the cones on g) and a one-row cone, then any models
+    chosen = ["line", "point_frictionless"] + [models[i] for i in rng.integers(0, len(models), 5)]
+    doc = fingertip_grasp(7, models=list(rng.permutation(chosen)), wrench=[0.1, -0.2, -1.0, 0.01, 0.0, 0.02])
+    grasp = grasp_of(doc)
+    analysis = analyze(grasp)
+    for options in (OptimizeOptions(), OptimizeOptions(min_friction_margin=0.05),
+                    OptimizeOptions(objective=Objective.MAX_MARGIN, max_normal_force=20.0)):
+        problem = ForceProblem.build(analysis, np.array(doc["wrench"]), options)
+        for labelled in (False, True):
+            new = build_conic_form(problem, "reduced", labelled=labelled)
+            with monkeypatch.context() as patch:
+                patch.setattr(standard_form, "add_cone_rows", _per_cone_rows)
+                old = build_conic_form(problem, "reduced", labelled=labelled)
+            assert new.cones == old.cones and new.row_labels == old.row_labels
+            assert _bitwise_equal(new.b, old.b) and _bitwise_equal(new.A_dense, old.A_dense)
+            if labelled:
+                assert _bitwise_equal(new.relax_coef, old.relax_coef)
+
+
 def test_a_certificate_with_a_nan_dual_or_slack_fails():
     """NaN compares false with everything: a NaN residual must fail the certificate, not pass it."""
     doc = PAPER_GRASPS["fig2_dexterous"]()
