@@ -117,6 +117,20 @@ def test_import_graspforce_loads_no_web_framework():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+def test_public_names_load_on_first_use_and_the_run_writer_never_loads_the_solver():
+    # a bare import, and the command line's own process (it reads, orders and writes lines; its workers answer)
+    code = ("import sys, graspforce, graspforce.app.cli, graspforce.app.engines; "
+            "loaded = sorted(m for m in ('graspforce.solver', 'scipy', 'pydantic', 'qpsolvers') if m in sys.modules); "
+            "print(loaded); sys.exit(1 if loaded else 0)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    for name in graspforce.__all__:
+        assert getattr(graspforce, name) is not None
+    assert set(graspforce.__all__) <= set(dir(graspforce))
+    with pytest.raises(AttributeError, match="no_such_name"):
+        graspforce.no_such_name
+
+
 # --- the typed layer: string options are their enums, unknown strings are refused by name ---------------------------
 
 def _analysis_and_wrench(make=fig2_dexterous):
