@@ -20,6 +20,7 @@ Run: make bench-datasets  (or: python -m bench.datasets [--count N])
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import subprocess
@@ -129,9 +130,16 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     from graspforce.solver.optimize import optimize
 
     def mean(fn, items):
-        start = time.perf_counter()
-        out = [fn(item) for item in items]
-        return out, (time.perf_counter() - start) / len(items)
+        # every stage's outputs (thousands of objects) are kept for the next one, and the collector would scan them
+        # again and again; a worker drops each line's objects before the next line, so it is timed without it
+        gc.collect()
+        gc.disable()
+        try:
+            start = time.perf_counter()
+            out = [fn(item) for item in items]
+            return out, (time.perf_counter() - start) / len(items)
+        finally:
+            gc.enable()
 
     rows = []
     _, seconds = mean(orjson.loads, lines)
