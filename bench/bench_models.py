@@ -75,18 +75,52 @@ def scenes() -> None:
     as_hand = {"hand": {"mjcf": ET.tostring(root, encoding="unicode")}, "object": {"origin": answer["scene"]["origin"]},
                "contacts": [c["contact"] for c in answer["scene"]["contacts"]],
                "wrench": [0.0, 0.0, -9.81 * answer["scene"]["mass"], 0.0, 0.0, 0.0], "options": request["options"]}
-    bodies = {"scene": json.dumps(request), "hand.mjcf + contacts": json.dumps(as_hand)}
+    bodies = {"scene": json.dumps(request), "hand.mjcf + contacts": json.dumps(as_hand),
+              "joint chains + contacts": json.dumps(_as_joint_chains(request, answer))}
     values = {label: run_json("optimize", body, limits)["objective_value"] for label, body in bodies.items()}
-    hand = median_seconds(lambda: run_json("optimize", bodies["hand.mjcf + contacts"], limits), min_time=0.5)
-    scene = median_seconds(lambda: run_json("optimize", bodies["scene"], limits), min_time=0.5)
-    print(f"jaw-gripper scene: {fmt_us(scene)} per request, {scene / hand:.2f}x the same grasp as hand.mjcf + contacts "
-          f"({fmt_us(hand)}); objectives {values['scene']:.9g} and {values['hand.mjcf + contacts']:.9g}")
+    seconds = {label: median_seconds(lambda: run_json("optimize", body, limits), min_time=0.5)
+               for label, body in bodies.items()}
+    scene = seconds["scene"]
+    print(f"jaw-gripper scene: {fmt_us(scene)} per request; the same grasp as hand.mjcf + contacts "
+          f"{fmt_us(seconds['hand.mjcf + contacts'])} ({scene / seconds['hand.mjcf + contacts']:.2f}x), as joint chains "
+          f"+ contacts {fmt_us(seconds['joint chains + contacts'])} ({scene / seconds['joint chains + contacts']:.2f}x); "
+          f"objectives {', '.join(f'{v:.9g}' for v in values.values())}")
 
     def cold():
         scene_module._cache.clear()
         run_json("optimize", bodies["scene"], limits)
     print(f"first request with a new scene: {fmt_us(median_seconds(cold, min_time=0.5))} (compiled apart, then "
           "cached by content hash)")
+
+
+def _as_joint_chains(request: dict, answer: dict) -> dict:
+    """The scene's grasp as joint chains + contacts: each hand joint (one per finger body in the jaw gripper) read off
+    MuJoCo at the scene's configuration (world axis and anchor), each contact on the finger of its body."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(request["scene"]["mjcf"])
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    fingers, finger_of_body = [], {}
+    for name in answer["scene"]["hand_joints"]:
+        joint = model.joint(name)
+        body = model.body(int(joint.bodyid[0])).name
+        kind = "prismatic" if int(joint.type[0]) == mujoco.mjtJoint.mjJNT_SLIDE else "revolute"
+        spec = {"name": name, "type": kind, "axis": data.xaxis[joint.id].tolist()}
+        if kind == "revolute":
+            spec["point"] = data.xanchor[joint.id].tolist()
+        finger_of_body[body] = body
+        fingers.append({"name": body, "joints": [spec]})
+    contacts = []
+    for item in answer["scene"]["contacts"]:
+        contact = dict(item["contact"])
+        body = contact.pop("link", None)
+        contact["finger"] = finger_of_body.get(body)
+        if contact["finger"] is not None:
+            contact["link"] = 1
+        contacts.append(contact)
+    return {"object": {"origin": answer["scene"]["origin"]}, "hand": {"fingers": fingers}, "contacts": contacts,
+            "wrench": [0.0, 0.0, -9.81 * answer["scene"]["mass"], 0.0, 0.0, 0.0], "options": request["options"]}
 
 
 if __name__ == "__main__":
