@@ -109,21 +109,23 @@ def test_limits_bound_library_calls_too():
     assert caught.value.errors[0]["field"] == "contacts"
 
 
+def _modules_loaded_by(code: str, modules: tuple[str, ...]) -> list[str]:
+    """Which of ``modules`` a fresh interpreter has imported after running ``code``."""
+    probe = f"import sys\n{code}\nprint(','.join(m for m in {modules!r} if m in sys.modules))"
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    return [m for m in result.stdout.strip().split(",") if m]
+
+
 def test_import_graspforce_loads_no_web_framework():
-    code = ("import sys, graspforce; graspforce.optimize(__import__('graspforce.schemas.examples', "
-            "fromlist=['x']).fig2_dexterous()); bad = sorted(m for m in ('fastapi', 'starlette', 'uvicorn', "
-            "'pydantic_settings', 'httpx') if m in sys.modules); print(bad); sys.exit(1 if bad else 0)")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stdout + result.stderr
+    code = "import graspforce\nfrom graspforce.schemas.examples import fig2_dexterous\ngraspforce.optimize(fig2_dexterous())"
+    assert _modules_loaded_by(code, ("fastapi", "starlette", "uvicorn", "pydantic_settings", "httpx")) == []
 
 
 def test_public_names_load_on_first_use_and_the_run_writer_never_loads_the_solver():
     # a bare import, and the command line's own process (it reads, orders and writes lines; its workers answer)
-    code = ("import sys, graspforce, graspforce.app.cli, graspforce.app.engines; "
-            "loaded = sorted(m for m in ('graspforce.solver', 'scipy', 'pydantic', 'qpsolvers') if m in sys.modules); "
-            "print(loaded); sys.exit(1 if loaded else 0)")
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stdout + result.stderr
+    code = "import graspforce, graspforce.app.cli, graspforce.app.engines"
+    assert _modules_loaded_by(code, ("graspforce.solver", "scipy", "pydantic", "qpsolvers")) == []
     for name in graspforce.__all__:
         assert getattr(graspforce, name) is not None
     assert set(graspforce.__all__) <= set(dir(graspforce))
