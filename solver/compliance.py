@@ -24,7 +24,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg
 
 from .errors import InvalidGraspError
 from .subspaces import Analysis, Components
@@ -50,6 +49,8 @@ class ComplianceSolution:
 def equivalent_stiffness(contact_compliance: np.ndarray, J: np.ndarray, joint_compliance: np.ndarray | None) -> np.ndarray:
     """Keq = (C + J Cq J^T)^-1 (n, n); ``contact_compliance`` the diagonal of C (n,) > 0, ``joint_compliance`` Cq as
     its diagonal (m,) or a full (m, m) PSD matrix, or None for rigid joints."""
+    from scipy import linalg  # stiffness requests only: the other paths import no scipy
+
     M = np.diag(contact_compliance)
     if joint_compliance is not None and J.size:
         Cq = np.asarray(joint_compliance, dtype=float)
@@ -87,11 +88,13 @@ def solve_compliance(analysis: Analysis, wrench: np.ndarray, joint_compliance: n
 
 def _solve_spd(K: np.ndarray, b: np.ndarray) -> np.ndarray:
     """K^-1 b for symmetric positive definite K, balanced first: Kg mixes [N/m] and [N·m/rad] blocks."""
+    from scipy import linalg
+
     d = np.sqrt(np.abs(np.diag(K)))
     d[d == 0.0] = 1.0
     Kb = K / d[:, None] / d[None, :]
     try:
         factor = linalg.cho_factor(Kb, lower=True, check_finite=False)
         return linalg.cho_solve(factor, b / d, check_finite=False) / d
-    except linalg.LinAlgError:  # numerically semidefinite although rank W = 6: a least-squares answer
+    except np.linalg.LinAlgError:  # numerically semidefinite although rank W = 6: a least-squares answer
         return np.linalg.lstsq(Kb, b / d, rcond=None)[0] / d

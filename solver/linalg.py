@@ -5,11 +5,14 @@ The grasps the service answers are a few dozen components wide: an SVD or a QR o
 LAPACK, and numpy's Python wrapper (type promotion, error-state contexts, the triangular R it always forms) costs
 several times that. The analysis calls them up to a dozen times per request, so it calls LAPACK more directly:
 
-    svd_full(a)           a = U diag(s) V^T, U (r, r), V^T (c, c) full       LAPACK gesdd through scipy
+    svd_full(a)           a = U diag(s) V^T, U (r, r), V^T (c, c) full       numpy's own gesdd gufunc
     q_factor(B, complete) the Q of B = Q R, (r, min(r, c)) or (r, r)       numpy's own geqrf/orgqr gufuncs
+    solve_square(A, B)    A X = B, A (r, r) non-singular                     numpy's own gesv gufunc
 
-``q_factor`` runs exactly the LAPACK routines ``np.linalg.qr`` runs, on the same copy of the input, so its Q is
-numpy's to the last bit (tests/solver/test_linalg.py checks it); it skips R, which the analysis never reads.
+Each runs exactly the LAPACK routine ``np.linalg.svd`` / ``qr`` / ``solve`` runs, on the same input, so its result is
+numpy's to the last bit (tests/solver/test_linalg.py checks it), without the wrapper's checks and error-state
+contexts; ``q_factor`` skips R, which the analysis never reads. Being numpy's, the analysis and the optimizer import
+no scipy (half a second of a cold start).
 
     abs_max(v), amax(v), amin(v)   max |v_i|, max v_i, min v_i of a 1-D float array
     cross3(a, b)                   a x b for stacks of 3-vectors (..., 3), without np.cross's overhead
@@ -23,13 +26,14 @@ is the sign of a zero result (numpy keeps the last of equal entries, Python the 
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
-try:  # numpy's LAPACK gufuncs: the fast path, when this numpy exposes them as np.linalg.qr uses them
+try:  # numpy's LAPACK gufuncs: the fast path, when this numpy exposes them as np.linalg uses them
     from numpy.linalg import _umath_linalg
     _QR_GUFUNCS = all(hasattr(_umath_linalg, name) for name in ("qr_r_raw", "qr_reduced", "qr_complete"))
+    _SVD_GUFUNC = hasattr(_umath_linalg, "svd_f")
+    _SOLVE_GUFUNC = hasattr(_umath_linalg, "solve")
 except ImportError:  # pragma: no cover - depends on the numpy build
-    _QR_GUFUNCS = False
+    _QR_GUFUNCS = _SVD_GUFUNC = _SOLVE_GUFUNC = False
 
 
 #: 1-D arrays up to this many entries are reduced in Python (numpy beyond: its setup cost is then amortized).
@@ -74,14 +78,30 @@ def _no_nan(values: list[float]) -> bool:
 
 
 def svd_full(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Full SVD (U, s, V^T) of ``a`` (r, c) through LAPACK gesdd; handles empty shapes (U = I, V^T = I)."""
+    """Full SVD (U, s, V^T) of ``a`` (r, c): ``np.linalg.svd(a, full_matrices=True)``, whose LAPACK gesdd it calls
+    directly; handles empty shapes (U = I, V^T = I)."""
     rows, cols = a.shape
     if rows == 0 or cols == 0:
         return np.eye(rows), np.zeros(0), np.eye(cols)
-    u, s, vt, info = lapack.dgesdd(a, compute_uv=1, full_matrices=1)
-    if info != 0:  # gesdd's rare non-convergence: fall back to the slower, more robust driver
-        u, s, vt = np.linalg.svd(a, full_matrices=True)
-    return u, s, vt
+    if _SVD_GUFUNC:
+        with np.errstate(invalid="ignore"):  # gesdd's rare non-convergence leaves NaN: numpy's wrapper says so below
+            u, s, vt = _umath_linalg.svd_f(a, signature="d->ddd")
+        if s[0] == s[0]:
+            return u, s, vt
+    return np.linalg.svd(a, full_matrices=True)  # raises LinAlgError where gesdd does not converge
+
+
+def solve_square(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
+    """X with A X = B for A (r, r), B (r, k): ``np.linalg.solve(A, B)``'s LAPACK gesv called directly; None when A is
+    singular to working precision (gesv's info > 0, where numpy's wrapper raises)."""
+    if not _SOLVE_GUFUNC:  # pragma: no cover - depends on the numpy build
+        try:
+            return np.linalg.solve(A, B)
+        except np.linalg.LinAlgError:
+            return None
+    with np.errstate(invalid="ignore", divide="ignore"):  # a singular A leaves NaN: reported as None
+        X = _umath_linalg.solve(A, B, signature="dd->d")
+    return X if np.isfinite(np.add.reduce(X, axis=None)) else None
 
 
 def q_factor(B: np.ndarray, complete: bool = False) -> np.ndarray:

@@ -53,13 +53,10 @@ from enum import Enum
 from functools import cached_property, lru_cache
 
 import numpy as np
-from scipy import sparse
-from scipy.linalg import lapack
-from scipy.sparse.csgraph import connected_components
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
-from .linalg import amax, q_factor, svd_full
+from .linalg import amax, q_factor, solve_square, svd_full
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -230,8 +227,8 @@ class Analysis:
             return rhs
         basis = self._basis_p if self.metric_is_identity else self._basis_p / self.to_metric[:, None]
         coupling = self.range_W_right.T @ basis
-        _, _, solution, info = lapack.dgesv(coupling, rhs)
-        if info != 0:  # pragma: no cover - singular only if the rank policy was violated
+        solution = solve_square(coupling, rhs)
+        if solution is None:  # pragma: no cover - singular only if the rank policy was violated
             return np.linalg.lstsq(coupling, rhs, rcond=None)[0]
         return solution
 
@@ -320,6 +317,9 @@ def _jacobian_blocks(J: np.ndarray) -> BlockLayout:
 
 @lru_cache(maxsize=BLOCK_CACHE_SIZE)
 def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
+    from scipy import sparse  # large grasps only (BLOCK_SVD_MIN_ROWS), once per pattern
+    from scipy.sparse.csgraph import connected_components
+
     n, m = shape
     bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8), count=n * m).reshape(n, m)
     rows, cols = np.nonzero(bits)

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy import sparse
 
 
 @dataclass
@@ -32,7 +31,10 @@ class CscArrays:
         ATz = np.bincount(columns, weights=self.data * z[self.indices], minlength=self.shape[1])
         return Ax, ATz
 
-    def to_scipy(self) -> sparse.csc_matrix:
+    def to_scipy(self):
+        """The same matrix as scipy.sparse.csc_matrix (tests, QP backends)."""
+        from scipy import sparse
+
         return sparse.csc_matrix((self.data, self.indices, self.indptr), shape=self.shape)
 
 

@@ -13,7 +13,6 @@ from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
-from scipy import sparse
 
 from ..errors import SolverFailureError, SolverNotFoundError
 from ..conic import solve_conic
@@ -72,6 +71,8 @@ class QpsolversBackend:
         zero = sum(dim for kind, dim in form.cones if kind == "zero")
         A_eq, b_eq = (A[:zero], form.b[:zero]) if zero else (None, None)
         G, h = (A[zero:], form.b[zero:]) if A.shape[0] > zero else (None, None)
+        from scipy import sparse  # with qpsolvers: only when a QP backend is asked for
+
         P = sparse.csc_matrix(form.P_dense + 1e-12 * np.eye(form.P_dense.shape[0]))  # some backends need P > 0
         qp = _qpsolvers().Problem(P, form.q, G, h, A_eq, b_eq)
         kwargs: dict[str, object] = {}

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from graspforce.solver.linalg import q_factor, svd_full
+from graspforce.solver.linalg import q_factor, solve_square, svd_full
 
 
 def _matrices(seed: int):
@@ -44,6 +44,24 @@ def test_svd_full_reconstructs_and_handles_empty_shapes():
     assert np.allclose((u * s) @ vt[:6], a, atol=1e-13)
     u, s, vt = svd_full(np.zeros((4, 0)))
     assert np.array_equal(u, np.eye(4)) and s.size == 0 and vt.shape == (0, 0)
+
+
+def test_svd_full_is_numpys_svd_bit_for_bit():
+    for a in _matrices(7):
+        expected = np.linalg.svd(a, full_matrices=True)
+        for got, want in zip(svd_full(a), expected):
+            assert got.shape == want.shape and np.array_equal(got, want)
+
+
+def test_solve_square_is_numpys_solve_bit_for_bit_and_none_when_singular():
+    rng = np.random.default_rng(9)
+    for size in (1, 2, 3, 6, 11):
+        for _ in range(20):
+            A = rng.normal(size=(size, size)) * 10.0 ** rng.integers(-6, 6)
+            B = rng.normal(size=(size, int(rng.integers(1, 7))))
+            assert np.array_equal(solve_square(A, B), np.linalg.solve(A, B))
+    assert solve_square(np.zeros((3, 3)), np.ones((3, 2))) is None
+    assert solve_square(np.array([[1.0, 2.0], [2.0, 4.0]]), np.eye(2)) is None
 
 
 def _vectors(seed: int):
