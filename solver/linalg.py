@@ -84,7 +84,9 @@ def svd_full(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if rows == 0 or cols == 0:
         return np.eye(rows), np.zeros(0), np.eye(cols)
     if _SVD_GUFUNC:
-        with np.errstate(invalid="ignore"):  # gesdd's rare non-convergence leaves NaN: numpy's wrapper says so below
+        # the error state np.linalg.svd sets around the same call; gesdd's rare non-convergence leaves NaN, and
+        # numpy's wrapper, called below, then raises
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
             u, s, vt = _umath_linalg.svd_f(a, signature="d->ddd")
         if s[0] == s[0]:
             return u, s, vt
@@ -99,7 +101,7 @@ def solve_square(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
             return np.linalg.solve(A, B)
         except np.linalg.LinAlgError:
             return None
-    with np.errstate(invalid="ignore", divide="ignore"):  # a singular A leaves NaN: reported as None
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):  # a singular A leaves NaN
         X = _umath_linalg.solve(A, B, signature="dd->d")
     return X if np.isfinite(np.add.reduce(X, axis=None)) else None
 
