@@ -10,8 +10,8 @@ several times that. The analysis calls them up to a dozen times per request, so 
     solve_square(A, B)    A X = B, A (r, r) non-singular                     numpy's own gesv gufunc
 
 Each runs exactly the LAPACK routine ``np.linalg.svd`` / ``qr`` / ``solve`` runs, on the same input, so its result is
-numpy's to the last bit (tests/solver/test_linalg.py checks it), without the wrapper's checks and error-state
-contexts; ``q_factor`` skips R, which the analysis never reads. Being numpy's, the analysis and the optimizer import
+numpy's to the last bit (tests/solver/test_linalg.py checks it), without the wrapper's argument checks and
+conversions; ``q_factor`` skips R, which the analysis never reads. Being numpy's, the analysis and the optimizer import
 no scipy (half a second of a cold start).
 
     abs_max(v), amax(v), amin(v)   max |v_i|, max v_i, min v_i of a 1-D float array
