@@ -2,7 +2,7 @@
 
 Each input line is one request of the operation; output line i is the batch item of input line i,
 ``{"index": i, "ok": true, "result": {...}, "error": null}`` or ``{"index": i, "ok": false, "result": null,
-"error": {...}}``, computed by app.services.run_item (the function the batch endpoints use), without the wall-clock
+"error": {...}}``, computed by app.services.run_items (the function the batch endpoints use), without the wall-clock
 fields unless asked (so a dataset's answers are reproducible byte for byte). Lines are processed in
 chunks by an engine (app.engines: a local process pool or Ray tasks) and written strictly in input order, chunk by
 chunk, so an interrupted run leaves a file of complete lines and ``resume`` continues after the last one.
@@ -41,24 +41,27 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
 
     Without ``timings`` the wall-clock fields are left out, so the same input gives the same bytes on any engine
     and any machine."""
-    from .services import run_item  # the solver: imported by the workers that answer, not by the run's writer
+    from .services import run_items  # the solver: imported by the workers that answer, not by the run's writer
 
     settings = _worker_settings()
-    out = []
-    for offset, line in enumerate(lines):
-        index = start + offset
-        if not line.strip():
-            item = {"index": index, "ok": False, "result": None, "error": _empty_line_problem(index)}
-        else:
-            item = run_item(operation, line, settings, index=index, where=f"line {index + 1}",
-                            include_bases=None if shape is None else shape.include_bases)
-            if item["result"] is not None:
-                if not timings:
-                    strip_timings(item["result"])
-                if shape is not None and shape.fields:
-                    item["result"] = {k: v for k, v in item["result"].items() if k in shape.fields}
-        out.append(orjson.dumps(item, option=ENCODE_OPTIONS) + b"\n")
-    return out
+    filled = [offset for offset, line in enumerate(lines) if line.strip()]
+    answered = run_items(operation, [lines[offset] for offset in filled], settings,
+                         where=lambda position: f"line {start + filled[position] + 1}",
+                         include_bases=None if shape is None else shape.include_bases)
+    items: list[dict | None] = [None] * len(lines)
+    for offset, item in zip(filled, answered):
+        item["index"] = start + offset
+        if item["result"] is not None:
+            if not timings:
+                strip_timings(item["result"])
+            if shape is not None and shape.fields:
+                item["result"] = {k: v for k, v in item["result"].items() if k in shape.fields}
+        items[offset] = item
+    for offset, item in enumerate(items):
+        if item is None:
+            items[offset] = {"index": start + offset, "ok": False, "result": None,
+                             "error": _empty_line_problem(start + offset)}
+    return [orjson.dumps(item, option=ENCODE_OPTIONS) + b"\n" for item in items]
 
 
 def strip_timings(document: dict) -> dict:

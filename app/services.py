@@ -4,7 +4,8 @@ process pool or Ray tasks) all call these, so one code path computes every answe
     analyze_json / optimize_json / quality_json   raw JSON body -> response document (raises domain errors)
     parse_request, answer_request, inline_work    the same in two steps, for the routes' inline path (see
                                                   app/dispatch.py): validate, size the work, then answer
-    run_item(operation, item)                     one batch item or JSON line -> {"index", "ok", "result"|"error"}
+    run_item(operation, item), run_items(...)    one batch item or JSON line, or a chunk of them -> {"index", "ok",
+                                                  "result"|"error"} each (the grasps of a chunk analyzed together)
                                                   (never raises for a bad item: the error is data)
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,7 +22,8 @@ from pydantic import ValidationError
 from graspforce.schemas.documents import analysis_document, quality_document, solution_document
 from graspforce.schemas.requests import REQUEST_MODELS, AnalyzeRequest, GraspRequest, QualityRequest
 from graspforce.schemas.to_solver import grasp_spec, to_options, to_quality_options
-from graspforce.solver import analyze
+from graspforce.solver.grasp import Grasp
+from graspforce.solver.subspaces import Analysis, analyze_many
 from graspforce.solver.checks import analysis_warnings, solution_warnings
 from graspforce.solver.compliance import ComplianceSolution, solve_compliance
 from graspforce.solver.contacts import ContactModel
@@ -57,16 +60,47 @@ def check_limits(request: GraspRequest, limits: RequestLimits) -> None:
                                 field="matrices.J" if request.matrices is not None else "hand.fingers")
 
 
-def request_analysis(request: GraspRequest, limits: RequestLimits, spec: GraspSpec | None = None):
-    """The request's grasp, within the limits (a model hand's joints are counted once it is parsed), analyzed."""
+@dataclass
+class Prepared:
+    """A validated request on its way to its answer: its spec, its grasp (within the limits) and the time spent."""
+
+    request: GraspRequest
+    spec: GraspSpec
+    grasp: Grasp
+    seconds: float
+
+
+def prepare(request: GraspRequest, limits: RequestLimits) -> Prepared:
+    """The request's grasp, within the limits (a model hand's joints are counted once it is parsed)."""
+    start = time.perf_counter()
     check_limits(request, limits)
-    spec = grasp_spec(request) if spec is None else spec
+    spec = grasp_spec(request)
     grasp = build_grasp(spec, SceneLimits(max_bodies=limits.max_scene_bodies, max_geoms=limits.max_scene_geoms,
                                           max_contacts=limits.max_contacts, max_asset_bytes=limits.max_asset_bytes))
     if grasp.m > limits.max_joints:
         raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
                                 "(GRASPFORCE_MAX_JOINTS)", field="hand")
-    return analyze(grasp, rank_tolerance=request.options.rank_tolerance, metric=metric_of(spec))
+    return Prepared(request, spec, grasp, time.perf_counter() - start)
+
+
+def analyses_of(prepared: list[Prepared]) -> list[Analysis]:
+    """The analysis of each prepared request: requests of one rank tolerance are analyzed together (stacks of one
+    shape share their SVD calls, solver.subspaces.analyze_many), each exactly as alone."""
+    by_tolerance: dict[float, list[int]] = {}
+    for index, item in enumerate(prepared):
+        by_tolerance.setdefault(item.request.options.rank_tolerance, []).append(index)
+    out: list = [None] * len(prepared)
+    for tolerance, members in by_tolerance.items():
+        analyses = analyze_many([prepared[i].grasp for i in members], tolerance,
+                                [metric_of(prepared[i].spec) for i in members])
+        for index, analysis in zip(members, analyses):
+            out[index] = analysis
+    return out
+
+
+def request_analysis(request: GraspRequest, limits: RequestLimits):
+    """The request's grasp, within the limits, analyzed (one request: what the benchmarks and tests call)."""
+    return analyses_of([prepare(request, limits)])[0]
 
 
 def wrench_of(request: GraspRequest, analysis) -> np.ndarray:
@@ -89,43 +123,47 @@ def compliance_of(request: GraspRequest, spec: GraspSpec, analysis) -> Complianc
     return solve_compliance(analysis, wrench_of(request, analysis), joint_compliance(spec, analysis.grasp))
 
 
-def analyze_document(request: AnalyzeRequest, limits: RequestLimits) -> dict[str, Any]:
-    start = time.perf_counter()
-    spec = grasp_spec(request)
-    analysis = request_analysis(request, limits, spec)
+def _analysis_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+    request, spec = item.request, item.spec
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
-    doc = analysis_document(analysis, include_bases=request.options.include_bases, warnings=grasp_warnings(analysis),
-                            components=components, compliance=compliance_of(request, spec, analysis))
-    doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
-    return doc
+    return analysis_document(analysis, include_bases=request.options.include_bases, warnings=grasp_warnings(analysis),
+                             components=components, compliance=compliance_of(request, spec, analysis))
 
 
-def optimize_document(request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
-    start = time.perf_counter()
-    spec = grasp_spec(request)
-    analysis = request_analysis(request, limits, spec)
+def _optimization_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+    request, spec = item.request, item.spec
     t_opt = time.perf_counter()
     solution = optimize(analysis, wrench_of(request, analysis), to_options(request, limits.solver_time_limit))
     warnings = grasp_warnings(analysis) + solution_warnings(solution)
     doc = solution_document(analysis, solution, include_bases=request.options.include_bases, warnings=warnings,
                             compliance=compliance_of(request, spec, analysis))
-    now = time.perf_counter()
-    doc["timing"].update(optimization_ms=(now - t_opt) * 1e3, total_ms=(now - start) * 1e3)
+    doc["timing"]["optimization_ms"] = (time.perf_counter() - t_opt) * 1e3
     return doc
 
 
-def quality_document_of(request: QualityRequest, limits: RequestLimits) -> dict[str, Any]:
+def _quality_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+    report = evaluate_quality(analysis, to_quality_options(item.request, limits.solver_time_limit))
+    return quality_document(analysis, report, warnings=grasp_warnings(analysis))
+
+
+#: operation -> the answer of a prepared and analyzed request
+ANSWERS = {"analyze": _analysis_answer, "optimize": _optimization_answer, "quality": _quality_answer}
+
+
+def finish(operation: str, item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+    """The operation's document for a prepared request and its analysis; total_ms is the request's own time (its
+    preparation, its analysis, its answer: in a batch, not the others')."""
     start = time.perf_counter()
-    analysis = request_analysis(request, limits)
-    report = evaluate_quality(analysis, to_quality_options(request, limits.solver_time_limit))
-    doc = quality_document(analysis, report, warnings=grasp_warnings(analysis))
-    doc["timing"]["total_ms"] = (time.perf_counter() - start) * 1e3
+    doc = ANSWERS[operation](item, analysis, limits)
+    doc["timing"]["total_ms"] = (item.seconds + analysis.analysis_time + time.perf_counter() - start) * 1e3
     return doc
 
 
-OPERATIONS = {"analyze": analyze_document, "optimize": optimize_document, "quality": quality_document_of}
+def analyze_document(request: AnalyzeRequest, limits: RequestLimits) -> dict[str, Any]:
+    return answer_request("analyze", request, limits)
+
 
 #: Numerical exceptions that only extreme (valid but absurd) input can cause: answered as 422, not 500.
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
@@ -138,8 +176,12 @@ def parse_request(operation: str, body: bytes | str) -> GraspRequest:
 
 
 def answer_request(operation: str, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
-    """The response document of a validated request (raises domain errors)."""
-    return _guarded(OPERATIONS[operation], request, limits)
+    """The response document of a validated request (raises domain errors): the stages of a batch, for one."""
+    try:
+        item = prepare(request, limits)
+        return finish(operation, item, analyses_of([item])[0], limits)
+    except NUMERICAL_FAILURES as exc:
+        raise _degenerate(exc) from exc
 
 
 def run_json(operation: str, body: bytes | str, limits: RequestLimits) -> dict[str, Any]:
@@ -177,12 +219,9 @@ def quality_json(body: bytes, limits: RequestLimits) -> dict[str, Any]:
     return run_json("quality", body, limits)
 
 
-def _guarded(handler, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
-    try:
-        return handler(request, limits)
-    except NUMERICAL_FAILURES as exc:
-        raise InvalidGraspError(f"numerically degenerate input ({type(exc).__name__}: {exc}); check the magnitudes "
-                                "of positions, forces and bounds", field="$") from exc
+def _degenerate(exc: Exception) -> InvalidGraspError:
+    return InvalidGraspError(f"numerically degenerate input ({type(exc).__name__}: {exc}); check the magnitudes of "
+                             "positions, forces and bounds", field="$")
 
 
 def run_item(operation: str, item: dict[str, Any] | bytes | str, limits: RequestLimits, *, index: int = 0,
@@ -192,28 +231,78 @@ def run_item(operation: str, item: dict[str, Any] | bytes | str, limits: Request
     documents, exactly as the batch endpoints return them, their ``instance`` ``where`` (default
     ``<instance>#<index>``: a batch item's 0-based index). ``include_bases``: the default of options.include_bases
     for a request whose options do not say (None: the request model's own default)."""
-    where = where or (f"{instance}#{index}" if instance else f"#{index}")
+    return run_items(operation, [item], limits, start=index, instance=instance,
+                     where=None if where is None else (lambda _: where), include_bases=include_bases)[0]
+
+
+def run_items(operation: str, items: list, limits: RequestLimits, *, start: int = 0, instance: str | None = None,
+              where=None, include_bases: bool | None = None) -> list[dict[str, Any]]:
+    """Batch items (parsed objects or raw JSON texts) -> one {"index", "ok", "result", "error"} each, in order,
+    numbered from ``start``; ``where(index)`` names an item in its error (default ``<instance>#<index>``).
+
+    Stage by stage: every item is validated and prepared, the grasps are analyzed together (stacks of one shape share
+    their SVD calls), then each is answered; an item that fails at any stage becomes an error entry and the others go
+    on. Each answer is the one the item gets alone, bit for bit (tests/api/test_batch_equals_single.py)."""
+    def name(index: int) -> str:
+        if where is not None:
+            return where(index)
+        return f"{instance}#{index}" if instance else f"#{index}"
+
+    out: list[dict[str, Any] | None] = [None] * len(items)
+    ready: list[tuple[int, Prepared]] = []
+    for offset, item in enumerate(items):
+        try:
+            request = parse_request(operation, item) if isinstance(item, (bytes, str)) \
+                else REQUEST_MODELS[operation].model_validate(item)
+            if include_bases is not None:
+                request = with_bases_default(request, include_bases)
+            ready.append((offset, prepare(request, limits)))
+        except Exception as exc:
+            out[offset] = _error_item(start + offset, exc, name(start + offset))
+    analyses = _analyses_or_errors([prepared for _, prepared in ready])
+    for (offset, prepared), analysis in zip(ready, analyses):
+        try:
+            if isinstance(analysis, Exception):
+                raise analysis
+            result = finish(operation, prepared, analysis, limits)
+            out[offset] = {"index": start + offset, "ok": True, "result": result, "error": None}
+        except Exception as exc:
+            out[offset] = _error_item(start + offset, exc, name(start + offset))
+    return out
+
+
+def _analyses_or_errors(prepared: list[Prepared]) -> list:
+    """analyses_of, or, when that fails (an extreme item), each item's own analysis or exception."""
     try:
-        if isinstance(item, (bytes, str)):
-            request = parse_request(operation, item)
-        else:
-            request = REQUEST_MODELS[operation].model_validate(item)
-        if include_bases is not None:
-            request = with_bases_default(request, include_bases)
-        return {"index": index, "ok": True, "result": _guarded(OPERATIONS[operation], request, limits), "error": None}
-    except ValidationError as exc:
+        return analyses_of(prepared)
+    except Exception:
+        out = []
+        for item in prepared:
+            try:
+                out.append(analyses_of([item])[0])
+            except Exception as exc:
+                out.append(exc)
+        return out
+
+
+def _error_item(index: int, exc: Exception, where: str) -> dict[str, Any]:
+    """The error entry of an item: the problem document its exception maps to, as the routes map it."""
+    if isinstance(exc, NUMERICAL_FAILURES):
+        exc = _degenerate(exc)
+    if isinstance(exc, ValidationError):
         error = validation_problem(validation_errors(exc.errors(include_url=False)), where)
-    except GraspError as exc:
+    elif isinstance(exc, GraspError):
         _, error = grasp_error_problem(exc, where)
-    except RecursionError:
+    elif isinstance(exc, RecursionError):
         error = problem(400, "JSON nested too deeply", instance=where)
-    except Exception:  # a bug must not lose the other items of a batch or a dataset
-        log.exception("unhandled error on item %s", where)
+    else:  # a bug must not lose the other items of a batch or a dataset
+        log.error("unhandled error on item %s", where, exc_info=exc)
         error = problem(500, "internal error", instance=where)
     return {"index": index, "ok": False, "result": None, "error": error}
 
 
 def batch_documents(items: list[dict[str, Any]], limits: RequestLimits, instance: str,
                     operation: str = "optimize") -> list[dict[str, Any]]:
-    """Each item validated and solved on its own; a bad item gets an error entry, order is kept."""
-    return [run_item(operation, item, limits, index=i, instance=instance) for i, item in enumerate(items)]
+    """Each item validated and solved on its own (the grasps analyzed together); a bad item gets an error entry,
+    order is kept."""
+    return run_items(operation, items, limits, instance=instance)

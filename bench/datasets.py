@@ -121,13 +121,12 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     pass per stage, so that every stage sees all of them): the floor of JSON in and out beside what is built on it."""
     import orjson
 
-    from graspforce.app.services import grasp_warnings, to_options, wrench_of
+    from graspforce.app.services import analyses_of, grasp_warnings, prepare, to_options, wrench_of
     from graspforce.schemas.documents import solution_document
-    from graspforce.schemas.to_solver import grasp_spec
-    from graspforce.solver import analyze
     from graspforce.solver.checks import solution_warnings
-    from graspforce.solver.grasp_spec import build_grasp
     from graspforce.solver.optimize import optimize
+
+    limits = Settings()
 
     def mean(fn, items):
         # every stage's outputs (thousands of objects) are kept for the next one, and the collector would scan them
@@ -146,10 +145,12 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     rows.append(("JSON parse alone (orjson.loads)", seconds))
     requests, seconds = mean(lambda line: parse_request("optimize", line), lines)
     rows.append(("parse and validate (the request model)", seconds))
-    grasps, seconds = mean(lambda r: build_grasp(grasp_spec(r)), requests)
+    prepared, seconds = mean(lambda r: prepare(r, limits), requests)
     rows.append(("the grasp: W, J, frames", seconds))
-    analyses, seconds = mean(analyze, grasps)
-    rows.append(("the analysis: ranks, four bases", seconds))
+    chunks = [prepared[i:i + 64] for i in range(0, len(prepared), 64)]  # as a worker analyzes a chunk
+    analyses, seconds = mean(analyses_of, chunks)
+    analyses, seconds = [a for chunk in analyses for a in chunk], seconds * len(chunks) / len(prepared)
+    rows.append(("the analysis: ranks, four bases (chunks of 64)", seconds))
     solutions, seconds = mean(lambda pair: optimize(pair[0], wrench_of(pair[1], pair[0]), to_options(pair[1], 1.0)),
                               list(zip(analyses, requests)))
     rows.append(("optimize (Clarabel call included)", seconds))

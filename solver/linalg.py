@@ -6,6 +6,7 @@ LAPACK, and numpy's Python wrapper (type promotion, error-state contexts, the tr
 several times that. The analysis calls them up to a dozen times per request, so it calls LAPACK more directly:
 
     svd_full(a)           a = U diag(s) V^T, U (r, r), V^T (c, c) full       numpy's own gesdd gufunc
+    svd_stack(a)          the same for each matrix of a stack (b, r, c), the same bits as one by one
     q_factor(B, complete) the Q of B = Q R, (r, min(r, c)) or (r, r)       numpy's own geqrf/orgqr gufuncs
     solve_square(A, B)    A X = B, A (r, r) non-singular                     numpy's own gesv gufunc
 
@@ -91,6 +92,17 @@ def svd_full(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if s[0] == s[0]:
             return u, s, vt
     return np.linalg.svd(a, full_matrices=True)  # raises LinAlgError where gesdd does not converge
+
+
+def svd_stack(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Full SVDs (U (b, r, r), s (b, min(r, c)), V^T (b, c, c)) of a stack ``a`` (b, r, c), r, c > 0: each matrix's
+    factors are svd_full's of it, bit for bit (the gufunc factors each matrix of a stack as it factors it alone). A
+    matrix whose gesdd did not converge has NaN factors here; svd_full of it decides."""
+    if not _SVD_GUFUNC:  # pragma: no cover - depends on the numpy build
+        factors = [svd_full(matrix) for matrix in a]
+        return tuple(np.array([f[k] for f in factors]) for k in range(3))
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):  # as svd_full
+        return _umath_linalg.svd_f(a, signature="d->ddd")
 
 
 def solve_square(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:

@@ -56,7 +56,7 @@ import numpy as np
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
-from .linalg import amax, q_factor, solve_square, svd_full
+from .linalg import amax, q_factor, solve_square, svd_full, svd_stack
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -405,17 +405,74 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
 
     ``metric``: the inner product of the complements (default Euclidean, the paper's definition).
     """
-    metric = metric or EUCLIDEAN
+    return analyze_many([grasp], rank_tolerance, [metric])[0]
+
+
+#: Grasps decomposed together in one stack of SVDs (a batch's chunk is cut into stacks of at most this many).
+STACK_SIZE = 256
+
+
+def analyze_many(grasps: list[Grasp], rank_tolerance: float = DEFAULT_RANK_TOLERANCE,
+                 metrics: list[Metric | None] | None = None) -> list[Analysis]:
+    """:func:`analyze` of each grasp, the answers bit for bit those of one grasp at a time.
+
+    Grasps of one shape (n, m) whose J~ is decomposed with one SVD (n < BLOCK_SVD_MIN_ROWS) are scaled and
+    decomposed together: numpy's LAPACK gufuncs factor each matrix of a stack exactly as they factor it alone, so a
+    stack only saves the per-call overhead of the scaling, the two SVDs and the rank decisions (the head); the null
+    spaces and complements that follow depend on each grasp's ranks and are formed grasp by grasp (the tail).
+    """
     if not (rank_tolerance > 0.0 and rank_tolerance < 1.0):
         raise InvalidOptionsError("must be a number in (0, 1)", field="options.rank_tolerance")
+    metrics = [None] * len(grasps) if metrics is None else metrics
+    heads: list = [None] * len(grasps)
+    groups: dict[tuple[int, int], list[int]] = {}
+    for index, grasp in enumerate(grasps):
+        n, m = grasp.n, grasp.z
+        if n < BLOCK_SVD_MIN_ROWS and m > 0:
+            groups.setdefault((n, m), []).append(index)
+        else:
+            heads[index] = _head(grasp, rank_tolerance)
+    for members in groups.values():
+        for first in range(0, len(members), STACK_SIZE):
+            chunk = members[first:first + STACK_SIZE]
+            for index, head in zip(chunk, _stacked_heads([grasps[i] for i in chunk], rank_tolerance)):
+                heads[index] = head
+    return [_tail(grasp, metric or EUCLIDEAN, rank_tolerance, head) for grasp, metric, head in zip(grasps, metrics, heads)]
+
+
+@dataclass(frozen=True)
+class _Head:
+    """What the rank decisions of one grasp give the rest of its analysis."""
+
+    W_s: np.ndarray  # W~ (6, n)
+    U_w: np.ndarray
+    s_w: np.ndarray
+    Vt_w: np.ndarray
+    threshold: float
+    r_w: int
+    r_j: int
+    null_jt: np.ndarray  # Z_J (n, n - rank J~)
+    seconds: float  # the time it took (its share of a stack's)
+
+
+def _scaled(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
+    force_scale, wrench_scale, joint_scale = grasp.scalings
+    return (grasp.W * (wrench_scale[:, None] / force_scale[None, :]),
+            grasp.J_act * ((1.0 / force_scale)[:, None] * joint_scale[None, :]))
+
+
+def _threshold(rank_tolerance: float, s_w: np.ndarray, sigma_j: float) -> float:
+    scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)
+    return rank_tolerance * scale if scale > 0 else rank_tolerance
+
+
+def _head(grasp: Grasp, rank_tolerance: float) -> _Head:
+    """The rank decisions of one grasp: J~ by one SVD, or (large grasps) one per finger block (the same singular
+    values and null space)."""
     start = time.perf_counter()
     n, m = grasp.n, grasp.z
-    force_scale, wrench_scale, joint_scale = grasp.scalings
-    W_s = grasp.W * (wrench_scale[:, None] / force_scale[None, :])
-    J_s = grasp.J_act * ((1.0 / force_scale)[:, None] * joint_scale[None, :])
-
+    W_s, J_s = _scaled(grasp)
     U_w, s_w, Vt_w = svd_full(W_s)
-    # J~: one SVD, or one per finger block for large grasps (same singular values, same null space)
     if n < BLOCK_SVD_MIN_ROWS or m == 0:
         U_j, s_j, _ = svd_full(J_s)
         blocks = None
@@ -423,16 +480,47 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
         layout = _jacobian_blocks(J_s)
         blocks = _block_svds(J_s, layout)
         s_j = np.concatenate([sv.ravel() for *_, sv in blocks]) if blocks else np.zeros(0)
-    sigma_j = amax(s_j) if s_j.size else 0.0
-    scale = max(float(s_w[0]) if s_w.size else 0.0, sigma_j)
-    threshold = rank_tolerance * scale if scale > 0 else rank_tolerance
+    threshold = _threshold(rank_tolerance, s_w, amax(s_j) if s_j.size else 0.0)
     r_w = _rank(s_w, threshold)
     if blocks is None:
         r_j = _rank(s_j, threshold)
         null_jt = U_j[:, r_j:]
     else:
         null_jt, r_j = _block_null_space(n, blocks, layout.free_rows, threshold)
-    V_w = Vt_w.T
+    return _Head(W_s, U_w, s_w, Vt_w, threshold, r_w, r_j, null_jt, time.perf_counter() - start)
+
+
+def _stacked_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
+    """_head of grasps of one shape (n, m), m > 0 and n < BLOCK_SVD_MIN_ROWS, with one SVD call per matrix kind
+    for the whole stack; a grasp whose SVD did not converge (NaN) is decomposed alone (svd_full's fallback)."""
+    start = time.perf_counter()
+    if len(grasps) == 1:
+        return [_head(grasps[0], rank_tolerance)]
+    scaled = [_scaled(grasp) for grasp in grasps]
+    W_stack = np.array([W_s for W_s, _ in scaled])
+    J_stack = np.array([J_s for _, J_s in scaled])
+    U_w, s_w, Vt_w = svd_stack(W_stack)
+    U_j, s_j, _ = svd_stack(J_stack)
+    share = (time.perf_counter() - start) / len(grasps)
+    heads = []
+    for b, grasp in enumerate(grasps):
+        if not (s_w[b, 0] == s_w[b, 0] and s_j[b, 0] == s_j[b, 0]):  # gesdd did not converge: svd_full decides
+            heads.append(_head(grasp, rank_tolerance))
+            continue
+        threshold = _threshold(rank_tolerance, s_w[b], amax(s_j[b]))
+        r_j = _rank(s_j[b], threshold)
+        heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, _rank(s_w[b], threshold), r_j,
+                           U_j[b][:, r_j:], share))
+    return heads
+
+
+def _tail(grasp: Grasp, metric: Metric, rank_tolerance: float, head: _Head) -> Analysis:
+    """The subspaces, dimensions and bases of one grasp from its rank decisions (module docstring)."""
+    start = time.perf_counter()
+    n = grasp.n
+    W_s, r_w, r_j, null_jt, threshold = head.W_s, head.r_w, head.r_j, head.null_jt, head.threshold
+    force_scale = grasp.scalings[0]
+    V_w = head.Vt_w.T
     range_right, null_w = V_w[:, :r_w], V_w[:, r_w:]
 
     # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
@@ -460,8 +548,9 @@ def analyze(grasp: Grasp, rank_tolerance: float = DEFAULT_RANK_TOLERANCE, metric
                                _orthonormal(range_right / T[:, None]) if p1 else None, p1, p2)
     return Analysis(
         grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, rank_tolerance=rank_tolerance,
-        threshold=threshold, analysis_time=time.perf_counter() - start, metric_bases=bases_m, metric_sqrt=R,
-        to_metric=T, W_scaled=W_s, range_W_left=U_w[:, :r_w], range_W_right=range_right, singular_W=s_w[:r_w],
+        threshold=threshold, analysis_time=head.seconds + time.perf_counter() - start, metric_bases=bases_m,
+        metric_sqrt=R, to_metric=T, W_scaled=W_s, range_W_left=head.U_w[:, :r_w], range_W_right=range_right,
+        singular_W=head.s_w[:r_w],
     )
 
 
