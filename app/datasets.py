@@ -41,9 +41,23 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
 
     Without ``timings`` the wall-clock fields are left out, so the same input gives the same bytes on any engine
     and any machine."""
+    settings = _worker_settings()
+    out: list[bytes] = []
+    # answered a slice at a time: a slice's grasps are analyzed together, and a large --chunk-size holds no more
+    # than a slice's requests and answers as objects (the rest as encoded lines)
+    for first in range(0, len(lines), STACK_LINES):
+        out += _answered_lines(operation, start + first, lines[first:first + STACK_LINES], settings, timings, shape)
+    return out
+
+
+#: Lines answered together (their grasps analyzed in one stack per shape).
+STACK_LINES = 64
+
+
+def _answered_lines(operation: str, start: int, lines: list[bytes], settings, timings: bool,
+                    shape: AnswerShape | None) -> list[bytes]:
     from .services import run_items  # the solver: imported by the workers that answer, not by the run's writer
 
-    settings = _worker_settings()
     filled = [offset for offset, line in enumerate(lines) if line.strip()]
     answered = run_items(operation, [lines[offset] for offset in filled], settings,
                          where=lambda position: f"line {start + filled[position] + 1}",
