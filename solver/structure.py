@@ -153,7 +153,8 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
     g_rows, g_scale, g_starts, g_dims, g_margin, g_contacts, g_nonneg, g_nonneg_contacts = ([] for _ in range(8))
     g = 0
     for index, s in enumerate(slices):
-        for cone in s.friction.cones:
+        fs = s.friction
+        for cone in fs.cones:  # over the cone variables g, every contact
             if cone.kind is ConeKind.NONNEGATIVE:
                 g_nonneg.append(g)
                 g_nonneg_contacts.append(index)
@@ -165,8 +166,6 @@ def friction_layout(slices: Sequence[ContactSlice]) -> FrictionLayout:
                 g_margin.append(cone.margin_scale())
                 g_contacts.append(index)
             g += cone.dim
-    for index, s in enumerate(slices):
-        fs = s.friction
         if fs.is_lifted:
             lifted.append(index)
             for cone in fs.cones:

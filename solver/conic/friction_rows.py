@@ -69,6 +69,30 @@ def _add_round_cones(rows: ConeRows, A: np.ndarray, b: np.ndarray, starts: np.nd
     rows.add_socs(A, b, dims, labels, coefs)
 
 
+def _add_one_row_cones(rows: ConeRows, G: np.ndarray, h: np.ndarray, contacts, margin_column: int | None,
+                       min_margin: float) -> None:
+    """One-row (frictionless) cones on g = G x + h, one row per contact in ``contacts``: g - t >= 0, or g >= m0."""
+    A = -G
+    if margin_column is not None:
+        A[:, margin_column] += 1.0
+    rows.add("nonneg", A, h - (0.0 if margin_column is not None else min_margin),
+             [("friction", int(i)) for i in contacts], np.ones(len(h)))
+
+
+def _add_pyramid(rows: ConeRows, cone, G: np.ndarray, h: np.ndarray, contact: int, margin_column: int | None,
+                 min_margin: float, edges: int) -> None:
+    """The inscribed pyramid of round ``cone`` on its variables g = G x + h: a Z (G x + h) + ||a|| t <= 0 per facet a
+    (Z the cone's scaling in g's coordinates), or ||a|| m0 off each facet without a margin variable."""
+    z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
+    facets = pyramid_facets(cone, edges) * z_scale[None, :]  # a_j Z: acts on g
+    A = facets @ G  # -> (a Z G) x + ||a|| t <= -a Z h
+    norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
+    if margin_column is not None:
+        A[:, margin_column] += norms
+    rows.add("nonneg", A, -(facets @ h) - (0.0 if margin_column is not None else min_margin * norms),
+             [("friction", contact)] * len(norms), norms)
+
+
 def add_friction_rows(rows: ConeRows, grasp, F: np.ndarray, f_offset: np.ndarray, g0: int, *,
                       margin_column: int | None = None, min_margin: float = 0.0,
                       pyramid_edges: int | None = None) -> int:
@@ -80,9 +104,7 @@ def add_friction_rows(rows: ConeRows, grasp, F: np.ndarray, f_offset: np.ndarray
     """
     nx = rows.nx
     slices = grasp.contact_slices
-    margin = margin_column is not None
-    t0 = margin_column
-    m0 = min_margin
+    t0, m0 = margin_column, min_margin
     layout = grasp.friction
     # cones stated as inscribed pyramids (pyramid_edges): g_e = G x + h, contact index; round cones are rows below
     pyramid_sources: list[tuple[object, np.ndarray, np.ndarray, int]] = []
@@ -102,31 +124,21 @@ def add_friction_rows(rows: ConeRows, grasp, F: np.ndarray, f_offset: np.ndarray
                 offset += cone.dim
         g += k
     if layout.frictionless_rows.size:
-        A = -F[layout.frictionless_rows]
-        if margin:
-            A[:, t0] += 1.0
-        rows.add("nonneg", A, f_offset[layout.frictionless_rows] - (0.0 if margin else m0),
-                 [("friction", int(i)) for i in layout.frictionless_contacts], np.ones(layout.frictionless_rows.size))
+        _add_one_row_cones(rows, F[layout.frictionless_rows], f_offset[layout.frictionless_rows],
+                           layout.frictionless_contacts, t0, m0)
     if layout.soc_rows.size:
         if pyramid_edges is None:
             _add_round_cones(rows, -(layout.soc_scale[:, None] * F[layout.soc_rows]),
                              layout.soc_scale * f_offset[layout.soc_rows], layout.soc_starts, layout.soc_margin_scale,
-                             layout.soc_contacts, layout.soc_dims, t0 if margin else None, m0)
+                             layout.soc_contacts, layout.soc_dims, t0, m0)
         else:
             for index in layout.soc_contacts:
                 s = slices[index]
                 pyramid_sources.append((s.friction.cones[0], F[s.start:s.stop], f_offset[s.start:s.stop], int(index)))
     if layout.lifted and pyramid_edges is None:
-        _add_corner_cones(rows, layout, g0, t0 if margin else None, m0)
+        _add_corner_cones(rows, layout, g0, t0, m0)
     for cone, G, h, contact in pyramid_sources:
-        z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
-        facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]  # a_j Z: acts on g
-        A = facets @ G  # a Z (G x + h) + ||a|| t <= 0  ->  (a Z G) x + ||a|| t <= -a Z h
-        norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
-        if margin:
-            A[:, t0] += norms
-        rows.add("nonneg", A, -(facets @ h) - (0.0 if margin else m0 * norms), [("friction", contact)] * len(norms),
-                 norms)
+        _add_pyramid(rows, cone, G, h, contact, t0, m0, pyramid_edges)
 
     return g
 
@@ -144,11 +156,8 @@ def add_cone_rows(rows: ConeRows, grasp, G: np.ndarray, g_offset: np.ndarray, *,
         return
     layout = grasp.friction
     if layout.g_nonneg_rows.size:
-        A = -G[layout.g_nonneg_rows]
-        if margin_column is not None:
-            A[:, margin_column] += 1.0
-        rows.add("nonneg", A, g_offset[layout.g_nonneg_rows] - (0.0 if margin_column is not None else min_margin),
-                 [("friction", int(i)) for i in layout.g_nonneg_contacts], np.ones(layout.g_nonneg_rows.size))
+        _add_one_row_cones(rows, G[layout.g_nonneg_rows], g_offset[layout.g_nonneg_rows], layout.g_nonneg_contacts,
+                           margin_column, min_margin)
     if layout.g_soc_rows.size:
         _add_round_cones(rows, -(layout.g_soc_scale[:, None] * G[layout.g_soc_rows]),
                          layout.g_soc_scale * g_offset[layout.g_soc_rows], layout.g_soc_starts,
@@ -164,17 +173,6 @@ def _add_cone_pyramids(rows: ConeRows, grasp, G: np.ndarray, g_offset: np.ndarra
             Gc, hc = G[offset:offset + cone.dim], g_offset[offset:offset + cone.dim]
             offset += cone.dim
             if cone.kind is ConeKind.NONNEGATIVE:
-                A = -Gc.copy()
-                if margin_column is not None:
-                    A[:, margin_column] += 1.0
-                rows.add("nonneg", A, hc - (0.0 if margin_column is not None else min_margin), [("friction", index)],
-                         np.ones(1))
+                _add_one_row_cones(rows, Gc, hc, (index,), margin_column, min_margin)
             else:
-                z_scale = cone.soc_scale() / np.r_[cone.mu, np.ones(cone.dim - 1)]
-                facets = pyramid_facets(cone, pyramid_edges) * z_scale[None, :]
-                A = facets @ Gc
-                norms = np.linalg.norm(facets / z_scale[None, :], axis=1)
-                if margin_column is not None:
-                    A[:, margin_column] += norms
-                rows.add("nonneg", A, -(facets @ hc) - (0.0 if margin_column is not None else min_margin * norms),
-                         [("friction", index)] * len(norms), norms)
+                _add_pyramid(rows, cone, Gc, hc, index, margin_column, min_margin, pyramid_edges)
