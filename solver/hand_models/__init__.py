@@ -33,8 +33,37 @@ MODEL_CACHE_SIZE = 16
 CONTACT_LINK_DISTANCE_FACTOR = 1.5
 
 KINDS = ("urdf", "mjcf")
-_cache: OrderedDict[tuple[str, str], object] = OrderedDict()
-_cache_lock = threading.Lock()
+
+
+class ContentCache:
+    """Parsed or compiled models by content hash, the least recently used dropped beyond ``size``; thread-safe (the
+    service answers from a thread pool)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._items: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key):
+        """The cached value for ``key`` (now the most recently used), or None."""
+        with self._lock:
+            value = self._items.get(key)
+            if value is not None:
+                self._items.move_to_end(key)
+            return value
+
+    def put(self, key, value) -> None:
+        with self._lock:
+            self._items[key] = value
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._items.clear()
+
+
+_cache = ContentCache(MODEL_CACHE_SIZE)
 
 
 @dataclass(frozen=True)
@@ -73,10 +102,9 @@ def load_hand_model(kind: str, text: str):
     if kind not in KINDS:
         raise InvalidGraspError("model kind must be urdf or mjcf", field="hand")
     key = (kind, hashlib.sha256(text.encode()).hexdigest())
-    with _cache_lock:
-        if key in _cache:
-            _cache.move_to_end(key)
-            return _cache[key]
+    cached = _cache.get(key)
+    if cached is not None:
+        return cached
     if not available(kind):
         library = "Pinocchio" if kind == "urdf" else "MuJoCo"
         raise InvalidGraspError(f"hand models need the optional extra: pip install 'graspforce[models]' ({library})",
@@ -86,10 +114,7 @@ def load_hand_model(kind: str, text: str):
     else:
         from .mjcf import MjcfHand as Backend
     hand = Backend.from_string(text)
-    with _cache_lock:
-        _cache[key] = hand
-        while len(_cache) > MODEL_CACHE_SIZE:
-            _cache.popitem(last=False)
+    _cache.put(key, hand)
     return hand
 
 

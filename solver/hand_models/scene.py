@@ -27,9 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-import threading
 import xml.etree.ElementTree as ET
-from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -38,7 +36,7 @@ import numpy as np
 from ..contacts import ContactModel
 from ..couplings import Couplings, from_constraints
 from ..errors import InvalidGraspError
-from . import joint_limit_warnings
+from . import ContentCache, joint_limit_warnings
 from .compile import CompileLimits, compile_mjcf
 from .mjcf import (
     ancestor_sets, column_name, equality_rows, geom_name, joint_description, joint_equality_followers, joint_twists_at,
@@ -306,8 +304,7 @@ class Scene:
         return from_constraints(J_eq, names, joint_equality_followers(model, {j: self.names[j] for j in columns}))
 
 
-_cache: OrderedDict[str, Scene] = OrderedDict()
-_cache_lock = threading.Lock()
+_cache = ContentCache(SCENE_CACHE_SIZE)
 
 
 def scene_xml(text: str, assets: Mapping[str, bytes]) -> str:
@@ -339,10 +336,9 @@ def load_scene(text: str, assets: Mapping[str, bytes], limits: SceneLimits | Non
     for name in sorted(assets):
         digest.update(b"\0" + name.encode() + b"\0" + hashlib.sha256(assets[name]).digest())
     key = digest.hexdigest()
-    with _cache_lock:
-        if key in _cache:
-            _cache.move_to_end(key)
-            return _cache[key]
+    cached = _cache.get(key)
+    if cached is not None:
+        return cached
     xml = scene_xml(text, assets)
     model = compile_mjcf(xml, dict(assets), limits=compile_limits, field="scene.mjcf")
     if model.nbody > limits.max_bodies or model.ngeom > limits.max_geoms:
@@ -350,8 +346,5 @@ def load_scene(text: str, assets: Mapping[str, bytes], limits: SceneLimits | Non
                                 f"{limits.max_bodies} and {limits.max_geoms} (GRASPFORCE_MAX_SCENE_BODIES, "
                                 "GRASPFORCE_MAX_SCENE_GEOMS)", field="scene.mjcf")
     scene = Scene(model)
-    with _cache_lock:
-        _cache[key] = scene
-        while len(_cache) > SCENE_CACHE_SIZE:
-            _cache.popitem(last=False)
+    _cache.put(key, scene)
     return scene
