@@ -17,6 +17,7 @@ friction margin [N]; it needs max_normal_force or torque_limits, or the margins 
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -100,6 +101,15 @@ class ForceProblem:
     unbalanced_wrench: np.ndarray
     unbalanced_relative: float
     build_time: float
+
+    @cached_property
+    def load_force(self) -> float:
+        """[N] The largest of the load's force, its moment over the lever arm L and the minimum normal force: what
+        sizes a min-force or min-torque optimum (standard_form.sizing_force; the form, the loose-cap test and the
+        verification all read it)."""
+        force, moment = self.wrench[:3], self.wrench[3:]
+        return max(math.sqrt(float(force @ force)), math.sqrt(float(moment @ moment)) / self.analysis.grasp.length_scale,
+                   self.options.min_normal_force)
 
     @cached_property
     def torque_offset(self) -> np.ndarray:

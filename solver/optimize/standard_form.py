@@ -29,7 +29,6 @@ a . z + ||a|| t <= 0: t is then at most the distance to the pyramid, hence at mo
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -51,14 +50,8 @@ OBJECTIVE_SCALE_RANGE = (1e-12, 1e12)
 def sizing_force(problem: ForceProblem, *, with_cap: bool = True) -> float:
     """[N] The largest of the load's force, its moment over the lever arm L, the minimum normal force and (with_cap)
     the maximum normal force; 0 when all are."""
-    L = problem.analysis.grasp.length_scale
-    w = problem.wrench
-    options = problem.options
-    force, moment = w[:3], w[3:]
-    candidates = [math.sqrt(float(force @ force)), math.sqrt(float(moment @ moment)) / L, options.min_normal_force]
-    if with_cap and options.max_normal_force is not None:
-        candidates.append(options.max_normal_force)
-    return max(candidates)
+    cap = problem.options.max_normal_force
+    return max(problem.load_force, cap) if with_cap and cap is not None else problem.load_force
 
 
 #: A maximum normal force above this multiple of the force that sizes a min-force or min-torque optimum (the load, the
