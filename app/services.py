@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from graspforce.schemas.documents import analysis_document, quality_document, solution_document
-from graspforce.schemas.requests import REQUEST_MODELS, AnalyzeRequest, GraspRequest, QualityRequest
+from graspforce.schemas.requests import REQUEST_MODELS, GraspRequest
 from graspforce.schemas.to_solver import grasp_spec, to_options, to_quality_options
 from graspforce.solver.grasp import Grasp
 from graspforce.solver.subspaces import Analysis, analyze_many
@@ -159,10 +159,6 @@ def finish(operation: str, item: Prepared, analysis, limits: RequestLimits) -> d
     doc = ANSWERS[operation](item, analysis, limits)
     doc["timing"]["total_ms"] = (item.seconds + analysis.analysis_time + time.perf_counter() - start) * 1e3
     return doc
-
-
-def analyze_document(request: AnalyzeRequest, limits: RequestLimits) -> dict[str, Any]:
-    return answer_request("analyze", request, limits)
 
 
 #: Numerical exceptions that only extreme (valid but absurd) input can cause: answered as 422, not 500.

@@ -181,9 +181,9 @@ def test_grasp_stiffness_matches_syngrasp_formula():
     Kceq = np.linalg.inv(np.linalg.inv(Kc) + Jw @ np.diag(1.0 / kq) @ Jw.T)
     Kg_syngrasp = G @ Kceq @ G.T
     from graspforce.app.config import Settings
-    from graspforce.app.services import analyze_document
+    from graspforce.app.services import answer_request
     from graspforce.schemas.requests import AnalyzeRequest
-    out = analyze_document(AnalyzeRequest.model_validate(doc), Settings())
+    out = answer_request("analyze", AnalyzeRequest.model_validate(doc), Settings())
     assert out["metric"] == "compliance"
     np.testing.assert_allclose(out["compliance"]["grasp_stiffness"], Kg_syngrasp, rtol=1e-9,
                                atol=1e-9 * np.abs(Kg_syngrasp).max())
