@@ -28,7 +28,7 @@ from graspforce.solver.checks import analysis_warnings, solution_warnings
 from graspforce.solver.compliance import ComplianceSolution, solve_compliance
 from graspforce.solver.contacts import ContactModel
 from graspforce.solver.errors import GraspError, InvalidGraspError
-from graspforce.solver.grasp_spec import GraspSpec, build_grasp, joint_compliance, metric_of
+from graspforce.solver.grasp_spec import GraspSpec, build_grasps, joint_compliance, metric_of
 from graspforce.solver.hand_models.scene import SceneLimits
 from graspforce.solver.optimize import optimize
 from graspforce.solver.quality import evaluate_quality
@@ -72,15 +72,37 @@ class Prepared:
 
 def prepare(request: GraspRequest, limits: RequestLimits) -> Prepared:
     """The request's grasp, within the limits (a model hand's joints are counted once it is parsed)."""
+    prepared = prepare_many([request], limits)[0]
+    if isinstance(prepared, Exception):
+        raise prepared
+    return prepared
+
+
+def prepare_many(requests: list[GraspRequest], limits: RequestLimits) -> list[Prepared | Exception]:
+    """:func:`prepare` of each request, or the exception it raises: joint-chain grasps of one structure are
+    assembled together (solver.grasp_stack), each exactly as alone; each item's time is its share."""
     start = time.perf_counter()
-    check_limits(request, limits)
-    spec = grasp_spec(request)
-    grasp = build_grasp(spec, SceneLimits(max_bodies=limits.max_scene_bodies, max_geoms=limits.max_scene_geoms,
-                                          max_contacts=limits.max_contacts, max_asset_bytes=limits.max_asset_bytes))
-    if grasp.m > limits.max_joints:
-        raise InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
-                                "(GRASPFORCE_MAX_JOINTS)", field="hand")
-    return Prepared(request, spec, grasp, time.perf_counter() - start)
+    out: list[Prepared | Exception | None] = [None] * len(requests)
+    specs = []
+    for index, request in enumerate(requests):
+        try:
+            check_limits(request, limits)
+            specs.append((index, grasp_spec(request)))
+        except Exception as exc:  # noqa: BLE001 - the item's error entry
+            out[index] = exc
+    scene_limits = SceneLimits(max_bodies=limits.max_scene_bodies, max_geoms=limits.max_scene_geoms,
+                               max_contacts=limits.max_contacts, max_asset_bytes=limits.max_asset_bytes)
+    grasps = build_grasps([spec for _, spec in specs], scene_limits)
+    share = (time.perf_counter() - start) / max(len(requests), 1)
+    for (index, spec), grasp in zip(specs, grasps):
+        if isinstance(grasp, Exception):
+            out[index] = grasp
+        elif grasp.m > limits.max_joints:
+            out[index] = InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
+                                           "(GRASPFORCE_MAX_JOINTS)", field="hand")
+        else:
+            out[index] = Prepared(requests[index], spec, grasp, share)
+    return out
 
 
 def analyses_of(prepared: list[Prepared]) -> list[Analysis]:
@@ -245,16 +267,22 @@ def run_items(operation: str, items: list, limits: RequestLimits, *, start: int 
         return f"{instance}#{index}" if instance else f"#{index}"
 
     out: list[dict[str, Any] | None] = [None] * len(items)
-    ready: list[tuple[int, Prepared]] = []
+    parsed: list[tuple[int, GraspRequest]] = []
     for offset, item in enumerate(items):
         try:
             request = parse_request(operation, item) if isinstance(item, (bytes, str)) \
                 else REQUEST_MODELS[operation].model_validate(item)
             if include_bases is not None:
                 request = with_bases_default(request, include_bases)
-            ready.append((offset, prepare(request, limits)))
+            parsed.append((offset, request))
         except Exception as exc:
             out[offset] = _error_item(start + offset, exc, name(start + offset))
+    ready: list[tuple[int, Prepared]] = []
+    for (offset, _), prepared in zip(parsed, _prepared_or_errors([request for _, request in parsed], limits)):
+        if isinstance(prepared, Exception):
+            out[offset] = _error_item(start + offset, prepared, name(start + offset))
+        else:
+            ready.append((offset, prepared))
     analyses = _analyses_or_errors([prepared for _, prepared in ready])
     for (offset, prepared), analysis in zip(ready, analyses):
         try:
@@ -265,6 +293,20 @@ def run_items(operation: str, items: list, limits: RequestLimits, *, start: int 
         except Exception as exc:
             out[offset] = _error_item(start + offset, exc, name(start + offset))
     return out
+
+
+def _prepared_or_errors(requests: list[GraspRequest], limits: RequestLimits) -> list:
+    """prepare_many, or, when that fails (an extreme item), each item's own preparation or exception."""
+    try:
+        return prepare_many(requests, limits)
+    except Exception:
+        out = []
+        for request in requests:
+            try:
+                out.append(prepare(request, limits))
+            except Exception as exc:
+                out.append(exc)
+        return out
 
 
 def _analyses_or_errors(prepared: list[Prepared]) -> list:

@@ -206,18 +206,24 @@ class Grasp:
                          joint_axes, joint_points, prismatic, joint_names, finger_sizes) -> "Grasp":
         fingers = tuple(int(f) for f in contact_finger)
         links = tuple(int(k) for k in contact_link)
-        for i, (finger, link) in enumerate(zip(fingers, links)):
+        cls._check_chain_links(fingers, links, finger_sizes)
+        moves = chain_moves(tuple(finger_sizes), fingers, links)
+        return cls._assemble(origin=origin, names=names, models=models, positions=positions, frames=frames,
+                             parameters=parameters, moves=moves, prismatic=prismatic,
+                             twists=joint_twists(joint_axes, joint_points, prismatic, origin), joint_names=joint_names,
+                             contact_fingers=tuple(None if f < 0 else f for f in fingers), contact_links=links)
+
+    @staticmethod
+    def _check_chain_links(contact_finger: Sequence[int], contact_link: Sequence[int],
+                           finger_sizes: Sequence[int]) -> None:
+        """Every contact on a finger of the hand, on one of its links."""
+        for i, (finger, link) in enumerate(zip(contact_finger, contact_link)):
             if finger >= 0:
                 if finger >= len(finger_sizes):
                     raise InvalidGraspError("names no finger of the hand", field=f"contacts[{i}].finger")
                 if not 1 <= link <= finger_sizes[finger]:
                     raise InvalidGraspError(f"must be between 1 and {finger_sizes[finger]} (the finger's joints)",
                                             field=f"contacts[{i}].link")
-        moves = chain_moves(tuple(finger_sizes), fingers, links)
-        return cls._assemble(origin=origin, names=names, models=models, positions=positions, frames=frames,
-                             parameters=parameters, moves=moves, prismatic=prismatic,
-                             twists=joint_twists(joint_axes, joint_points, prismatic, origin), joint_names=joint_names,
-                             contact_fingers=tuple(None if f < 0 else f for f in fingers), contact_links=links)
 
     @classmethod
     def _assemble(cls, *, origin, names, models, positions, frames, parameters, twists, moves, prismatic, joint_names,

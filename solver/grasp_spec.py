@@ -28,6 +28,7 @@ from .couplings import Couplings
 from .couplings import from_matrix as couplings_from_matrix
 from .errors import InvalidGraspError
 from .grasp import Grasp
+from .grasp_stack import ChainGeometry, assemble_chain_grasps
 from .hand_models import link_distance_warnings, load_hand_model, lock_joints
 from .hand_models.scene import SceneLimits
 from .metric import Metric
@@ -163,9 +164,7 @@ def build_grasp(spec: GraspSpec, scene_limits: SceneLimits | None = None) -> Gra
     if spec.locked_joints and spec.hand.urdf is None and spec.hand.mjcf is None:
         raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) and scenes; a joint chain's joints "
                                 "are the request's own", field="locked_joints")
-    names = contact_names(spec)
-    if len(set(names)) != len(names):
-        raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
+    names = _checked_names(spec)
     if spec.matrices is not None:
         grasp = _grasp_from_matrices(spec, names)
     elif spec.hand.urdf is not None or spec.hand.mjcf is not None:
@@ -173,6 +172,47 @@ def build_grasp(spec: GraspSpec, scene_limits: SceneLimits | None = None) -> Gra
     else:
         grasp = _grasp_from_chains(spec, names)
     return grasp.with_couplings(_requested_couplings(spec, grasp, None))
+
+
+def build_grasps(specs: Sequence[GraspSpec], scene_limits: SceneLimits | None = None) -> list[Grasp | Exception]:
+    """:func:`build_grasp` of each spec, or the exception it raises: joint-chain grasps of one structure are
+    assembled together (solver.grasp_stack), each bit for bit the grasp built alone."""
+    out: list[Grasp | Exception | None] = [None] * len(specs)
+    chains: list[tuple[int, ChainGeometry, list[dict]]] = []
+    for index, spec in enumerate(specs):
+        try:
+            if _is_chain_grasp(spec):
+                names = _checked_names(spec)
+                chains.append((index, *_chain_geometry(spec, names)))
+            else:
+                out[index] = build_grasp(spec, scene_limits)
+        except Exception as exc:  # noqa: BLE001 - handed to the caller, item by item
+            out[index] = exc
+    grasps = assemble_chain_grasps([geometry for _, geometry, _ in chains])
+    for (index, _, warnings), grasp in zip(chains, grasps):
+        if isinstance(grasp, Exception):
+            out[index] = grasp
+            continue
+        try:
+            grasp = grasp.with_warnings(warnings)
+            out[index] = grasp.with_couplings(_requested_couplings(specs[index], grasp, None))
+        except Exception as exc:  # noqa: BLE001
+            out[index] = exc
+    return out
+
+
+def _is_chain_grasp(spec: GraspSpec) -> bool:
+    """A grasp of joint chains (no scene, no raw matrices, no hand model), with contacts: build_grasp's checks
+    before _grasp_from_chains find nothing else to refuse but the names."""
+    return (spec.scene is None and bool(spec.contacts) and not spec.locked_joints and spec.matrices is None
+            and spec.hand.urdf is None and spec.hand.mjcf is None)
+
+
+def _checked_names(spec: GraspSpec) -> list[str]:
+    names = contact_names(spec)
+    if len(set(names)) != len(names):
+        raise InvalidGraspError("contact names must be unique (defaults are 'c<index>')", field="contacts")
+    return names
 
 
 def _requested_couplings(spec: GraspSpec, grasp: Grasp, model_couplings: Couplings | None) -> Couplings | None:
@@ -186,6 +226,12 @@ def _requested_couplings(spec: GraspSpec, grasp: Grasp, model_couplings: Couplin
 
 
 def _grasp_from_chains(spec: GraspSpec, names: list[str]) -> Grasp:
+    geometry, warnings = _chain_geometry(spec, names)
+    return geometry.grasp().with_warnings(warnings)
+
+
+def _chain_geometry(spec: GraspSpec, names: list[str]) -> tuple[ChainGeometry, list[dict]]:
+    """A joint-chain grasp's arrays, validated, and its warnings (palm contacts)."""
     if spec.joint_positions is not None or spec.base_pose is not None:
         field = "joint_positions" if spec.joint_positions is not None else "base_pose"
         raise InvalidGraspError("applies to model hands (hand.urdf or hand.mjcf) only", field=field)
@@ -231,7 +277,7 @@ def _grasp_from_chains(spec: GraspSpec, names: list[str]) -> Grasp:
                          "message": f"{listed} name{'s' if len(palm) == 1 else ''} no finger: "
                                     f"{'it is a palm contact' if len(palm) == 1 else 'they are palm contacts'} "
                                     "(no joint moves it); give 'finger' (and 'link') if a finger touches there"})
-    grasp = Grasp.from_arrays(
+    geometry = ChainGeometry(
         origin=_origin(spec), names=names, models=models, positions=positions,
         normals=normals, directions=directions, has_direction=has_direction, parameters=parameters,
         contact_finger=contact_finger, contact_link=contact_link,
@@ -240,7 +286,7 @@ def _grasp_from_chains(spec: GraspSpec, names: list[str]) -> Grasp:
                               dtype=float).reshape(-1, 3),
         prismatic=np.array([j.type == "prismatic" for j in joints], dtype=bool),
         joint_names=[j.name for j in joints], finger_sizes=finger_sizes)
-    return grasp.with_warnings(warnings)
+    return geometry, warnings
 
 
 _MODELS = {model.value: model for model in ContactModel}

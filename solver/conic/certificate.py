@@ -30,7 +30,9 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
     the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
     norms of its terms. Returns (residuals, '' or what fails)."""
-    size = max(1.0, abs_max(z), abs_max(s))
+    cones = _cone_indices(tuple(form.cones))
+    zs = np.concatenate((z, s))
+    size = max(1.0, abs_max(zs))
     if not size <= DIVERGED:  # NaN included
         residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
         return residuals, f"the dual or slack diverged (largest entry {size:.1e})"
@@ -39,23 +41,30 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
         Ax, ATz = form.A_dense @ x, z @ form.A_dense
     else:
         Ax, ATz = form.A.matvecs(x, z)
-    primal = abs_max(Ax + s - form.b) / max(1.0, abs_max(form.b), abs_max(Ax))
-    dual = abs_max(Px + form.q + ATz) / max(1.0, abs_max(form.q), abs_max(Px), abs_max(ATz))
+    primal_rows, dual_rows = Ax + s - form.b, Px + form.q + ATz
+    # the seven largest magnitudes in one reduction: max|v| of each vector is exact, whichever way it is taken
+    terms = (primal_rows, form.b, Ax, dual_rows, form.q, Px, ATz)
+    sizes = tuple(v.size for v in terms)
+    if all(sizes):
+        peaks = np.maximum.reduceat(np.abs(np.concatenate(terms)), _starts(sizes)).tolist()
+    else:  # reduceat has no empty segments
+        peaks = [abs_max(v) for v in terms]
+    r_p, b_max, Ax_max, r_d, q_max, Px_max, ATz_max = peaks
+    primal = r_p / max(1.0, b_max, Ax_max)
+    dual = r_d / max(1.0, q_max, Px_max, ATz_max)
     xPx = float(x @ Px)
     primal_objective = 0.5 * xPx + float(form.q @ x)
     dual_objective = -0.5 * xPx - float(form.b @ z)
     gap = abs(primal_objective - dual_objective) / max(GAP_FLOOR, abs(primal_objective), abs(dual_objective))
-    cones = _cone_indices(tuple(form.cones))
     cone = 0.0
     if cones.zero.size:
         cone = abs_max(s[cones.zero])
     if cones.nonneg.size:
-        cone = max(cone, -amin(z[cones.nonneg]), -amin(s[cones.nonneg]))
-    if cones.soc_heads.size:
-        for v in (z, s):  # ||v[1:]|| - v[0] per second-order cone
-            tails = v[cones.soc_tails]
-            outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts)) - v[cones.soc_heads]
-            cone = max(cone, amax(outside))
+        cone = max(cone, -amin(zs[cones.nonneg_both]))
+    if cones.soc_heads.size:  # ||v[1:]|| - v[0] per second-order cone, of z and s at once
+        tails = zs[cones.soc_tails_both]
+        outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts_both)) - zs[cones.soc_heads_both]
+        cone = max(cone, amax(outside))
     cone /= size
     residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
                  "cone_residual": float(cone)}
@@ -71,6 +80,17 @@ class _ConeIndices:
     soc_heads: np.ndarray  # first row of each second-order cone
     soc_tails: np.ndarray  # the other rows, cone after cone
     soc_tail_starts: np.ndarray  # where each cone's tail starts in soc_tails
+    # the same rows in the concatenation (z, s), so that one gather checks both vectors
+    nonneg_both: np.ndarray
+    soc_heads_both: np.ndarray
+    soc_tails_both: np.ndarray
+    soc_tail_starts_both: np.ndarray
+
+
+@lru_cache(maxsize=256)
+def _starts(sizes: tuple[int, ...]) -> np.ndarray:
+    """Where each of consecutive vectors of ``sizes`` starts in their concatenation."""
+    return np.cumsum((0,) + sizes[:-1], dtype=np.intp)
 
 
 @lru_cache(maxsize=256)
@@ -88,4 +108,7 @@ def _cone_indices(cones: tuple[tuple[str, int], ...]) -> _ConeIndices:
             starts.append(len(tails))
             tails.extend(range(row + 1, row + dim))
         row += dim
-    return _ConeIndices(*(np.array(v, dtype=np.intp) for v in (zero, nonneg, heads, tails, starts)))
+    zero, nonneg, heads, tails, starts = (np.array(v, dtype=np.intp) for v in (zero, nonneg, heads, tails, starts))
+    return _ConeIndices(zero, nonneg, heads, tails, starts, np.concatenate((nonneg, nonneg + row)),
+                        np.concatenate((heads, heads + row)), np.concatenate((tails, tails + row)),
+                        np.concatenate((starts, starts + tails.size)))

@@ -1,4 +1,5 @@
-"""Grasps analyzed together are analyzed exactly as one at a time: analyze_many against analyze, bit for bit.
+"""Grasps analyzed together are analyzed exactly as one at a time: analyze_many against analyze, bit for bit; and
+grasps assembled together are assembled exactly as one at a time: build_grasps against build_grasp.
 
 analyze_many scales and decomposes grasps of one shape in stacks (numpy's LAPACK gufuncs on (b, r, c) arrays); every
 array of every Analysis must be the one analyze gives the grasp alone, whatever else is in the stack, in any order.
@@ -7,6 +8,7 @@ array of every Analysis must be the one analyze gives the grasp alone, whatever 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,7 +17,8 @@ from graspforce.schemas.examples import fig2_compliant, fig2_dexterous, fig3_int
 from graspforce.schemas.requests import OptimizeRequest
 from graspforce.schemas.to_solver import grasp_spec
 from graspforce.solver import subspaces
-from graspforce.solver.grasp_spec import build_grasp, metric_of
+from graspforce.solver.errors import InvalidGraspError
+from graspforce.solver.grasp_spec import build_grasp, build_grasps, metric_of
 from graspforce.solver.subspaces import SUBSPACE_NAMES, analyze, analyze_many
 from tests.helpers import random_rotation, transform_document
 
@@ -90,3 +93,87 @@ def test_a_grasp_whose_stacked_svd_fails_is_decomposed_alone(monkeypatch):
     together = analyze_many(grasps, 1e-9)
     for grasp, stacked in zip(grasps, together):
         assert _same(stacked.metric_bases["controllable_internal"], analyze(grasp).metric_bases["controllable_internal"])
+
+
+# --- assembly: grasps of one joint-chain structure built together (solver.grasp_stack) ---------------------------
+GRASP_ARRAYS = ("W", "J", "frames", "positions", "origin", "prismatic", "J_act")
+
+
+def _chain_specs(seed: int):
+    """Specs of a few structures, several grasps each under rigid motions: Fig. 2 (no contact directions), Fig. 3
+    (line contacts: moment columns), fingertips of mixed models (directions given), Fig. 2 with a prismatic joint
+    and with a palm contact; shuffled."""
+    rng = np.random.default_rng(seed)
+    mixed = list(rng.choice(MODELS, 4))
+
+    def prismatic():
+        doc = fig2_dexterous()
+        doc["hand"]["fingers"][0]["joints"][0]["type"] = "prismatic"
+        return doc
+
+    def palm():
+        doc = fig2_dexterous()
+        doc["contacts"][1].pop("finger", None)
+        doc["contacts"][1].pop("link", None)
+        return doc
+
+    makers = [fig2_dexterous] * 5 + [fig3_intermediate] * 3 + [lambda: fingertip_grasp(4, models=mixed)] * 3
+    makers += [prismatic] * 3 + [palm] * 2 + [lambda: fingertip_grasp(21)] * 2
+    docs = [transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3)) for make in makers]
+    specs = [grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))) for doc in docs]
+    return [specs[i] for i in rng.permutation(len(specs))]
+
+
+def _assert_same_grasp(stacked, alone):
+    for name in GRASP_ARRAYS:
+        assert _same(np.asarray(getattr(stacked, name)), np.asarray(getattr(alone, name))), name
+    assert stacked.length_scale == alone.length_scale
+    assert stacked.structure is alone.structure
+    for name in ("joint_names", "contact_parameters", "contact_fingers", "contact_links", "warnings"):
+        assert getattr(stacked, name) == getattr(alone, name), name
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_stack_assembles_each_grasp_as_alone(seed, monkeypatch):
+    from graspforce.solver import grasp_stack
+
+    sizes = []
+    original = grasp_stack._stacked
+    monkeypatch.setattr(grasp_stack, "_stacked", lambda geometries: sizes.append(len(geometries)) or
+                        original(geometries))
+    specs = _chain_specs(seed)
+    together = build_grasps(specs)
+    assert sorted(sizes) == [2, 2, 3, 3, 3, 5]  # every structure with two grasps or more was stacked
+    for spec, stacked in zip(specs, together):
+        _assert_same_grasp(stacked, build_grasp(spec))
+
+
+def _with_contact(doc, index, **changes):
+    doc["contacts"][index].update(changes)
+    return doc
+
+
+@pytest.mark.parametrize("bad", [
+    lambda d: _with_contact(d, 1, normal=[1e-200, 0.0, 0.0]),
+    lambda d: _with_contact(d, 2, direction=d["contacts"][2]["normal"]),
+    lambda d: d["hand"]["fingers"][1]["joints"][2].update(axis=[1e-200, 0.0, 0.0]) or d,
+    "overflow",
+])
+def test_a_bad_grasp_in_a_stack_gets_its_own_error_and_the_others_their_grasps(bad):
+    rng = np.random.default_rng(7)
+    docs = [transform_document(fingertip_grasp(3), random_rotation(rng), rng.normal(0, 0.1, 3)) for _ in range(5)]
+    if bad != "overflow":
+        docs[2] = bad(docs[2])
+    specs = [grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))) for doc in docs]
+    if bad == "overflow":  # beyond what a request may hold (the request model bounds positions): W overflows
+        contacts = specs[2].contacts
+        specs[2] = replace(specs[2], contacts=(contacts[0]._replace(position=(1.5e308, -1.5e308, 1.5e308)),
+                                               *contacts[1:]))
+    with np.errstate(over="ignore", invalid="ignore"):  # the overflow is refused by the finite check, not a warning
+        together = build_grasps(specs)
+        with pytest.raises(InvalidGraspError) as alone:
+            build_grasp(specs[2])
+    assert isinstance(together[2], InvalidGraspError)
+    assert (together[2].field, together[2].message) == (alone.value.field, alone.value.message)
+    for index in (0, 1, 3, 4):
+        _assert_same_grasp(together[index], build_grasp(specs[index]))

@@ -1,0 +1,162 @@
+"""Joint-chain grasps of one structure assembled together: the frames, twists, W (6, n) and J (n, m) of a stack of
+grasps in a few numpy passes over (B, ...) arrays, where one grasp at a time pays some thirty small calls.
+
+Grasps share a structure when they agree in everything but their numbers: contact names, models and parameters,
+which finger and link each contact touches, the fingers' joint counts and which joints are prismatic (a dataset's
+grasps of one hand). Each stacked grasp is the grasp :meth:`Grasp.from_arrays` builds for it alone, to the last bit:
+the frames, axes and twists take the vectorized passes that the single path's loops are written to match, W and J
+the same products (elementwise, and one matmul per grasp inside numpy's stacked matmul), and the lengths the same
+reductions per row (tests/solver/test_stacks.py compares every array). A stack with anything wrong in it (a zero
+normal, an overflow) is built again grasp by grasp, so each grasp gets its own error, naming its own field.
+
+    geometry = ChainGeometry(origin=..., names=..., ...)   # what Grasp.from_arrays takes, as one value
+    grasps = assemble_chain_grasps([geometry, ...])       # a Grasp, or the exception its own build raises, each
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contacts import ContactModel, _frames_vectorized
+from .grasp import Grasp, _sums_finite
+from .linalg import cross3
+from .structure import chain_moves, contact_structure
+
+#: Grasps assembled in one stack at most (a chunk's grasps of one structure are cut into stacks of this size).
+ASSEMBLY_STACK_SIZE = 256
+
+
+@dataclass(frozen=True)
+class ChainGeometry:
+    """One joint-chain grasp as arrays, validated: the keyword arguments of :meth:`Grasp.from_arrays`.
+
+    positions, normals, directions: (k, 3) world frame [m, -, -]; has_direction (k,) bool; parameters (mu, torsion
+    [m], length [m], half_extents [m]) per contact; contact_finger: finger index or -1 (palm); contact_link: joints
+    1..link of its finger move it; joint_axes (m, 3) any non-zero length, joint_points (m, 3) [m]; prismatic (m,)."""
+
+    origin: np.ndarray
+    names: Sequence[str]
+    models: Sequence[ContactModel]
+    positions: np.ndarray
+    normals: np.ndarray
+    directions: np.ndarray
+    has_direction: np.ndarray
+    parameters: Sequence[tuple]
+    contact_finger: Sequence[int]
+    contact_link: Sequence[int]
+    joint_axes: np.ndarray
+    joint_points: np.ndarray
+    prismatic: np.ndarray
+    joint_names: Sequence[str]
+    finger_sizes: Sequence[int]
+
+    def grasp(self) -> Grasp:
+        """The grasp built alone (Grasp.from_arrays)."""
+        return Grasp.from_arrays(**{name: getattr(self, name) for name in self.__dataclass_fields__})
+
+    @property
+    def structure_key(self) -> tuple:
+        """What grasps assembled in one stack must share (everything but the numbers)."""
+        return (tuple(self.names), tuple(self.models), tuple(self.parameters), tuple(self.contact_finger),
+                tuple(self.contact_link), tuple(self.finger_sizes), self.prismatic.tobytes())
+
+
+def assemble_chain_grasps(geometries: Sequence[ChainGeometry]) -> list[Grasp | Exception]:
+    """The grasp of each geometry, or the exception building it alone raises; grasps of one structure (at least two,
+    with contacts and joints) are assembled in stacks, each bit for bit the grasp built alone."""
+    out: list[Grasp | Exception | None] = [None] * len(geometries)
+    groups: dict[tuple, list[int]] = {}
+    for index, geometry in enumerate(geometries):
+        if len(geometry.names) and len(geometry.joint_names):
+            groups.setdefault(geometry.structure_key, []).append(index)
+    for members in groups.values():
+        for first in range(0, len(members), ASSEMBLY_STACK_SIZE):
+            chunk = members[first:first + ASSEMBLY_STACK_SIZE]
+            if len(chunk) < 2:
+                continue
+            try:
+                grasps = _stacked([geometries[i] for i in chunk])
+            except Exception:  # noqa: BLE001 - each grasp of the stack is built alone below, with its own error
+                continue
+            for index, grasp in zip(chunk, grasps):
+                out[index] = grasp
+    for index, geometry in enumerate(geometries):
+        if out[index] is None:
+            try:
+                out[index] = geometry.grasp()
+            except Exception as exc:  # noqa: BLE001 - handed to the caller, item by item
+                out[index] = exc
+    return out
+
+
+def _stacked(geometries: Sequence[ChainGeometry]) -> list[Grasp | None]:
+    """Grasp.from_arrays of B geometries of one structure at once (k contacts, m joints); None where a grasp's W or
+    J does not sum to a finite number (it is built alone, and raises its own error). Raises on a bad frame or axis
+    anywhere in the stack (then every grasp is built alone)."""
+    first = geometries[0]
+    B, k, m = len(geometries), len(first.names), len(first.joint_names)
+    Grasp._check_chain_links(first.contact_finger, first.contact_link, first.finger_sizes)
+    frames = _frames_vectorized(np.concatenate([g.normals for g in geometries]),
+                                np.concatenate([g.directions for g in geometries]),
+                                np.concatenate([g.has_direction for g in geometries]), "contacts").reshape(B, k, 3, 3)
+    axes = np.concatenate([g.joint_axes for g in geometries])
+    axis_norms = np.sqrt(np.einsum("ij,ij->i", axes, axes))
+    if not (np.all(axis_norms > 0) and np.all(np.isfinite(axis_norms))):
+        raise ValueError("a zero or non-finite joint axis")  # built alone: it names the joint
+    axes = (axes / axis_norms[:, None]).reshape(B, m, 3)
+    points = np.array([g.joint_points for g in geometries], dtype=float).reshape(B, m, 3)
+    origins = np.array([g.origin for g in geometries], dtype=float).reshape(B, 3)
+    positions = np.array([g.positions for g in geometries], dtype=float).reshape(B, k, 3)
+    prismatic = np.asarray(first.prismatic, dtype=bool)
+
+    twists = np.empty((B, 6, m))  # [a x (o - q); a] revolute, [a; 0] prismatic
+    twists[:, :3] = cross3(axes, origins[:, None, :] - points).transpose(0, 2, 1)
+    twists[:, 3:] = axes.transpose(0, 2, 1)
+    if np.count_nonzero(prismatic):
+        twists[:, :3, prismatic] = axes[:, prismatic].transpose(0, 2, 1)
+        twists[:, 3:, prismatic] = 0.0
+
+    parameters = tuple(first.parameters)
+    structure = contact_structure(tuple((name, model, *p) for name, model, p in zip(first.names, first.models,
+                                                                                    parameters)))
+    contact = structure.component_contact
+    directions = frames[:, contact, structure.component_axis]  # (B, n, 3): each component's unit direction
+    W = np.empty((B, 6, structure.n))
+    W[:, :3] = directions.transpose(0, 2, 1)
+    W[:, 3:] = cross3(positions[:, contact] - origins[:, None, :], directions).transpose(0, 2, 1)  # (p - o) x d
+    if structure.has_moments:
+        moments = structure.moment_columns
+        W[:, :3, moments] = 0.0
+        W[:, 3:, moments] = directions[:, moments].transpose(0, 2, 1)
+    moves = chain_moves(tuple(first.finger_sizes), tuple(int(f) for f in first.contact_finger),
+                        tuple(int(c) for c in first.contact_link))
+    J = np.matmul(W.transpose(0, 2, 1), twists) * moves[contact]
+    for array in (W, J, frames):
+        array.flags.writeable = False
+
+    block = W[:, 3:, structure.force_columns]  # characteristic_length, per row of the stack
+    squares = np.add.reduce(block * block, axis=1)  # (B, F): three terms each, summed in order either way
+    fingers = tuple(None if f < 0 else int(f) for f in first.contact_finger)
+    links = tuple(int(c) for c in first.contact_link)
+    out: list[Grasp | None] = []
+    for b, geometry in enumerate(geometries):
+        if not _sums_finite(W[b], J[b]):
+            out.append(None)
+            continue
+        offsets = positions[b] - origins[b]
+        rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets, offsets)) / k)
+        fallback = rms_distance if rms_distance > 0.0 else 1.0
+        if not squares.shape[-1]:
+            length = fallback
+        else:  # each row's sum on its own: numpy sums a row of a stack in another order than the row alone
+            rms = math.sqrt(float(np.add.reduce(squares[b], axis=None)) / squares.shape[-1])
+            length = rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
+        out.append(Grasp(W=W[b], J=J[b], structure=structure, joint_names=tuple(geometry.joint_names),
+                         prismatic=prismatic, length_scale=length, positions=positions[b], frames=frames[b],
+                         contact_parameters=parameters, contact_fingers=fingers, contact_links=links,
+                         origin=origins[b]))
+    return out
