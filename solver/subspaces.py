@@ -492,25 +492,34 @@ def _head(grasp: Grasp, rank_tolerance: float) -> _Head:
 
 def _stacked_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
     """_head of grasps of one shape (n, m), m > 0 and n < BLOCK_SVD_MIN_ROWS, with one SVD call per matrix kind
-    for the whole stack; a grasp whose SVD did not converge (NaN) is decomposed alone (svd_full's fallback)."""
+    for the whole stack; a grasp whose SVD did not converge (NaN) is decomposed alone (svd_full's fallback). The
+    scaling and the rank decisions are the single grasp's elementwise operations and exact maxima, on (b, ...)
+    arrays."""
     start = time.perf_counter()
     if len(grasps) == 1:
         return [_head(grasps[0], rank_tolerance)]
-    scaled = [_scaled(grasp) for grasp in grasps]
-    W_stack = np.array([W_s for W_s, _ in scaled])
-    J_stack = np.array([J_s for _, J_s in scaled])
+    scalings = [grasp.scalings for grasp in grasps]
+    force_scale = np.array([f for f, _, _ in scalings])  # (b, n)
+    wrench_scale = np.array([w for _, w, _ in scalings])  # (b, 6)
+    joint_scale = np.array([j for _, _, j in scalings])  # (b, m)
+    W_stack = np.array([grasp.W for grasp in grasps]) * (wrench_scale[:, :, None] / force_scale[:, None, :])
+    J_stack = np.array([grasp.J_act for grasp in grasps]) * ((1.0 / force_scale)[:, :, None] * joint_scale[:, None, :])
     U_w, s_w, Vt_w = svd_stack(W_stack)
     U_j, s_j, _ = svd_stack(J_stack)
+    converged = (s_w[:, 0] == s_w[:, 0]) & (s_j[:, 0] == s_j[:, 0])
+    with np.errstate(invalid="ignore"):  # the NaN rows are decomposed alone below
+        scale = np.maximum(s_w[:, 0], s_j.max(axis=1))  # _threshold's max(sigma_max(W~), sigma_max(J~))
+        thresholds = np.where(scale > 0, rank_tolerance * scale, rank_tolerance)
+        ranks_w = np.count_nonzero(s_w > thresholds[:, None], axis=1).tolist()
+        ranks_j = np.count_nonzero(s_j > thresholds[:, None], axis=1).tolist()
     share = (time.perf_counter() - start) / len(grasps)
     heads = []
-    for b, grasp in enumerate(grasps):
-        if not (s_w[b, 0] == s_w[b, 0] and s_j[b, 0] == s_j[b, 0]):  # gesdd did not converge: svd_full decides
+    for b, (grasp, ok, threshold, r_w, r_j) in enumerate(zip(grasps, converged.tolist(), thresholds.tolist(), ranks_w,
+                                                             ranks_j)):
+        if not ok:  # gesdd did not converge: svd_full decides
             heads.append(_head(grasp, rank_tolerance))
             continue
-        threshold = _threshold(rank_tolerance, s_w[b], amax(s_j[b]))
-        r_j = _rank(s_j[b], threshold)
-        heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, _rank(s_w[b], threshold), r_j,
-                           U_j[b][:, r_j:], share))
+        heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, r_w, r_j, U_j[b][:, r_j:], share))
     return heads
 
 
