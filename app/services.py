@@ -31,6 +31,7 @@ from graspforce.solver.errors import GraspError, InvalidGraspError
 from graspforce.solver.grasp_spec import GraspSpec, build_grasps, joint_compliance, metric_of
 from graspforce.solver.hand_models.scene import SceneLimits
 from graspforce.solver.optimize import optimize
+from graspforce.solver.optimize.batch import optimize_many
 from graspforce.solver.quality import evaluate_quality
 
 from .limits import RequestLimits
@@ -154,14 +155,23 @@ def _analysis_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[st
                              components=components, compliance=compliance_of(request, spec, analysis))
 
 
-def _optimization_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+def optimization_of(item: Prepared, analysis, limits: RequestLimits) -> tuple:
+    """What optimize takes for a prepared request: (analysis, wrench, options)."""
+    return analysis, wrench_of(item.request, analysis), to_options(item.request, limits.solver_time_limit)
+
+
+def _optimization_answer(item: Prepared, analysis, limits: RequestLimits, solved=None) -> dict[str, Any]:
+    """``solved``: (the solution, the seconds it took) when the batch optimized it already."""
     request, spec = item.request, item.spec
     t_opt = time.perf_counter()
-    solution = optimize(analysis, wrench_of(request, analysis), to_options(request, limits.solver_time_limit))
+    if solved is None:
+        solution, seconds = optimize(*optimization_of(item, analysis, limits)), 0.0
+    else:
+        solution, seconds = solved
     warnings = grasp_warnings(analysis) + solution_warnings(solution)
     doc = solution_document(analysis, solution, include_bases=request.options.include_bases, warnings=warnings,
                             compliance=compliance_of(request, spec, analysis))
-    doc["timing"]["optimization_ms"] = (time.perf_counter() - t_opt) * 1e3
+    doc["timing"]["optimization_ms"] = (seconds + time.perf_counter() - t_opt) * 1e3
     return doc
 
 
@@ -174,12 +184,15 @@ def _quality_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str
 ANSWERS = {"analyze": _analysis_answer, "optimize": _optimization_answer, "quality": _quality_answer}
 
 
-def finish(operation: str, item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
-    """The operation's document for a prepared request and its analysis; total_ms is the request's own time (its
-    preparation, its analysis, its answer: in a batch, not the others')."""
+def finish(operation: str, item: Prepared, analysis, limits: RequestLimits, solved=None) -> dict[str, Any]:
+    """The operation's document for a prepared request and its analysis (``solved``: its optimization, done with
+    the batch's); total_ms is the request's own time (its preparation, its analysis, its answer: in a batch, not the
+    others', its share of what was done together)."""
     start = time.perf_counter()
-    doc = ANSWERS[operation](item, analysis, limits)
-    doc["timing"]["total_ms"] = (item.seconds + analysis.analysis_time + time.perf_counter() - start) * 1e3
+    doc = ANSWERS[operation](item, analysis, limits) if solved is None else \
+        ANSWERS[operation](item, analysis, limits, solved)
+    doc["timing"]["total_ms"] = (item.seconds + analysis.analysis_time + (0.0 if solved is None else solved[1]) +
+                                 time.perf_counter() - start) * 1e3
     return doc
 
 
@@ -284,14 +297,39 @@ def run_items(operation: str, items: list, limits: RequestLimits, *, start: int 
         else:
             ready.append((offset, prepared))
     analyses = _analyses_or_errors([prepared for _, prepared in ready])
-    for (offset, prepared), analysis in zip(ready, analyses):
+    solved = _optimized(ready, analyses, limits) if operation == "optimize" else [None] * len(ready)
+    for (offset, prepared), analysis, solution in zip(ready, analyses, solved):
         try:
             if isinstance(analysis, Exception):
                 raise analysis
-            result = finish(operation, prepared, analysis, limits)
+            if isinstance(solution, Exception):
+                raise solution
+            result = finish(operation, prepared, analysis, limits, solution)
             out[offset] = {"index": start + offset, "ok": True, "result": result, "error": None}
         except Exception as exc:
             out[offset] = _error_item(start + offset, exc, name(start + offset))
+    return out
+
+
+def _optimized(ready: list[tuple[int, Prepared]], analyses: list, limits: RequestLimits) -> list:
+    """(solution, its share of the time) or the exception, per analyzed item (None where the analysis failed): the
+    batch's optimizations answered together (solver.optimize.batch), each exactly as alone."""
+    members = [i for i, analysis in enumerate(analyses) if not isinstance(analysis, Exception)]
+    out: list = [None] * len(ready)
+    if not members:
+        return out
+    start = time.perf_counter()
+    requests = []
+    for i in members:
+        try:
+            requests.append(optimization_of(ready[i][1], analyses[i], limits))
+        except Exception as exc:  # noqa: BLE001 - the item's error entry
+            out[i] = exc
+    asked = [i for i in members if out[i] is None]
+    solutions = optimize_many(requests)
+    share = (time.perf_counter() - start) / len(members)
+    for i, solution in zip(asked, solutions):
+        out[i] = solution if isinstance(solution, Exception) else (solution, share)
     return out
 
 

@@ -142,3 +142,18 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0
     return out
+
+
+def stack_like(matrices) -> np.ndarray:
+    """Matrices of one shape (r, c) as a (b, r, c) stack laid out as the first one: BLAS multiplies a row-major and
+    a column-major matrix in different orders, so a stacked matmul gives each product's bits only when every matrix
+    keeps the orientation it has alone (the row stride may differ: it only addresses)."""
+    first = matrices[0]
+    if first.ndim == 2 and first.shape[0] > 1 and first.shape[1] > 1 and first.strides[0] == first.itemsize:
+        return np.array([m.T for m in matrices]).transpose(0, 2, 1)  # column-major, as the single matrices
+    return np.array(matrices)
+
+
+def layout_key(matrix: np.ndarray) -> bool:
+    """True when ``matrix`` multiplies as column-major (what :func:`stack_like` keeps; stacks group by it)."""
+    return matrix.ndim == 2 and matrix.shape[0] > 1 and matrix.shape[1] > 1 and matrix.strides[0] == matrix.itemsize

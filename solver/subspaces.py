@@ -56,7 +56,7 @@ import numpy as np
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
-from .linalg import amax, q_factor, solve_square, svd_full, svd_stack
+from .linalg import amax, layout_key, q_factor, solve_square, stack_like, svd_full, svd_stack
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -271,6 +271,46 @@ class Analysis:
         inv = 1.0 / self.metric_sqrt
         return Components(active=fp1 * inv, passive=fp2 * inv, controllable_internal=fh1 * inv,
                           uncontrollable_internal=fh2 * inv)
+
+
+def split_key(analysis: Analysis) -> tuple:
+    """What the analyses split together (split_many) share: shapes, the metric's kind and each matrix's layout."""
+    matrices = [analysis.metric_bases[name] for name in SUBSPACE_NAMES] + [analysis._particular_map, analysis.grasp.W]
+    return (analysis.n, analysis.rank_W, analysis.metric_is_identity,
+            tuple(m.shape for m in matrices), tuple(layout_key(m) for m in matrices))
+
+
+def split_many(analyses: list[Analysis], forces: np.ndarray) -> list[Components]:
+    """Analysis.split of forces[i] (b, n) for analyses of one split_key: the same products, as one stacked matmul
+    each (one BLAS call per grasp, on matrices laid out as alone: linalg.stack_like), so each split is the one
+    Analysis.split gives, to the last bit."""
+    first = analyses[0]
+    identity = first.metric_is_identity
+    p1 = first.metric_bases["active"].shape[1]
+
+    def stack(name: str) -> np.ndarray:
+        return stack_like([a.metric_bases[name] for a in analyses])
+
+    def times(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.matmul(M, v[:, :, None])[:, :, 0]
+
+    produced = times(stack_like([a.grasp.W for a in analyses]), forces)
+    coeffs = times(stack_like([a._particular_map for a in analyses]),
+                   np.array([a.wrench_scale for a in analyses]) * produced)
+    # contiguous coefficient rows: BLAS reads a strided vector in another order
+    fp1 = times(stack("active"), np.ascontiguousarray(coeffs[:, :p1]))
+    fp2 = times(stack("passive"), np.ascontiguousarray(coeffs[:, p1:]))
+    metric_sqrt = None if identity else np.array([a.metric_sqrt for a in analyses])
+    fh = (forces if identity else metric_sqrt * forces) - fp1 - fp2
+    B_h1 = stack("controllable_internal")
+    fh1 = times(B_h1, times(B_h1.transpose(0, 2, 1), fh))
+    fh2 = fh - fh1
+    if identity:
+        return [Components(active=fp1[b], passive=fp2[b], controllable_internal=fh1[b], uncontrollable_internal=fh2[b])
+                for b in range(len(analyses))]
+    inv = 1.0 / metric_sqrt
+    return [Components(active=fp1[b] * inv[b], passive=fp2[b] * inv[b], controllable_internal=fh1[b] * inv[b],
+                       uncontrollable_internal=fh2[b] * inv[b]) for b in range(len(analyses))]
 
 
 def _rank(s: np.ndarray, threshold: float) -> int:

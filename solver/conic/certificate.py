@@ -9,7 +9,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import abs_max, amax, amin
+from ..linalg import abs_max, amax, amin, layout_key, stack_like
 from .form import ConicForm
 
 
@@ -71,6 +71,104 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison
     failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
     return residuals, "; ".join(failures)
+
+
+def certificate_many(forms: list[ConicForm], xs: list[np.ndarray], ss: list[np.ndarray],
+                     zs: list[np.ndarray]) -> list[tuple[dict[str, float], str]]:
+    """:func:`certificate` of each (form, x, s, z): forms of one structure (shapes and cones) are checked together,
+    in (b, ...) arrays (a form alone takes :func:`certificate`). Every quantity is the one a single form gives, to the last bit: products are numpy's stacked
+    matmul (one BLAS call per form, as alone), sums of segments one 1-D reduceat, extremes exact (a zero one is
+    taken again from its own row, where the sign of a zero depends on the order)."""
+    out: list = [None] * len(forms)
+    groups: dict[tuple, list[int]] = {}
+    for index, form in enumerate(forms):
+        key = (form.A.shape, form.P_dense.shape, tuple(form.cones), form.A_dense is not None, layout_key(form.P_dense),
+               form.A_dense is not None and layout_key(form.A_dense))
+        groups.setdefault(key, []).append(index)
+    for members in groups.values():
+        if len(members) == 1:  # one form: the single statement (its own few calls)
+            i = members[0]
+            out[i] = certificate(forms[i], xs[i], ss[i], zs[i])
+            continue
+        results = _certificates([forms[i] for i in members], [xs[i] for i in members], [ss[i] for i in members],
+                                [zs[i] for i in members])
+        for index, result in zip(members, results):
+            out[index] = result
+    return out
+
+
+def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
+    """certificate_many of forms of one structure."""
+    first = forms[0]
+    cones = _cone_indices(tuple(first.cones))
+    X, S, Z = np.array(xs, dtype=float), np.array(ss, dtype=float), np.array(zs, dtype=float)
+    ZS = np.concatenate((Z, S), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # diverged rows are answered without these products below
+        sizes = _abs_peaks(ZS)
+        q, b = np.array([f.q for f in forms]), np.array([f.b for f in forms])
+        Px = np.matmul(stack_like([f.P_dense for f in forms]), X[:, :, None])[:, :, 0]
+        if first.A_dense is not None:
+            A = stack_like([f.A_dense for f in forms])
+            Ax, ATz = np.matmul(A, X[:, :, None])[:, :, 0], np.matmul(Z[:, None, :], A)[:, 0, :]
+        else:
+            products = [f.A.matvecs(x, z) for f, x, z in zip(forms, xs, zs)]
+            Ax, ATz = np.array([p[0] for p in products]), np.array([p[1] for p in products])
+        primal_rows, dual_rows = Ax + S - b, Px + q + ATz
+        peaks = [_abs_peaks(v) for v in (primal_rows, b, Ax, dual_rows, q, Px, ATz)]
+        xPx = _dots(X, Px)
+        qx, bz = _dots(q, X), _dots(b, Z)
+        zero_part = _abs_peaks(S[:, cones.zero]) if cones.zero.size else None
+        cone_parts = []
+        if cones.nonneg.size:
+            cone_parts.append([-v for v in _extremes(ZS[:, cones.nonneg_both], np.ndarray.min, amin)])
+        if cones.soc_heads.size:  # ||v[1:]|| - v[0] per second-order cone, of z and s at once
+            tails = ZS[:, cones.soc_tails_both]
+            width, count = tails.shape[1], cones.soc_tail_starts_both.size
+            starts = (cones.soc_tail_starts_both[None, :] + width * np.arange(len(forms))[:, None]).ravel()
+            norms = np.sqrt(np.add.reduceat((tails * tails).ravel(), starts)).reshape(len(forms), count)
+            cone_parts.append(_extremes(norms - ZS[:, cones.soc_heads_both], np.ndarray.max, amax))
+    out = []
+    for i in range(len(forms)):
+        size = max(1.0, sizes[i])
+        if not size <= DIVERGED:  # NaN included
+            residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
+            out.append((residuals, f"the dual or slack diverged (largest entry {size:.1e})"))
+            continue
+        r_p, b_max, Ax_max, r_d, q_max, Px_max, ATz_max = (peak[i] for peak in peaks)
+        primal = r_p / max(1.0, b_max, Ax_max)
+        dual = r_d / max(1.0, q_max, Px_max, ATz_max)
+        primal_objective = 0.5 * xPx[i] + qx[i]
+        dual_objective = -0.5 * xPx[i] - bz[i]
+        gap = abs(primal_objective - dual_objective) / max(GAP_FLOOR, abs(primal_objective), abs(dual_objective))
+        cone = 0.0 if zero_part is None else zero_part[i]  # as certificate: a NaN there stays
+        for part in cone_parts:
+            cone = max(cone, part[i])
+        cone /= size
+        residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
+                     "cone_residual": float(cone)}
+        # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison
+        failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
+        out.append((residuals, "; ".join(failures)))
+    return out
+
+
+def _abs_peaks(rows: np.ndarray) -> list[float]:
+    """max_j |rows[i, j]| of each row (0.0 for empty rows): exact, so the single vector's abs_max."""
+    if not rows.shape[1]:
+        return [0.0] * rows.shape[0]
+    return np.abs(rows).max(axis=1).tolist()
+
+
+def _extremes(rows: np.ndarray, reduce, single) -> list[float]:
+    """max or min (``reduce``) of each row; a zero is taken again with ``single`` (amax, amin) on the row alone,
+    where its sign is the one the single vector gets."""
+    values = reduce(rows, axis=1).tolist()
+    return [single(rows[i]) if value == 0.0 else value for i, value in enumerate(values)]
+
+
+def _dots(a: np.ndarray, b: np.ndarray) -> list[float]:
+    """a[i] @ b[i] of each row (numpy's stacked matmul: the single vectors' dot, bit for bit)."""
+    return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0].tolist()
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ..conic import certificate, solve_conic
+from ..conic import ConicForm, ConicResult, certificate, solve_conic
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form
 
@@ -19,17 +19,31 @@ class ClarabelBackend:
 
     def solve(self, problem: ForceProblem, formulation: str | None = None,
               pyramid_edges: int | None = None) -> BackendResult:
+        form, answer, info = self.run(problem, formulation, pyramid_edges)
+        return self.result(form, answer, info, certificate(form, answer.x, answer.s, answer.z)
+                           if has_candidate(answer) else None)
+
+    def run(self, problem: ForceProblem, formulation: str | None = None,
+            pyramid_edges: int | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
+        """The form and Clarabel's answer, not yet judged (:meth:`result` does, with the answer's certificate)."""
         form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
         r = solve_conic(form, problem.options.time_limit)
         label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"
         info = SolverInfo(name=self.name, iterations=r.iterations, solve_time=r.solve_time or time.perf_counter() - t0,
                           build_time=form.build_time, formulation=label, message=r.message)
+        return form, r, info
+
+    @staticmethod
+    def result(form: ConicForm, r: ConicResult, info: SolverInfo,
+               certified: tuple[dict[str, float], str] | None) -> BackendResult:
+        """The backend's result from Clarabel's answer and (for a candidate: :func:`has_candidate`) its
+        certificate (residuals, '' or what fails)."""
         if r.kind == "infeasible":
             return BackendResult(Status.INFEASIBLE, None, info)
         # a solved answer, or an unfinished one (numerical trouble near the tight tolerances): the certificate decides
-        if r.kind in ("solved", "error") and r.x is not None and np.logical_and.reduce(np.isfinite(r.x), axis=None):
-            residuals, failure = certificate(form, r.x, r.s, r.z)
+        if certified is not None:
+            residuals, failure = certified
             info.certificate = residuals
             if not failure:
                 if r.kind == "error":
@@ -39,3 +53,8 @@ class ClarabelBackend:
             if r.kind == "solved":
                 info.message = f"optimality certificate failed: {failure}"
         return BackendResult(Status.SOLVER_ERROR, None, info)
+
+
+def has_candidate(r: ConicResult) -> bool:
+    """A solved or unfinished answer with a finite x: what the certificate judges."""
+    return r.kind in ("solved", "error") and r.x is not None and bool(np.logical_and.reduce(np.isfinite(r.x), axis=None))

@@ -45,6 +45,34 @@ def friction_margins(grasp, f: np.ndarray, time_limit: float = 1.0) -> np.ndarra
     return margins
 
 
+def friction_margins_many(grasps: list, forces: np.ndarray, time_limits: list[float]) -> np.ndarray:
+    """friction_margins of forces[i] (b, n) for grasps of one structure, (b, contacts): point contacts in one pass
+    over the stack (the same elementwise operations, each cone's tangential norm by one 1-D reduceat, as alone), line
+    and plane contacts grasp by grasp (plane contacts within each one's ``time_limits``)."""
+    layout = grasps[0].friction
+    count = len(grasps)
+    margins = np.empty((count, len(grasps[0].contact_slices)))
+    if layout.soc_rows.size:
+        x = layout.soc_scale * forces[:, layout.soc_rows]
+        squares = x * x
+        squares[:, layout.soc_starts] = 0.0
+        width = x.shape[1]
+        starts = (layout.soc_starts[None, :] + width * np.arange(count)[:, None]).ravel()
+        tangential = np.sqrt(np.add.reduceat(squares.ravel(), starts)).reshape(count, layout.soc_starts.size)
+        margins[:, layout.soc_contacts] = (x[:, layout.soc_starts] - tangential) / layout.soc_margin_scale
+    if layout.frictionless_rows.size:
+        margins[:, layout.frictionless_contacts] = forces[:, layout.frictionless_rows]
+    for index in layout.lifted:
+        for b, grasp in enumerate(grasps):
+            s = grasp.contact_slices[index]
+            f_i = forces[b, s.start:s.stop]
+            if s.model is ContactModel.LINE:
+                margins[b, index] = line_margin(f_i, s.friction.cones[0].mu, _half_length(s))
+            else:
+                margins[b, index] = _lifted_margin(s, f_i, time_limits[b])
+    return margins
+
+
 def _half_length(contact: ContactSlice) -> float:
     """L/2 of a line contact, read back from its lifting (row mn of the first end point is +L/2)."""
     return float(contact.friction.lifting[3, 2])

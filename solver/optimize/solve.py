@@ -85,7 +85,12 @@ def objective_value(objective: Objective, f: np.ndarray, tau: np.ndarray, margin
 def optimize(analysis: Analysis, wrench, options: OptimizeOptions | None = None) -> ForceSolution:
     """Optimal controllable contact forces for external ``wrench`` (6,) [N, N·m] (see problem.py)."""
     options = options or OptimizeOptions()
-    problem = ForceProblem.build(analysis, np.asarray(wrench, dtype=float), options)
+    return solve_problem(ForceProblem.build(analysis, np.asarray(wrench, dtype=float), options))
+
+
+def solve_problem(problem: ForceProblem) -> ForceSolution:
+    """optimize() of a built problem."""
+    options, analysis = problem.options, problem.analysis
     if not problem.balanceable:
         u = problem.unbalanced_wrench
         return ForceSolution(Status.UNBALANCEABLE, problem, SolverInfo(name="none"),
@@ -181,8 +186,14 @@ def _answer_without_cap(problem: ForceProblem, uncapped: ForceSolution, deadline
 
 def _solved(problem: ForceProblem, backend, start: float, deadline: float) -> ForceSolution:
     """One backend's verified answer to ``problem``, with one retry (see the module docstring)."""
-    result = backend.solve(problem, None)
-    solution = _accept(problem, result, backend, deadline)
+    return settled(problem, backend, backend.solve(problem, None), start, deadline)
+
+
+def settled(problem: ForceProblem, backend, result: BackendResult, start: float, deadline: float,
+            verification: tuple | None = None) -> ForceSolution:
+    """_solved from the backend's first ``result``: accepted (with its ``verification``, (tau, verify's answer),
+    when it was verified already), or retried once."""
+    solution = _accept(problem, result, backend, deadline, verification)
     attempts = [_attempt(result, solution)]
     if solution is None or solution.status is Status.SOLVER_ERROR:
         remaining = _budgeted(problem, deadline)
@@ -239,7 +250,8 @@ def _attempt(result: BackendResult, solution: ForceSolution | None) -> str:
 OBJECTIVE_RTOL, OBJECTIVE_ATOL = 1e-6, 1e-12
 
 
-def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: float) -> ForceSolution | None:
+def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: float,
+            verification: tuple | None = None) -> ForceSolution | None:
     """Verify an OPTIMAL result (feasibility, then optimality); pass INFEASIBLE through; None for a backend error.
 
     Optimality: Clarabel answers carry a KKT certificate checked in clarabel_.certificate; any other backend's
@@ -250,7 +262,7 @@ def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: flo
                              message="no controllable internal force satisfies the friction cones and limits")
     if result.status is not Status.OPTIMAL or result.f is None:
         return None
-    solution = _finish(problem, result.f, result.info)
+    solution = _finish(problem, result.f, result.info, verification)
     if solution.status is not Status.OPTIMAL:
         return solution
     if result.info.certificate:
@@ -288,9 +300,12 @@ def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSol
     return solution
 
 
-def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo) -> ForceSolution:
-    tau = problem.analysis.grasp.J_act.T @ f  # actuator forces J_S^T f (= joint torques J^T f without couplings)
-    passed, residuals, margins, components, message = verify(problem, f, tau)
+def _finish(problem: ForceProblem, f: np.ndarray, info: SolverInfo, verification: tuple | None = None) -> ForceSolution:
+    """The answer ``f`` verified (``verification``: (tau, verify's answer) when that is done already)."""
+    if verification is None:
+        tau = problem.analysis.grasp.J_act.T @ f  # actuator forces J_S^T f (= joint torques J^T f without couplings)
+        verification = (tau, verify(problem, f, tau))
+    tau, (passed, residuals, margins, components, message) = verification
     if not passed:
         return ForceSolution(Status.SOLVER_ERROR, problem, info, residuals=residuals, margins=margins,
                              message=f"{info.name} answer failed verification: {message}")

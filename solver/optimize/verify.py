@@ -18,13 +18,14 @@ themselves (W f sums terms of their size).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from ..linalg import abs_max, amin
+from ..linalg import abs_max, amin, layout_key, stack_like
 from ..conic import TOL_FEAS
-from .margins import friction_margins
-from ..subspaces import Components
+from .margins import friction_margins, friction_margins_many
+from ..subspaces import Components, split_key, split_many
 from .problem import ForceProblem, Objective
 from .standard_form import force_reference, sizing_force
 
@@ -43,26 +44,51 @@ def precision_floor(problem: ForceProblem) -> float:
     return PRECISION_FLOOR * (sizing if sizing > 0.0 else force_reference(problem))
 
 
+class Measures(NamedTuple):
+    """The vector quantities of one verification, from which :func:`verify` judges it (each the same, to the last
+    bit, whether measured alone or in a stack: verify_many)."""
+
+    f_peak: float  # max |f_i|
+    fp_peak: float  # max |fp_i|
+    w_squared: float  # ||D_w w||^2
+    produced_squared: float  # ||D_w W f||^2
+    residual_squared: float  # ||D_w (W f + w)||^2
+    components: Components
+    deviation_squared: float  # ||fh2 - fh2_nom||^2
+    margins: np.ndarray
+    worst_margin: float
+    f_squared: float  # ||f||^2
+
+
 def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool, dict[str, float], np.ndarray, Components, str]:
     """(passed, residuals, margins, components of f, message) for candidate contact forces ``f`` (n,) and the
     torques ``tau`` = J^T f (m,) that would be returned with them."""
-    analysis, options = problem.analysis, problem.options
-    grasp = analysis.grasp
-    floor = max(precision_floor(problem), 1e-12)
-    force_scale = max(abs_max(f), abs_max(problem.fp) if f.size else 0.0, floor)
+    analysis = problem.analysis
     w_scaled = analysis.wrench_scale * problem.wrench
     produced = analysis.W_scaled @ (analysis.force_scale * f)  # = D_w W f [N]
     residual = produced + w_scaled  # = D_w (W f + w)
-    # W f sums terms of the size of the forces: an unloaded answer whose internal forces are 300x its minimum normal
-    # force balances to 2e-13 of them, which is exact, not a relative error of the zero load
-    wrench_ref = max(math.sqrt(float(w_scaled @ w_scaled)), math.sqrt(float(produced @ produced)), force_scale)
-    equilibrium = math.sqrt(float(residual @ residual)) / wrench_ref
     components = analysis.split(f)
     deviation = components.uncontrollable_internal - problem.fh2_nominal
-    nominal = math.sqrt(float(deviation @ deviation)) / force_scale
-    margins = friction_margins(grasp, f, options.time_limit)
-    worst_margin = amin(margins) if margins.size else 0.0
-    friction_violation = max(0.0, options.min_friction_margin - worst_margin) / force_scale
+    margins = friction_margins(analysis.grasp, f, problem.options.time_limit)
+    measures = Measures(abs_max(f), abs_max(problem.fp) if f.size else 0.0, float(w_scaled @ w_scaled),
+                        float(produced @ produced), float(residual @ residual), components,
+                        float(deviation @ deviation), margins, amin(margins) if margins.size else 0.0, float(f @ f))
+    return judge(problem, f, tau, measures)
+
+
+def judge(problem: ForceProblem, f: np.ndarray, tau: np.ndarray,
+          measures: Measures) -> tuple[bool, dict[str, float], np.ndarray, Components, str]:
+    """verify's verdict from its measures (module docstring)."""
+    options = problem.options
+    grasp = problem.analysis.grasp
+    floor = max(precision_floor(problem), 1e-12)
+    force_scale = max(measures.f_peak, measures.fp_peak, floor)
+    # W f sums terms of the size of the forces: an unloaded answer whose internal forces are 300x its minimum normal
+    # force balances to 2e-13 of them, which is exact, not a relative error of the zero load
+    wrench_ref = max(math.sqrt(measures.w_squared), math.sqrt(measures.produced_squared), force_scale)
+    equilibrium = math.sqrt(measures.residual_squared) / wrench_ref
+    nominal = math.sqrt(measures.deviation_squared) / force_scale
+    friction_violation = max(0.0, options.min_friction_margin - measures.worst_margin) / force_scale
     bound = 0.0
     if options.min_normal_force > 0 or options.max_normal_force is not None:
         normals = f[grasp.friction.normal_rows]
@@ -76,7 +102,7 @@ def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool,
     residuals = {"equilibrium": equilibrium, "friction": friction_violation, "uncontrollable_internal": nominal,
                  "bounds": max(bound, 0.0)}
     failures = []
-    if not math.isfinite(float(f @ f)):
+    if not math.isfinite(measures.f_squared):
         failures.append("non-finite force")
     if equilibrium > EQUILIBRIUM_RTOL:
         failures.append(f"equilibrium residual {equilibrium:.2e}")
@@ -86,4 +112,58 @@ def verify(problem: ForceProblem, f: np.ndarray, tau: np.ndarray) -> tuple[bool,
         failures.append(f"fh2 deviates from nominal by {nominal:.2e}")
     if bound > BOUND_RTOL:
         failures.append(f"bound violation {bound:.2e}")
-    return not failures, residuals, margins, components, "; ".join(failures)
+    return not failures, residuals, measures.margins, measures.components, "; ".join(failures)
+
+
+def verify_many(problems: list[ForceProblem], forces: list[np.ndarray]) -> list[tuple[np.ndarray, tuple]]:
+    """(tau = J_S^T f, :func:`verify`'s answer) of each (problem, f): problems of one shape (grasp structure, inputs,
+    metric, subspace dimensions) are measured together, each measure the one verify takes alone, to the last bit
+    (stacked matmul, exact extremes, dots as numpy's stacked matmul: one BLAS call per grasp)."""
+    out: list = [None] * len(problems)
+    groups: dict[tuple, list[int]] = {}
+    for index, problem in enumerate(problems):
+        analysis = problem.analysis
+        key = (id(analysis.grasp.structure), analysis.grasp.z, split_key(analysis),
+               layout_key(analysis.grasp.J_act), layout_key(analysis.W_scaled))
+        groups.setdefault(key, []).append(index)
+    for members in groups.values():
+        if len(members) == 1:
+            i = members[0]
+            tau = problems[i].analysis.grasp.J_act.T @ forces[i]
+            out[i] = (tau, verify(problems[i], forces[i], tau))
+            continue
+        group = [problems[i] for i in members]
+        for i, result in zip(members, _verified_stack(group, np.array([forces[i] for i in members]))):
+            out[i] = result
+    return out
+
+
+def _verified_stack(problems: list[ForceProblem], F: np.ndarray) -> list[tuple[np.ndarray, tuple]]:
+    analyses = [p.analysis for p in problems]
+    grasps = [a.grasp for a in analyses]
+
+    def times(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.matmul(M, v[:, :, None])[:, :, 0]
+
+    def dots(a: np.ndarray, b: np.ndarray) -> list[float]:
+        return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0].tolist()
+
+    taus = times(stack_like([g.J_act for g in grasps]).transpose(0, 2, 1), F)
+    w_scaled = np.array([a.wrench_scale for a in analyses]) * np.array([p.wrench for p in problems])
+    produced = times(stack_like([a.W_scaled for a in analyses]), np.array([a.force_scale for a in analyses]) * F)
+    residual = produced + w_scaled
+    components = split_many(analyses, F)
+    deviation = np.array([c.uncontrollable_internal for c in components]) - np.array([p.fh2_nominal for p in problems])
+    margins = friction_margins_many(grasps, F, [p.options.time_limit for p in problems])
+    f_peaks = np.abs(F).max(axis=1).tolist()
+    fp_peaks = np.abs(np.array([p.fp for p in problems])).max(axis=1).tolist()
+    worst = margins.min(axis=1).tolist() if margins.shape[1] else [0.0] * len(problems)
+    measured = zip(f_peaks, fp_peaks, dots(w_scaled, w_scaled), dots(produced, produced), dots(residual, residual),
+                   components, dots(deviation, deviation), margins, worst, dots(F, F))
+    out = []
+    for b, (problem, values) in enumerate(zip(problems, measured)):
+        measures = Measures(*values)
+        if measures.worst_margin == 0.0:  # the sign of a zero is the one the row's own minimum gives
+            measures = measures._replace(worst_margin=amin(measures.margins))
+        out.append((taus[b], judge(problem, F[b], taus[b], measures)))
+    return out

@@ -177,3 +177,104 @@ def test_a_bad_grasp_in_a_stack_gets_its_own_error_and_the_others_their_grasps(b
     assert (together[2].field, together[2].message) == (alone.value.field, alone.value.message)
     for index in (0, 1, 3, 4):
         _assert_same_grasp(together[index], build_grasp(specs[index]))
+
+
+# --- the batch lane of optimize: certificates and verifications of a stack (solver.optimize.batch) ----------------
+def _same_value(a, b) -> bool:
+    """Equal to the last bit, signed zeros and NaN included, through dicts, tuples and Components."""
+    if isinstance(a, dict):
+        return list(a) == list(b) and all(_same_value(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same_value(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray):
+        return _same(a, b) or (a.shape == b.shape and np.array_equal(a, b, equal_nan=True))
+    if hasattr(a, "as_dict"):
+        return _same_value(a.as_dict(), b.as_dict())
+    if isinstance(a, float):
+        return (a == b and np.signbit(a) == np.signbit(b)) or (a != a and b != b)
+    return a == b
+
+
+def _problems(seed: int):
+    """Optimization problems of several shapes (every contact model, a compliant metric, 20 fingertips: the full
+    formulation, column-major bases), with their forms and Clarabel's answers, shuffled."""
+    from graspforce.app.config import Settings
+    from graspforce.app.services import analyses_of, parse_request, prepare_many, to_options, wrench_of
+    from graspforce.solver.conic import solve_conic
+    from graspforce.solver.optimize.problem import ForceProblem
+    from graspforce.solver.optimize.standard_form import build_conic_form
+
+    rng = np.random.default_rng(seed)
+    makers = [fig2_dexterous] * 4 + [fig3_intermediate] * 3 + [fig4_power] * 2 + [fig2_compliant] * 2
+    makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3 + [lambda: fingertip_grasp(20)] * 2
+    docs = []
+    for k, make in enumerate(makers):
+        doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
+        doc["options"] = {"objective": ["min_torque", "min_force", "max_margin"][k % 3],
+                          **({"max_normal_force": 30.0} if k % 3 == 2 else {})}
+        docs.append(json.dumps(doc))
+    requests = [parse_request("optimize", d) for d in docs]
+    analyses = analyses_of(prepare_many(requests, Settings()))
+    problems = [ForceProblem.build(a, wrench_of(r, a), to_options(r, 1.0)) for a, r in zip(analyses, requests)]
+    forms = [build_conic_form(p) for p in problems]
+    answers = [solve_conic(f, 1.0) for f in forms]
+    order = rng.permutation(len(problems))
+    return [(problems[i], forms[i], answers[i]) for i in order if answers[i].x is not None], rng
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_stacked_certificates_are_each_forms_own(seed):
+    from graspforce.solver.conic.certificate import certificate, certificate_many
+
+    items, rng = _problems(seed)
+    vectors = [(a.x, a.s, a.z) for _, _, a in items]
+    # and answers that fail: perturbed, diverged, NaN
+    vectors += [(a.x * (1 + 1e-3 * rng.normal(size=a.x.size)), a.s, a.z) for _, _, a in items[:6]]
+    vectors += [(a.x, a.s, a.z * 1e160) for _, _, a in items[6:8]]
+    vectors += [(a.x, np.where(np.arange(a.s.size) == 1, np.nan, a.s), a.z) for _, _, a in items[8:10]]
+    forms = [f for _, f, _ in items] + [f for _, f, _ in items[:6]] + [f for _, f, _ in items[6:10]]
+    with np.errstate(invalid="ignore", over="ignore"):
+        together = certificate_many(forms, *map(list, zip(*vectors)))
+        alone = [certificate(form, *v) for form, v in zip(forms, vectors)]
+    assert any(failure for _, failure in alone) and any(not failure for _, failure in alone)
+    for stacked, single in zip(together, alone):
+        assert _same_value(stacked, single)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_stacked_verifications_are_each_answers_own(seed):
+    from graspforce.solver.optimize.verify import verify, verify_many
+
+    items, rng = _problems(seed)
+    forces = [f.force_map @ a.x + f.force_offset for _, f, a in items]
+    forces = [f * (1 + (1e-5 if k % 4 == 0 else 0.0) * rng.normal(size=f.size)) for k, f in enumerate(forces)]
+    problems = [p for p, _, _ in items]
+    together = verify_many(problems, forces)
+    verdicts = []
+    for problem, f, (tau, verdict) in zip(problems, forces, together):
+        tau_alone = problem.analysis.grasp.J_act.T @ f
+        alone = verify(problem, f, tau_alone)
+        assert _same(tau, tau_alone)
+        assert _same_value(verdict, alone)
+        verdicts.append(alone[0])
+    assert any(verdicts) and not all(verdicts)  # passing and failing answers both compared
+
+
+def test_a_batch_of_optimizations_is_each_optimization_alone(monkeypatch):
+    from graspforce.solver.optimize import batch, optimize
+
+    items, _ = _problems(3)
+    requests = [(p.analysis, p.wrench, p.options) for p, _, _ in items]
+    requests += [(p.analysis, p.wrench, replace(p.options, max_normal_force=1e5)) for p, _, _ in items[:3]]  # loose
+    requests += [(p.analysis, p.wrench, replace(p.options, min_normal_force=1e3)) for p, _, _ in items[3:5]]  # infeasible
+    lane = []
+    original = batch._verify
+    monkeypatch.setattr(batch, "_verify", lambda optimal: lane.append(len(optimal)) or original(optimal))
+    together = batch.optimize_many(requests)
+    assert lane and lane[0] >= len(items) - 3  # the lane took the common case
+    for (analysis, wrench, options), stacked in zip(requests, together):
+        alone = optimize(analysis, wrench, options)
+        assert stacked.status is alone.status and stacked.message == alone.message
+        for name in ("f", "tau", "joint_torques", "margins", "objective_value", "residuals", "blocking"):
+            assert _same_value(getattr(stacked, name), getattr(alone, name)), name
+        assert stacked.info.attempts == alone.info.attempts and stacked.info.iterations == alone.info.iterations

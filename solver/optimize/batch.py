@@ -1,0 +1,109 @@
+"""The optimizations of a batch answered together: each the answer :func:`~.solve.optimize` gives it alone, to the
+last bit, with the work around the solver calls done once per stack.
+
+    solutions = optimize_many([(analysis, wrench, options), ...])   # a ForceSolution, or the exception, each
+
+The common case takes the batch lane: an exact-cone problem for Clarabel, balanceable, with controllable internal
+forces and no loose normal-force cap. Its form is built and solved problem by problem (Clarabel is called once per
+grasp in any case), then the certificates of forms of one structure are checked in one stacked pass
+(conic.certificate_many) and the answers of grasps of one shape verified in another (verify_many), each quantity
+the one the single problem gives. From there every problem goes on as alone (solve.settled): a failed certificate
+or verification retries, an infeasible answer is explained, max_margin takes its least-squares stage. Everything
+else is answered by optimize itself.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..conic import ConicForm, ConicResult
+from ..conic.certificate import certificate, certificate_many
+from ..subspaces import Analysis
+from .clarabel_ import ClarabelBackend, has_candidate
+from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
+from .solve import _explained, _least_squares_at_best_margin, _without_loose_cap, settled, solve_problem
+from .verify import verify, verify_many
+
+
+@dataclass
+class _Pending:
+    """A lane problem between its solve and its answer."""
+
+    index: int
+    problem: ForceProblem
+    start: float
+    deadline: float
+    form: ConicForm
+    answer: ConicResult
+    info: SolverInfo
+    result: BackendResult | None = None
+
+
+def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions | None]]) -> list[ForceSolution | Exception]:
+    """optimize(analysis, wrench, options) of each request, or the exception it raises (module docstring)."""
+    out: list[ForceSolution | Exception | None] = [None] * len(requests)
+    backend = ClarabelBackend()
+    lane: list[_Pending] = []
+    for index, (analysis, wrench, options) in enumerate(requests):
+        try:
+            problem = ForceProblem.build(analysis, np.asarray(wrench, dtype=float), options or OptimizeOptions())
+            if not _in_lane(problem):
+                out[index] = solve_problem(problem)
+                continue
+            start = time.perf_counter()
+            form, answer, info = backend.run(problem, None)
+            lane.append(_Pending(index, problem, start, start + problem.options.time_limit, form, answer, info))
+        except Exception as exc:  # noqa: BLE001 - the item's own error, as optimize raises it
+            out[index] = exc
+    _certify(lane)
+    verifications = _verify([p for p in lane if p.result.status is Status.OPTIMAL and p.result.f is not None])
+    for pending in lane:
+        try:
+            problem = pending.problem
+            solution = settled(problem, backend, pending.result, pending.start, pending.deadline,
+                               verifications.get(pending.index))
+            solution = _explained(solution, pending.deadline)
+            if problem.options.objective is Objective.MAX_MARGIN and solution.status is Status.OPTIMAL:
+                solution = _least_squares_at_best_margin(problem, solution, backend, pending.start, pending.deadline)
+            out[pending.index] = solution
+        except Exception as exc:  # noqa: BLE001
+            out[pending.index] = exc
+    return out
+
+
+def _in_lane(problem: ForceProblem) -> bool:
+    """optimize would solve it with Clarabel directly, without dropping a loose cap (see module docstring)."""
+    options = problem.options
+    return (problem.balanceable and options.friction_cone is FrictionCone.EXACT
+            and options.solver.lower() in ("auto", "clarabel")
+            and (problem.h1 > 0 or bool(problem.analysis.grasp.friction.lifted))
+            and _without_loose_cap(problem) is None)
+
+
+def _certify(lane: list[_Pending]) -> None:
+    """Each lane problem's backend result, its candidate's certificate checked with the others of its structure."""
+    candidates = [p for p in lane if has_candidate(p.answer)]
+    try:
+        certified = certificate_many([p.form for p in candidates], [p.answer.x for p in candidates],
+                                     [p.answer.s for p in candidates], [p.answer.z for p in candidates])
+    except Exception:  # noqa: BLE001 - an extreme item: each form on its own
+        certified = [certificate(p.form, p.answer.x, p.answer.s, p.answer.z) for p in candidates]
+    by_index = {p.index: c for p, c in zip(candidates, certified)}
+    for p in lane:
+        p.result = ClarabelBackend.result(p.form, p.answer, p.info, by_index.get(p.index))
+
+
+def _verify(optimal: list[_Pending]) -> dict[int, tuple]:
+    """index -> (tau, verify's answer) of each optimal lane answer, grasps of one shape verified together."""
+    try:
+        verified = verify_many([p.problem for p in optimal], [p.result.f for p in optimal])
+    except Exception:  # noqa: BLE001 - an extreme item: each answer on its own
+        verified = []
+        for p in optimal:
+            tau = p.problem.analysis.grasp.J_act.T @ p.result.f
+            verified.append((tau, verify(p.problem, p.result.f, tau)))
+    return {p.index: v for p, v in zip(optimal, verified)}
