@@ -69,17 +69,20 @@ class Prepared:
     spec: GraspSpec
     grasp: Grasp
     seconds: float
+    include_bases: bool  # options.include_bases, or the run's default where the request does not say
 
 
-def prepare(request: GraspRequest, limits: RequestLimits) -> Prepared:
-    """The request's grasp, within the limits (a model hand's joints are counted once it is parsed)."""
-    prepared = prepare_many([request], limits)[0]
+def prepare(request: GraspRequest, limits: RequestLimits, include_bases: bool | None = None) -> Prepared:
+    """The request's grasp, within the limits (a model hand's joints are counted once it is parsed);
+    ``include_bases``: the default of options.include_bases (bases_wanted)."""
+    prepared = prepare_many([request], limits, include_bases)[0]
     if isinstance(prepared, Exception):
         raise prepared
     return prepared
 
 
-def prepare_many(requests: list[GraspRequest], limits: RequestLimits) -> list[Prepared | Exception]:
+def prepare_many(requests: list[GraspRequest], limits: RequestLimits,
+                 include_bases: bool | None = None) -> list[Prepared | Exception]:
     """:func:`prepare` of each request, or the exception it raises: joint-chain grasps of one structure are
     assembled together (solver.grasp_stack), each exactly as alone; each item's time is its share."""
     start = time.perf_counter()
@@ -102,7 +105,7 @@ def prepare_many(requests: list[GraspRequest], limits: RequestLimits) -> list[Pr
             out[index] = InvalidGraspError(f"the hand has {grasp.m} joints; at most {limits.max_joints} per request "
                                            "(GRASPFORCE_MAX_JOINTS)", field="hand")
         else:
-            out[index] = Prepared(requests[index], spec, grasp, share)
+            out[index] = Prepared(requests[index], spec, grasp, share, bases_wanted(requests[index], include_bases))
     return out
 
 
@@ -151,7 +154,7 @@ def _analysis_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[st
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
-    return analysis_document(analysis, include_bases=request.options.include_bases, warnings=grasp_warnings(analysis),
+    return analysis_document(analysis, include_bases=item.include_bases, warnings=grasp_warnings(analysis),
                              components=components, compliance=compliance_of(request, spec, analysis))
 
 
@@ -169,7 +172,7 @@ def _optimization_answer(item: Prepared, analysis, limits: RequestLimits, solved
     else:
         solution, seconds = solved
     warnings = grasp_warnings(analysis) + solution_warnings(solution)
-    doc = solution_document(analysis, solution, include_bases=request.options.include_bases, warnings=warnings,
+    doc = solution_document(analysis, solution, include_bases=item.include_bases, warnings=warnings,
                             compliance=compliance_of(request, spec, analysis))
     doc["timing"]["optimization_ms"] = (seconds + time.perf_counter() - t_opt) * 1e3
     return doc
@@ -220,13 +223,13 @@ def run_json(operation: str, body: bytes | str, limits: RequestLimits) -> dict[s
     return answer_request(operation, parse_request(operation, body), limits)
 
 
-def with_bases_default(request: GraspRequest, include_bases: bool) -> GraspRequest:
-    """The request with options.include_bases = ``include_bases`` unless its options say (what `graspforce run
-    --no-bases` does to every line); the request itself is not changed."""
+def bases_wanted(request: GraspRequest, default: bool | None) -> bool:
+    """options.include_bases, or ``default`` (what `graspforce run --no-bases` gives every line) where the request's
+    options do not say."""
     options = request.options
-    if "include_bases" in options.model_fields_set or options.include_bases == include_bases:
-        return request
-    return request.model_copy(update={"options": options.model_copy(update={"include_bases": include_bases})})
+    if default is None or "include_bases" in options.model_fields_set:
+        return options.include_bases
+    return default
 
 
 def inline_work(request: GraspRequest) -> float:
@@ -285,13 +288,12 @@ def run_items(operation: str, items: list, limits: RequestLimits, *, start: int 
         try:
             request = parse_request(operation, item) if isinstance(item, (bytes, str)) \
                 else REQUEST_MODELS[operation].model_validate(item)
-            if include_bases is not None:
-                request = with_bases_default(request, include_bases)
             parsed.append((offset, request))
         except Exception as exc:
             out[offset] = _error_item(start + offset, exc, name(start + offset))
     ready: list[tuple[int, Prepared]] = []
-    for (offset, _), prepared in zip(parsed, _prepared_or_errors([request for _, request in parsed], limits)):
+    for (offset, _), prepared in zip(parsed, _prepared_or_errors([request for _, request in parsed], limits,
+                                                                 include_bases)):
         if isinstance(prepared, Exception):
             out[offset] = _error_item(start + offset, prepared, name(start + offset))
         else:
@@ -333,15 +335,15 @@ def _optimized(ready: list[tuple[int, Prepared]], analyses: list, limits: Reques
     return out
 
 
-def _prepared_or_errors(requests: list[GraspRequest], limits: RequestLimits) -> list:
+def _prepared_or_errors(requests: list[GraspRequest], limits: RequestLimits, include_bases: bool | None) -> list:
     """prepare_many, or, when that fails (an extreme item), each item's own preparation or exception."""
     try:
-        return prepare_many(requests, limits)
+        return prepare_many(requests, limits, include_bases)
     except Exception:
         out = []
         for request in requests:
             try:
-                out.append(prepare(request, limits))
+                out.append(prepare(request, limits, include_bases))
             except Exception as exc:
                 out.append(exc)
         return out
