@@ -4,8 +4,8 @@ last bit, with the work around the solver calls done once per stack.
     solutions = optimize_many([(analysis, wrench, options), ...])   # a ForceSolution, or the exception, each
 
 The common case takes the batch lane: an exact-cone problem for Clarabel, balanceable, with controllable internal
-forces and no loose normal-force cap. Its form is built and solved problem by problem (Clarabel is called once per
-grasp in any case), then the certificates of forms of one structure are checked in one stacked pass
+forces and no loose normal-force cap. The forms of problems of one structure are built together (form_stack), each
+is solved (Clarabel is called once per grasp in any case), then the certificates of forms of one structure are checked in one stacked pass
 (conic.certificate_many) and the answers of grasps of one shape verified in another (verify_many), each quantity
 the one the single problem gives. From there every problem goes on as alone (solve.settled): a failed certificate
 or verification retries, an infeasible answer is explained, max_margin takes its least-squares stage. Everything
@@ -26,6 +26,8 @@ from ..subspaces import Analysis
 from .clarabel_ import ClarabelBackend, has_candidate
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
 from .solve import _explained, _least_squares_at_best_margin, _without_loose_cap, settled, solve_problem
+from .form_stack import build_conic_forms
+from .standard_form import build_conic_form
 from .verify import verify, verify_many
 
 
@@ -48,16 +50,23 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
     out: list[ForceSolution | Exception | None] = [None] * len(requests)
     backend = ClarabelBackend()
     lane: list[_Pending] = []
+    entering: list[tuple[int, ForceProblem, float]] = []
     for index, (analysis, wrench, options) in enumerate(requests):
         try:
             problem = ForceProblem.build(analysis, np.asarray(wrench, dtype=float), options or OptimizeOptions())
             if not _in_lane(problem):
                 out[index] = solve_problem(problem)
                 continue
-            start = time.perf_counter()
-            form, answer, info = backend.run(problem, None)
-            lane.append(_Pending(index, problem, start, start + problem.options.time_limit, form, answer, info))
+            entering.append((index, problem, time.perf_counter()))
         except Exception as exc:  # noqa: BLE001 - the item's own error, as optimize raises it
+            out[index] = exc
+    for (index, problem, start), form in zip(entering, _forms([problem for _, problem, _ in entering])):
+        try:
+            if isinstance(form, Exception):
+                raise form
+            form, answer, info = backend.run(problem, None, form=form)
+            lane.append(_Pending(index, problem, start, start + problem.options.time_limit, form, answer, info))
+        except Exception as exc:  # noqa: BLE001
             out[index] = exc
     _certify(lane)
     verifications = _verify([p for p in lane if p.result.status is Status.OPTIMAL and p.result.f is not None])
@@ -82,6 +91,21 @@ def _in_lane(problem: ForceProblem) -> bool:
             and options.solver.lower() in ("auto", "clarabel")
             and (problem.h1 > 0 or bool(problem.analysis.grasp.friction.lifted))
             and _without_loose_cap(problem) is None)
+
+
+def _forms(problems: list[ForceProblem]) -> list:
+    """Each problem's conic form (built together where they share a structure), or the exception building it alone
+    raises."""
+    try:
+        return build_conic_forms(problems)
+    except Exception:  # noqa: BLE001 - an extreme item: each form on its own
+        out = []
+        for problem in problems:
+            try:
+                out.append(build_conic_form(problem))
+            except Exception as exc:  # noqa: BLE001
+                out.append(exc)
+        return out
 
 
 def _certify(lane: list[_Pending]) -> None:

@@ -23,10 +23,12 @@ class ClarabelBackend:
         return self.result(form, answer, info, certificate(form, answer.x, answer.s, answer.z)
                            if has_candidate(answer) else None)
 
-    def run(self, problem: ForceProblem, formulation: str | None = None,
-            pyramid_edges: int | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
-        """The form and Clarabel's answer, not yet judged (:meth:`result` does, with the answer's certificate)."""
-        form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
+    def run(self, problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
+            form: ConicForm | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
+        """The form (``form``: built already) and Clarabel's answer, not yet judged (:meth:`result` does, with the
+        answer's certificate)."""
+        if form is None:
+            form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
         r = solve_conic(form, problem.options.time_limit)
         label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"

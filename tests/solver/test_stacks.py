@@ -278,3 +278,54 @@ def test_a_batch_of_optimizations_is_each_optimization_alone(monkeypatch):
         for name in ("f", "tau", "joint_torques", "margins", "objective_value", "residuals", "blocking"):
             assert _same_value(getattr(stacked, name), getattr(alone, name)), name
         assert stacked.info.attempts == alone.info.attempts and stacked.info.iterations == alone.info.iterations
+
+
+FORM_ARRAYS = ("P_dense", "q", "b", "A_dense", "force_map", "force_offset")
+
+
+def _option_variants(problems):
+    """The problems again under every row a reduced form can have: bounds, torque limits, a minimum margin."""
+    out = list(problems)
+    for p in problems:
+        z = p.analysis.grasp.z
+        for extra in ({"min_normal_force": 0.3}, {"max_normal_force": 40.0}, {"torque_limits": (5.0,) * z},
+                      {"min_friction_margin": 0.01}, {"min_normal_force": 0.2, "max_normal_force": 50.0,
+                                                      "torque_limits": (8.0,) * z}):
+            out.append(replace(p, options=replace(p.options, **extra)))
+    return out
+
+
+def test_stacked_forms_are_each_problems_own(monkeypatch):
+    from graspforce.solver.linalg import layout_key
+    from graspforce.solver.optimize import form_stack
+    from graspforce.solver.optimize.standard_form import build_conic_form
+
+    items = _problems(4)[0] + _problems(5)[0]
+    problems = _option_variants([p for p, _, _ in items])
+    built = []
+    original = form_stack._stacked_forms
+
+    def spy(group):
+        forms = original(group)  # a failure here would send the group to the single builder unseen
+        built.append(len(forms))
+        return forms
+
+    monkeypatch.setattr(form_stack, "_stacked_forms", spy)
+    together = form_stack.build_conic_forms(problems)
+    keys = [form_stack._stack_key(p) for p in problems]
+    expected = sum(count for key in set(keys) - {None} if (count := keys.count(key)) >= 2)
+    assert sum(built) == expected >= 40  # every group of two or more was stacked
+    for problem, stacked in zip(problems, together):
+        alone = build_conic_form(problem)
+        for name in FORM_ARRAYS:
+            if getattr(alone, name) is None:  # A_dense of a full form
+                assert getattr(stacked, name) is None
+                continue
+            assert _same(getattr(stacked, name), getattr(alone, name)), name
+            assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
+        for name in ("data", "indices", "indptr"):
+            assert _same(getattr(stacked.P, name), getattr(alone.P, name)) and _same(getattr(stacked.A, name),
+                                                                                    getattr(alone.A, name)), name
+        assert (stacked.cones, stacked.well_scaled, stacked.variable_scale, stacked.margin_index, stacked.formulation) \
+            == (alone.cones, alone.well_scaled, alone.variable_scale, alone.margin_index, alone.formulation)
+        assert stacked.structure_key == alone.structure_key

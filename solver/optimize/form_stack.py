@@ -1,0 +1,159 @@
+"""Reduced conic forms of problems of one structure built together: :func:`build_conic_form`'s rows, objective and
+scaling for a stack of problems in (b, ...) arrays, each form the one the problem gets alone, to the last bit.
+
+Stacked are the problems the batch lane solves most (solver.optimize.batch): the reduced formulation of grasps
+without line or plane contacts, exact cones. The rows are elementwise operations and gathers of f = B y + fixed,
+stacked as they are; the products of matrices are taken per problem, as alone (numpy multiplies M^T M by a
+symmetric rank-k update that a stacked matmul does not use, so a stack would change its last bits), and so is
+everything scalar (F_ref, the objective's scale). tests/solver/test_stacks.py compares every array of every form.
+
+    forms = build_conic_forms([problem, ...])   # each build_conic_form(problem)
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..conic import ConicForm
+from ..conic.csc import CscArrays, _dense_pattern
+from ..linalg import layout_key, stack_like
+from .problem import ForceProblem, FrictionCone, Objective
+from .standard_form import build_conic_form, choose_formulation, force_reference, objective_scale
+
+
+def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm]:
+    """build_conic_form(problem) of each problem (default formulation); problems of one stack key are built
+    together, the others alone."""
+    out: list[ConicForm | None] = [None] * len(problems)
+    groups: dict[tuple, list[int]] = {}
+    for index, problem in enumerate(problems):
+        key = _stack_key(problem)
+        if key is not None:
+            groups.setdefault(key, []).append(index)
+    for members in groups.values():
+        if len(members) < 2:
+            continue
+        try:
+            forms = _stacked_forms([problems[i] for i in members])
+        except Exception:  # noqa: BLE001 - each problem is built alone below
+            continue
+        for index, form in zip(members, forms):
+            out[index] = form
+    return [form if form is not None else build_conic_form(problem) for form, problem in zip(out, problems)]
+
+
+def _stack_key(problem: ForceProblem) -> tuple | None:
+    """What the problems of one stack share (shapes, which rows there are, the layouts products depend on); None
+    when the problem is built alone (full formulation, lifted contacts, pyramids)."""
+    grasp = problem.analysis.grasp
+    options = problem.options
+    if (options.friction_cone is not FrictionCone.EXACT or grasp.friction.lifted
+            or choose_formulation(problem) != "reduced"):
+        return None
+    return (id(grasp.structure), grasp.z, problem.h1, options.objective, options.min_normal_force > 0.0,
+            options.max_normal_force is not None, options.torque_limits is not None, options.min_friction_margin,
+            problem.analysis.metric_is_identity, layout_key(problem.B), problem.B.flags.c_contiguous)
+
+
+def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
+    start = time.perf_counter()
+    first = problems[0]
+    grasp, options = first.analysis.grasp, first.options
+    layout = grasp.friction
+    count, n, m = len(problems), grasp.n, grasp.z
+    margin = options.objective is Objective.MAX_MARGIN
+    nf = first.h1
+    t0 = nf
+    nx = nf + (1 if margin else 0)
+    m0 = options.min_friction_margin
+    B = stack_like([p.B for p in problems])  # (b, n, h1), each in its own layout (force_map keeps it)
+    fixed = np.array([p.fixed for p in problems])
+    wants_torques = options.objective is Objective.MIN_TORQUE or options.torque_limits is not None
+    if nx == nf:  # x = y: the problem's own maps, no padding
+        F = B
+        T = np.array([p.torque_map for p in problems]) if wants_torques else None
+    else:
+        F = np.zeros((count, n, nx))
+        F[:, :, :nf] = B
+        T = None
+        if wants_torques:
+            T = np.zeros((count, m, nx))
+            T[:, :, :nf] = np.array([p.torque_map for p in problems])
+    t_offset = np.array([p.torque_offset for p in problems]) if wants_torques else None
+
+    # rows, in the order build_conic_form adds them: one-row cones and bounds (nonneg), then the round cones (soc)
+    nonneg_A, nonneg_b = [], []
+    if layout.frictionless_rows.size:
+        A = -F[:, layout.frictionless_rows]
+        if margin:
+            A[:, :, t0] += 1.0
+        nonneg_A.append(A)
+        nonneg_b.append(fixed[:, layout.frictionless_rows] - (0.0 if margin else m0))
+    soc_A = soc_b = None
+    if layout.soc_rows.size:
+        soc_A = -(layout.soc_scale[None, :, None] * F[:, layout.soc_rows])
+        soc_b = layout.soc_scale * fixed[:, layout.soc_rows]
+        if margin:
+            soc_A[:, layout.soc_starts, t0] += layout.soc_margin_scale
+        elif m0 > 0.0:
+            soc_b[:, layout.soc_starts] -= layout.soc_margin_scale * m0
+    if margin:  # t >= m0
+        t_row = np.zeros((count, 1, nx))
+        t_row[:, 0, t0] = -1.0
+        nonneg_A.append(t_row)
+        nonneg_b.append(np.broadcast_to(-np.array([m0]), (count, 1)))
+    normal_rows = layout.normal_rows
+    if options.min_normal_force > 0.0:
+        nonneg_A.append(-F[:, normal_rows])
+        nonneg_b.append(fixed[:, normal_rows] - np.array([p.options.min_normal_force for p in problems])[:, None])
+    if options.max_normal_force is not None:
+        nonneg_A.append(F[:, normal_rows])
+        nonneg_b.append(np.array([p.options.max_normal_force for p in problems])[:, None] - fixed[:, normal_rows])
+    if options.torque_limits is not None and m:
+        levers = np.array([np.where(p.analysis.grasp.actuated_prismatic, 1.0, p.analysis.grasp.length_scale)
+                           for p in problems])
+        limits = np.array([np.asarray(p.options.torque_limits, dtype=float) for p in problems])
+        T_rows = T / levers[:, :, None]
+        nonneg_A += [T_rows, -T_rows]
+        nonneg_b += [(limits - t_offset) / levers, (limits + t_offset) / levers]
+    blocks_A, blocks_b, cones = [], [], []
+    if nonneg_A:
+        blocks_A.append(nonneg_A[0] if len(nonneg_A) == 1 else np.concatenate(nonneg_A, axis=1))
+        blocks_b.append(nonneg_b[0] if len(nonneg_b) == 1 else np.concatenate(nonneg_b, axis=1))
+        cones.append(("nonneg", blocks_A[-1].shape[1]))
+    if soc_A is not None:
+        blocks_A.append(soc_A)
+        blocks_b.append(soc_b)
+        cones.extend(("soc", d) for d in layout.soc_dims)
+    A = blocks_A[0] if len(blocks_A) == 1 else np.concatenate(blocks_A, axis=1)
+    b = blocks_b[0] if len(blocks_b) == 1 else np.concatenate(blocks_b, axis=1)
+
+    F_refs = [force_reference(p) for p in problems]
+    scales = np.array(F_refs)
+    b = b / scales[:, None]
+    if margin:
+        P = np.zeros((count, nx, nx))
+        q = np.zeros((count, nx))
+        q[:, t0] = -1.0
+    else:
+        M, offset = (T, t_offset) if options.objective is Objective.MIN_TORQUE else (F, fixed)
+        two_over = np.array([2.0 / objective_scale(p, F_ref) for p, F_ref in zip(problems, F_refs)])
+        P = two_over[:, None, None] * np.array([M[i].T @ M[i] for i in range(count)])  # alone: numpy's syrk
+        q = two_over[:, None] * np.array([M[i].T @ offset[i] for i in range(count)])
+        P = P * (scales * scales)[:, None, None]
+        q = q * scales[:, None]
+    force_maps = F * scales[:, None, None]
+    P_pattern, A_pattern = _dense_pattern(nx, nx, True), _dense_pattern(A.shape[1], nx, False)
+    P_data = P.transpose(0, 2, 1).reshape(count, -1)[:, P_pattern[2]]
+    A_data = A.transpose(0, 2, 1).reshape(count, -1)[:, A_pattern[2]]
+    well_scaled = first.analysis.metric_is_identity  # reduced, exact cones: see _scaled_form
+    share = (time.perf_counter() - start) / count
+    return [ConicForm(P=CscArrays(shape=(nx, nx), indptr=P_pattern[0], indices=P_pattern[1], data=P_data[i]),
+                      P_dense=P[i], q=q[i], A=CscArrays(shape=A.shape[1:], indptr=A_pattern[0], indices=A_pattern[1],
+                                                        data=A_data[i]),
+                      b=b[i], well_scaled=well_scaled, A_dense=A[i], cones=list(cones), force_map=force_maps[i],
+                      force_offset=fixed[i], formulation="reduced", build_time=share, row_labels=None,
+                      relax_coef=None, variable_scale=F_refs[i], margin_index=t0 if margin else None)
+            for i in range(count)]
