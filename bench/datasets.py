@@ -121,10 +121,10 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     pass per stage, so that every stage sees all of them): the floor of JSON in and out beside what is built on it."""
     import orjson
 
-    from graspforce.app.services import analyses_of, grasp_warnings, prepare, to_options, wrench_of
+    from graspforce.app.services import analyses_of, grasp_warnings, optimization_of, prepare_many
     from graspforce.schemas.documents import solution_document
     from graspforce.solver.checks import solution_warnings
-    from graspforce.solver.optimize import optimize
+    from graspforce.solver.optimize.batch import optimize_many
 
     limits = Settings()
 
@@ -145,17 +145,22 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     rows.append(("JSON parse alone (orjson.loads)", seconds))
     requests, seconds = mean(lambda line: parse_request("optimize", line), lines)
     rows.append(("parse and validate (the request model)", seconds))
-    prepared, seconds = mean(lambda r: prepare(r, limits), requests)
-    rows.append(("the grasp: W, J, frames", seconds))
-    chunks = [prepared[i:i + 64] for i in range(0, len(prepared), 64)]  # as a worker analyzes a chunk
-    analyses, seconds = mean(analyses_of, chunks)
-    analyses, seconds = [a for chunk in analyses for a in chunk], seconds * len(chunks) / len(prepared)
+
+    def chunked(fn, items):  # as a worker answers its lines: 64 at a time (app.datasets.STACK_LINES)
+        chunks = [items[i:i + 64] for i in range(0, len(items), 64)]
+        out, seconds = mean(fn, chunks)
+        return [x for chunk in out for x in chunk], seconds * len(chunks) / len(items)
+
+    prepared, seconds = chunked(lambda chunk: prepare_many(chunk, limits), requests)
+    rows.append(("the grasp: spec, W, J, frames (chunks of 64)", seconds))
+    analyses, seconds = chunked(analyses_of, prepared)
     rows.append(("the analysis: ranks, four bases (chunks of 64)", seconds))
-    solutions, seconds = mean(lambda pair: optimize(pair[0], wrench_of(pair[1], pair[0]), to_options(pair[1], 1.0)),
-                              list(zip(analyses, requests)))
-    rows.append(("optimize (Clarabel call included)", seconds))
-    documents, seconds = mean(lambda pair: solution_document(pair[0], pair[1], include_bases=False, warnings=
-                              grasp_warnings(pair[0]) + solution_warnings(pair[1])), list(zip(analyses, solutions)))
+    pairs = list(zip(prepared, analyses))
+    solutions, seconds = chunked(lambda chunk: optimize_many([optimization_of(p, a, limits) for p, a in chunk]), pairs)
+    rows.append(("optimize (chunks of 64, Clarabel calls included)", seconds))
+    documents, seconds = mean(lambda pair: solution_document(pair[1], pair[2], include_bases=False, warnings=
+                              grasp_warnings(pair[1]) + solution_warnings(pair[2])),
+                              [(p, a, s) for (p, a), s in zip(pairs, solutions)])
     rows.append(("the answer document", seconds))
     _, seconds = mean(lambda doc: orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY), documents)
     rows.append(("JSON encode (orjson.dumps)", seconds))

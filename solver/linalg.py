@@ -145,15 +145,35 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def stack_like(matrices) -> np.ndarray:
-    """Matrices of one shape (r, c) as a (b, r, c) stack laid out as the first one: BLAS multiplies a row-major and
-    a column-major matrix in different orders, so a stacked matmul gives each product's bits only when every matrix
-    keeps the orientation it has alone (the row stride may differ: it only addresses)."""
+    """Matrices of one shape (r, c) and one :func:`layout_key` as a (b, r, c) stack whose every matrix is laid out as
+    the first one alone: its orientation (row- or column-major) and its leading dimension (a view of a larger matrix
+    keeps the larger one's row stride). BLAS multiplies in an order that depends on both, so a stacked matmul gives
+    each product's bits only on such a stack."""
     first = matrices[0]
-    if first.ndim == 2 and first.shape[0] > 1 and first.shape[1] > 1 and first.strides[0] == first.itemsize:
-        return np.array([m.T for m in matrices]).transpose(0, 2, 1)  # column-major, as the single matrices
-    return np.array(matrices)
+    orientation, lead = layout_key(first)
+    count = len(matrices)
+    if orientation == "rows":  # unit column stride: rows of length lead >= c
+        rows, cols = first.shape
+        buffer = np.empty((count, rows, lead))
+        buffer[:, :, :cols] = matrices
+        return buffer[:, :, :cols]
+    if orientation == "columns":  # unit row stride: columns of length lead >= r
+        rows, cols = first.shape
+        buffer = np.empty((count, cols, lead))
+        buffer[:, :, :rows] = [m.T for m in matrices]
+        return buffer[:, :, :rows].transpose(0, 2, 1)
+    return np.array(matrices)  # what numpy copies such a matrix to before it multiplies it
 
 
-def layout_key(matrix: np.ndarray) -> bool:
-    """True when ``matrix`` multiplies as column-major (what :func:`stack_like` keeps; stacks group by it)."""
-    return matrix.ndim == 2 and matrix.shape[0] > 1 and matrix.shape[1] > 1 and matrix.strides[0] == matrix.itemsize
+def layout_key(matrix: np.ndarray) -> tuple[str, int]:
+    """(orientation, leading dimension) of a 2-D matrix as BLAS receives it: ("rows", row stride) for unit column
+    stride, ("columns", column stride) for unit row stride, ("copy", 0) otherwise (vectors and matrices with a unit
+    dimension: "copy" too, numpy hands them over as they are contiguous)."""
+    if matrix.ndim != 2 or matrix.shape[0] <= 1 or matrix.shape[1] <= 1:
+        return ("copy", 0)
+    item = matrix.itemsize
+    if matrix.strides[1] == item and matrix.strides[0] % item == 0 and matrix.strides[0] >= item * matrix.shape[1]:
+        return ("rows", matrix.strides[0] // item)
+    if matrix.strides[0] == item and matrix.strides[1] % item == 0 and matrix.strides[1] >= item * matrix.shape[0]:
+        return ("columns", matrix.strides[1] // item)
+    return ("copy", 0)

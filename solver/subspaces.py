@@ -273,6 +273,57 @@ class Analysis:
                           uncontrollable_internal=fh2 * inv)
 
 
+def particular_forces(analyses: list[Analysis], wrenches: list[np.ndarray]) -> list:
+    """Analysis.particular_force(wrench) of each pair, or the exception it raises: analyses of one shape (n, rank W,
+    the metric's kind, each matrix's layout) take theirs together, the same products as stacked matrix-vector
+    matmuls (one BLAS call per grasp, as alone) and the same dots, so each is the one particular_force gives."""
+    out: list = [None] * len(analyses)
+    groups: dict[tuple, list[int]] = {}
+    for index, analysis in enumerate(analyses):
+        try:
+            matrices = (analysis.range_W_left, analysis._basis_p, analysis._particular_map)
+            key = (analysis.n, analysis.rank_W, analysis.metric_is_identity, tuple(m.shape for m in matrices),
+                   tuple(layout_key(m) for m in matrices))
+            groups.setdefault(key, []).append(index)
+        except Exception as exc:  # noqa: BLE001 - the item's own error
+            out[index] = exc
+    for members in groups.values():
+        if len(members) == 1:
+            i = members[0]
+            try:
+                out[i] = analyses[i].particular_force(wrenches[i])
+            except Exception as exc:  # noqa: BLE001
+                out[i] = exc
+            continue
+        for i, result in zip(members, _particular_stack([analyses[i] for i in members],
+                                                        np.array([wrenches[i] for i in members], dtype=float))):
+            out[i] = result
+    return out
+
+
+def _particular_stack(analyses: list[Analysis], wrenches: np.ndarray) -> list[tuple]:
+    def times(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.matmul(M, v[:, :, None])[:, :, 0]
+
+    def dots(a: np.ndarray) -> list[float]:
+        return np.matmul(a[:, None, :], a[:, :, None])[:, 0, 0].tolist()
+
+    wrench_scale = np.array([a.wrench_scale for a in analyses])
+    w_scaled = wrench_scale * wrenches
+    U = stack_like([a.range_W_left for a in analyses])
+    in_range = times(U, times(U.transpose(0, 2, 1), w_scaled))
+    outside = w_scaled - in_range
+    fp_metric = times(stack_like([a._basis_p for a in analyses]),
+                      times(stack_like([a._particular_map for a in analyses]), -in_range))
+    fp = fp_metric if analyses[0].metric_is_identity else fp_metric / np.array([a.metric_sqrt for a in analyses])
+    unbalanced = outside / wrench_scale
+    out = []
+    for b, (w_squared, outside_squared) in enumerate(zip(dots(w_scaled), dots(outside))):
+        norm = math.sqrt(w_squared)
+        out.append((fp[b], unbalanced[b], math.sqrt(outside_squared) / norm if norm > 0 else 0.0))
+    return out
+
+
 def split_key(analysis: Analysis) -> tuple:
     """What the analyses split together (split_many) share: shapes, the metric's kind and each matrix's layout."""
     matrices = [analysis.metric_bases[name] for name in SUBSPACE_NAMES] + [analysis._particular_map, analysis.grasp.W]

@@ -51,9 +51,12 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
     backend = ClarabelBackend()
     lane: list[_Pending] = []
     entering: list[tuple[int, ForceProblem, float]] = []
-    for index, (analysis, wrench, options) in enumerate(requests):
+    problems = ForceProblem.build_many([(analysis, wrench, options or OptimizeOptions())
+                                        for analysis, wrench, options in requests])
+    for index, problem in enumerate(problems):
         try:
-            problem = ForceProblem.build(analysis, np.asarray(wrench, dtype=float), options or OptimizeOptions())
+            if isinstance(problem, Exception):
+                raise problem
             if not _in_lane(problem):
                 out[index] = solve_problem(problem)
                 continue

@@ -127,7 +127,9 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
         blocks_A.append(soc_A)
         blocks_b.append(soc_b)
         cones.extend(("soc", d) for d in layout.soc_dims)
-    A = blocks_A[0] if len(blocks_A) == 1 else np.concatenate(blocks_A, axis=1)
+    # contiguous rows, as the single builder's (its gathers and stacks make new arrays; a gather of a stack here
+    # keeps the stack's row stride, which BLAS would read in another order)
+    A = np.ascontiguousarray(blocks_A[0] if len(blocks_A) == 1 else np.concatenate(blocks_A, axis=1))
     b = blocks_b[0] if len(blocks_b) == 1 else np.concatenate(blocks_b, axis=1)
 
     F_refs = [force_reference(p) for p in problems]

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..choices import as_choice, as_choice_text
 from ..errors import InvalidOptionsError
-from ..subspaces import Analysis, Components
+from ..subspaces import Analysis, Components, particular_forces
 
 #: w is unbalanceable when its part outside R(W) exceeds this fraction of it (scaled metric).
 UNBALANCED_RTOL = 1e-8
@@ -138,22 +138,53 @@ class ForceProblem:
     @classmethod
     def build(cls, analysis: Analysis, wrench: np.ndarray, options: OptimizeOptions) -> "ForceProblem":
         start = time.perf_counter()
-        grasp = analysis.grasp
+        wrench, fh2 = cls._checked(analysis, wrench, options)
+        return cls._assembled(analysis, wrench, options, fh2, analysis.particular_force(wrench),
+                              time.perf_counter() - start)
+
+    @classmethod
+    def build_many(cls, requests) -> list:
+        """build(analysis, wrench, options) of each request, or the exception it raises; the particular forces of
+        grasps of one shape are taken together (subspaces.particular_forces), each bit for bit as alone."""
+        start = time.perf_counter()
+        out: list = [None] * len(requests)
+        checked = []
+        for index, (analysis, wrench, options) in enumerate(requests):
+            try:
+                checked.append((index, analysis, options, *cls._checked(analysis, wrench, options)))
+            except Exception as exc:  # noqa: BLE001 - the item's own error
+                out[index] = exc
+        particulars = particular_forces([c[1] for c in checked], [c[3] for c in checked])
+        share = (time.perf_counter() - start) / max(len(requests), 1)
+        for (index, analysis, options, wrench, fh2), particular in zip(checked, particulars):
+            if isinstance(particular, Exception):
+                out[index] = particular
+            else:
+                out[index] = cls._assembled(analysis, wrench, options, fh2, particular, share)
+        return out
+
+    @staticmethod
+    def _checked(analysis: Analysis, wrench, options: OptimizeOptions) -> tuple[np.ndarray, np.ndarray]:
+        """The wrench (6,) and fh2_nom (n,) of a request whose options are checked against its grasp."""
         wrench = np.asarray(wrench, dtype=float)
         if wrench.shape != (6,):
             raise InvalidOptionsError("must have 6 entries", field="wrench")
-        checked_torque_limits(grasp, options.torque_limits)
+        checked_torque_limits(analysis.grasp, options.torque_limits)
         fh2 = nominal_uncontrollable(analysis, options.uncontrollable_internal)
         if options.objective is Objective.MAX_MARGIN and options.max_normal_force is None and options.torque_limits is None:
             raise InvalidOptionsError("max_margin needs max_normal_force or torque_limits (margins grow with the forces)",
                                       field="options.objective")
         if options.friction_cone is FrictionCone.PYRAMID and not 3 <= options.pyramid_edges <= 64:
             raise InvalidOptionsError("must be between 3 and 64", field="options.pyramid_edges")
-        fp, unbalanced, relative = analysis.particular_force(wrench)
-        fixed = fp + fh2
-        return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fixed,
+        return wrench, fh2
+
+    @classmethod
+    def _assembled(cls, analysis: Analysis, wrench: np.ndarray, options: OptimizeOptions, fh2: np.ndarray,
+                   particular: tuple, seconds: float) -> "ForceProblem":
+        fp, unbalanced, relative = particular
+        return cls(analysis=analysis, wrench=wrench, options=options, fp=fp, fh2_nominal=fh2, fixed=fp + fh2,
                    B=analysis.controllable_basis, unbalanced_wrench=unbalanced, unbalanced_relative=relative,
-                   build_time=time.perf_counter() - start)
+                   build_time=seconds)
 
 
 def checked_torque_limits(grasp, limits) -> np.ndarray | None:

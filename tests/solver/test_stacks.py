@@ -329,3 +329,36 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
         assert (stacked.cones, stacked.well_scaled, stacked.variable_scale, stacked.margin_index, stacked.formulation) \
             == (alone.cones, alone.well_scaled, alone.variable_scale, alone.margin_index, alone.formulation)
         assert stacked.structure_key == alone.structure_key
+
+
+def test_problems_built_together_are_each_built_alone():
+    from graspforce.solver.errors import InvalidOptionsError
+    from graspforce.solver.optimize.problem import ForceProblem
+
+    items = _problems(6)[0] + _problems(7)[0]
+    rng = np.random.default_rng(8)
+    requests = [(p.analysis, p.wrench, p.options) for p, _, _ in items]
+    # wrenches grasps of rank W < 6 cannot balance (a part outside R(W)), and options a grasp refuses
+    from graspforce.solver.optimize import OptimizeOptions
+    from graspforce.solver.subspaces import analyze
+
+    for _ in range(3):
+        doc = transform_document(fingertip_grasp(2, models=["point_frictionless"] * 2), random_rotation(rng),
+                                 rng.normal(0, 0.1, 3))
+        grasp = build_grasp(grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))))
+        requests.append((analyze(grasp), rng.normal(0, 5, 6), OptimizeOptions()))
+    requests += [(p.analysis, rng.normal(0, 5, 6), p.options) for p, _, _ in items[:8]]
+    requests += [(items[0][0].analysis, np.ones(5), items[0][0].options),
+                 (items[1][0].analysis, items[1][0].wrench, replace(items[1][0].options, torque_limits=(1.0,)))]
+    together = ForceProblem.build_many(requests)
+    assert sum(1 for p in together if not isinstance(p, Exception) and not p.balanceable) == 3
+    for (analysis, wrench, options), stacked in zip(requests, together):
+        try:
+            alone = ForceProblem.build(analysis, wrench, options)
+        except InvalidOptionsError as exc:
+            assert isinstance(stacked, InvalidOptionsError) and (stacked.field, stacked.message) == (exc.field,
+                                                                                                  exc.message)
+            continue
+        for name in ("fp", "fixed", "fh2_nominal", "unbalanced_wrench", "B", "wrench"):
+            assert _same(getattr(stacked, name), getattr(alone, name)), name
+        assert stacked.unbalanced_relative == alone.unbalanced_relative
