@@ -26,6 +26,11 @@ from .grasp import Grasp, _sums_finite
 from .linalg import cross3
 from .structure import chain_moves, contact_structure
 
+#: Below this, a sum of W's or J's entries cannot overflow in any order (the overflow threshold is ~1.8e308).
+SURELY_FINITE_SUM = 1e300
+#: The stacked RMS distance differs from the single grasp's in its last bits only; this margin makes it a bound.
+FALLBACK_ESTIMATE_RTOL = 1e-9
+
 #: Grasps assembled in one stack at most (a chunk's grasps of one structure are cut into stacks of this size).
 ASSEMBLY_STACK_SIZE = 256
 
@@ -140,20 +145,30 @@ def _stacked(geometries: Sequence[ChainGeometry]) -> list[Grasp | None]:
 
     block = W[:, 3:, structure.force_columns]  # characteristic_length, per row of the stack
     squares = np.add.reduce(block * block, axis=1)  # (B, F): three terms each, summed in order either way
+    # _sums_finite's verdict without its sums where no order of summation can overflow: every entry finite and
+    # their count times the largest below the overflow threshold (the others are summed as alone)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing grasps take the single checks below
+        peaks = np.maximum(np.abs(W).max(axis=(1, 2)) * W[0].size, np.abs(J).max(axis=(1, 2)) * max(J[0].size, 1))
+        surely_finite = (peaks < SURELY_FINITE_SUM).tolist()
+        # the RMS distance to the origin, the length's fallback when W's lever arms vanish: a stacked estimate
+        # decides whether it is needed, and a grasp that needs it computes it as alone
+        offsets = positions - origins[:, None, :]
+        distance_bounds = (np.sqrt(np.einsum("bij,bij->b", offsets, offsets) / k)
+                           * (1.0 + FALLBACK_ESTIMATE_RTOL)).tolist()
     fingers = tuple(None if f < 0 else int(f) for f in first.contact_finger)
     links = tuple(int(c) for c in first.contact_link)
     out: list[Grasp | None] = []
     for b, geometry in enumerate(geometries):
-        if not _sums_finite(W[b], J[b]):
+        if not surely_finite[b] and not _sums_finite(W[b], J[b]):
             out.append(None)
             continue
-        offsets = positions[b] - origins[b]
-        rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets, offsets)) / k)
-        fallback = rms_distance if rms_distance > 0.0 else 1.0
-        if not squares.shape[-1]:
-            length = fallback
-        else:  # each row's sum on its own: numpy sums a row of a stack in another order than the row alone
-            rms = math.sqrt(float(np.add.reduce(squares[b], axis=None)) / squares.shape[-1])
+        rms = math.sqrt(float(np.add.reduce(squares[b], axis=None)) / squares.shape[-1]) if squares.shape[-1] else 0.0
+        # (each row's sum on its own: numpy sums a row of a stack in another order than the row alone)
+        if rms > 1e-12 * max(distance_bounds[b], 1.0, 1e-300):
+            length = rms  # above the threshold whatever the exact fallback (at most the bound, or 1.0)
+        else:
+            rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets[b], offsets[b])) / k)
+            fallback = rms_distance if rms_distance > 0.0 else 1.0
             length = rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
         out.append(Grasp(W=W[b], J=J[b], structure=structure, joint_names=tuple(geometry.joint_names),
                          prismatic=prismatic, length_scale=length, positions=positions[b], frames=frames[b],

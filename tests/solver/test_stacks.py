@@ -119,6 +119,8 @@ def _chain_specs(seed: int):
 
     makers = [fig2_dexterous] * 5 + [fig3_intermediate] * 3 + [lambda: fingertip_grasp(4, models=mixed)] * 3
     makers += [prismatic] * 3 + [palm] * 2 + [lambda: fingertip_grasp(21)] * 2
+    # frictionless fingertips pushing at the centre: every lever arm is round-off, so the length is the fallback
+    makers += [lambda: fingertip_grasp(3, models=["point_frictionless"] * 3)] * 2
     docs = [transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3)) for make in makers]
     specs = [grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))) for doc in docs]
     return [specs[i] for i in rng.permutation(len(specs))]
@@ -143,9 +145,11 @@ def test_a_stack_assembles_each_grasp_as_alone(seed, monkeypatch):
                         original(geometries))
     specs = _chain_specs(seed)
     together = build_grasps(specs)
-    assert sorted(sizes) == [2, 2, 3, 3, 3, 5]  # every structure with two grasps or more was stacked
+    assert sorted(sizes) == [2, 2, 2, 3, 3, 3, 5]  # every structure with two grasps or more was stacked
     for spec, stacked in zip(specs, together):
         _assert_same_grasp(stacked, build_grasp(spec))
+    centred = [g for g in together if g.n == 3]
+    assert len(centred) == 2 and all(g.length_scale > 1e3 * np.abs(g.W[3:]).max() for g in centred)  # the fallback
 
 
 def _with_contact(doc, index, **changes):
