@@ -177,6 +177,11 @@ def build_grasp(spec: GraspSpec, scene_limits: SceneLimits | None = None) -> Gra
 def build_grasps(specs: Sequence[GraspSpec], scene_limits: SceneLimits | None = None) -> list[Grasp | Exception]:
     """:func:`build_grasp` of each spec, or the exception it raises: joint-chain grasps of one structure are
     assembled together (solver.grasp_stack), each bit for bit the grasp built alone."""
+    if len(specs) == 1:  # one grasp: its own builder, without a stack's bookkeeping
+        try:
+            return [build_grasp(specs[0], scene_limits)]
+        except Exception as exc:  # noqa: BLE001 - handed to the caller
+            return [exc]
     out: list[Grasp | Exception | None] = [None] * len(specs)
     chains: list[tuple[int, ChainGeometry, list[dict]]] = []
     for index, spec in enumerate(specs):

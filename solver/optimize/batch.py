@@ -25,7 +25,7 @@ from ..conic.certificate import certificate, certificate_many
 from ..subspaces import Analysis
 from .clarabel_ import ClarabelBackend, has_candidate
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
-from .solve import _explained, _least_squares_at_best_margin, _without_loose_cap, settled, solve_problem
+from .solve import _explained, _least_squares_at_best_margin, _without_loose_cap, optimize, settled, solve_problem
 from .form_stack import build_conic_forms
 from .standard_form import build_conic_form
 from .verify import verify, verify_many
@@ -47,6 +47,11 @@ class _Pending:
 
 def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions | None]]) -> list[ForceSolution | Exception]:
     """optimize(analysis, wrench, options) of each request, or the exception it raises (module docstring)."""
+    if len(requests) == 1:  # one problem: optimize itself, without a stack's bookkeeping
+        try:
+            return [optimize(*requests[0])]
+        except Exception as exc:  # noqa: BLE001 - handed to the caller
+            return [exc]
     out: list[ForceSolution | Exception | None] = [None] * len(requests)
     backend = ClarabelBackend()
     lane: list[_Pending] = []
