@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz campaign bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets load-test container-check chaos screenshots worst-case clean
+.PHONY: install install-serve serve test fuzz campaign batch-check bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets load-test container-check chaos screenshots worst-case clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -82,6 +82,10 @@ bench-cli: install
 # The dataset targets (issue: grasp datasets at the solver's speed), each printed with its value and PASS/MISS.
 bench-datasets: install
 	$(BIN)/python -m bench.datasets
+
+# Batch answers against single answers, byte for byte, on 2,160 lines of mixed grasps and options.
+batch-check: install
+	$(BIN)/python -m bench.batch_check --seed $${SEED:-11}
 
 load-test: install
 	$(BIN)/python -m bench.load_test --seconds $${SECONDS_LIMIT:-120}
