@@ -108,13 +108,14 @@ class ConicResult:
     message: str
 
 
-def solve_conic(form: ConicForm, time_limit: float) -> ConicResult:
+def solve_conic(form: ConicForm, time_limit: float, careful: bool = False) -> ConicResult:
     """Solve a :class:`ConicForm` with Clarabel: the kind of answer, the primal x and, for :func:`certificate`, the
-    slack s and dual z."""
-    settings = _settings(time_limit, not form.well_scaled)
+    slack s and dual z. ``careful``: with equilibration and iterative refinement even for a well-scaled form (on a
+    solver of its own), the settings of the last attempt at a form whose quick solve stopped short."""
+    settings = _settings(time_limit, careful or not form.well_scaled)
     try:
         try:
-            solver = _cached_solver(form, settings, time_limit)
+            solver = _new_solver(form, settings) if careful else _cached_solver(form, settings, time_limit)
         except (TypeError, AttributeError):  # a binding that wants real scipy matrices
             solver = clarabel.DefaultSolver(form.P.to_scipy(), form.q, form.A.to_scipy(), form.b,
                                             list(_clarabel_cones(tuple(form.cones))), settings)

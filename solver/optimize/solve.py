@@ -5,8 +5,9 @@ Backends by friction cone:
               "cvxpy-<name>" (or "ecos", "scs" directly)
     pyramid : auto (= osqp) | any installed qpsolvers backend (osqp, clarabel, ecos, highs, scs, ...)
 Every answer passes :func:`verify` before it is returned; a failed verification or a backend error triggers
-one retry (the other Clarabel formulation, or Clarabel on the same pyramid QP); if that fails too the status is
-solver_error with the reason, never a silent wrong answer.
+one retry (the other Clarabel formulation, or Clarabel on the same pyramid QP), and when the first answer came from
+Clarabel's quick settings (a well-scaled reduced form) a third attempt solves that form with equilibration and
+iterative refinement; if those fail too the status is solver_error with the reason, never a silent wrong answer.
 """
 
 from __future__ import annotations
@@ -185,14 +186,14 @@ def _answer_without_cap(problem: ForceProblem, uncapped: ForceSolution, deadline
 
 
 def _solved(problem: ForceProblem, backend, start: float, deadline: float) -> ForceSolution:
-    """One backend's verified answer to ``problem``, with one retry (see the module docstring)."""
+    """One backend's verified answer to ``problem``, with its retries (see the module docstring)."""
     return settled(problem, backend, backend.solve(problem, None), start, deadline)
 
 
 def settled(problem: ForceProblem, backend, result: BackendResult, start: float, deadline: float,
             verification: tuple | None = None) -> ForceSolution:
     """_solved from the backend's first ``result``: accepted (with its ``verification``, (tau, verify's answer),
-    when it was verified already), or retried once."""
+    when it was verified already), or retried: in the other formulation, then (a quick first solve) carefully."""
     solution = _accept(problem, result, backend, deadline, verification)
     attempts = [_attempt(result, solution)]
     if solution is None or solution.status is Status.SOLVER_ERROR:
@@ -205,6 +206,14 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             retry = retry_backend.solve(remaining, formulation)
             second = _accept(problem, retry, retry_backend, deadline)
             attempts.append(_attempt(retry, second))
+        if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
+            remaining = _budgeted(problem, deadline)
+            if remaining is not None:  # the quick settings' form once more, refined and equilibrated
+                refined = ClarabelBackend().solve(remaining, result.info.formulation, careful=True)
+                third = _accept(problem, refined, backend, deadline)
+                attempts.append(_attempt(refined, third))
+                if third is not None and third.status is not Status.SOLVER_ERROR:
+                    second = third
         if second is not None and second.status is not Status.SOLVER_ERROR:
             solution = second
         elif solution is None:
@@ -214,6 +223,18 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
     solution.info.attempts = attempts
     solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
     return solution
+
+
+def _refinable(problem: ForceProblem, backend, result: BackendResult) -> bool:
+    """The first answer came from Clarabel's quick settings (a well-scaled reduced form: no equilibration, no
+    iterative refinement), so the same form solved carefully is a third opinion. On lifted reduced forms with plane
+    and rolling cones Clarabel can stop short there (AlmostSolved after a few iterations, a duality gap of 1e-7 to
+    1e-5), and the full formulation too."""
+    if not isinstance(backend, ClarabelBackend) or result.info.formulation != "reduced":
+        return False
+    if problem.options.friction_cone is not FrictionCone.EXACT:
+        return False
+    return problem.analysis.metric_is_identity or bool(problem.analysis.grasp.friction.lifted)
 
 
 def _budgeted(problem: ForceProblem, deadline: float) -> ForceProblem | None:

@@ -203,7 +203,7 @@ def test_option_errors_name_their_field():
 
 def test_wrong_answers_are_never_returned(monkeypatch):
     """A backend whose answer leaves the friction cone is caught by verification: solver_error, no forces."""
-    def bad_solve(self, problem, formulation=None):
+    def bad_solve(self, problem, formulation=None, **settings):  # every attempt, careful or not, answers wrong
         f = problem.fixed.copy()
         f[1] += 100.0  # a large tangential force at the first contact
         return BackendResult(Status.OPTIMAL, f, SolverInfo(name="clarabel", formulation=formulation or "reduced"))
