@@ -177,3 +177,28 @@ def layout_key(matrix: np.ndarray) -> tuple[str, int]:
     if matrix.strides[0] == item and matrix.strides[1] % item == 0 and matrix.strides[1] >= item * matrix.shape[0]:
         return ("columns", matrix.strides[1] // item)
     return ("copy", 0)
+
+
+# --- stacks: each row the single vector's quantity, to the last bit (see stack_like) -----------------------------
+def stacked_matvec(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M[i] @ v[i] of a stack, (b, r): one BLAS call per matrix, as alone (M from stack_like, v contiguous rows)."""
+    return np.matmul(M, v[:, :, None])[:, :, 0]
+
+
+def stacked_dots(a: np.ndarray, b: np.ndarray) -> list[float]:
+    """a[i] @ b[i] of each row: numpy's stacked matmul takes the single vectors' dot, bit for bit."""
+    return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0].tolist()
+
+
+def row_abs_max(rows: np.ndarray) -> list[float]:
+    """max_j |rows[i, j]| of each row (0.0 for empty rows): exact, so each row's abs_max."""
+    if not rows.shape[1]:
+        return [0.0] * rows.shape[0]
+    return np.abs(rows).max(axis=1).tolist()
+
+
+def row_extremes(rows: np.ndarray, reduce, single) -> list[float]:
+    """max or min (``reduce``) of each row; a zero is taken again with ``single`` (amax, amin) on the row alone,
+    where its sign is the one the single vector gets."""
+    values = reduce(rows, axis=1).tolist()
+    return [single(rows[i]) if value == 0.0 else value for i, value in enumerate(values)]

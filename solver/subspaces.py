@@ -56,7 +56,8 @@ import numpy as np
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
-from .linalg import amax, layout_key, q_factor, solve_square, stack_like, svd_full, svd_stack
+from .linalg import (amax, layout_key, q_factor, solve_square, stack_like, stacked_dots, stacked_matvec, svd_full,
+                     svd_stack)
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -302,23 +303,18 @@ def particular_forces(analyses: list[Analysis], wrenches: list[np.ndarray]) -> l
 
 
 def _particular_stack(analyses: list[Analysis], wrenches: np.ndarray) -> list[tuple]:
-    def times(M: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.matmul(M, v[:, :, None])[:, :, 0]
-
-    def dots(a: np.ndarray) -> list[float]:
-        return np.matmul(a[:, None, :], a[:, :, None])[:, 0, 0].tolist()
-
     wrench_scale = np.array([a.wrench_scale for a in analyses])
     w_scaled = wrench_scale * wrenches
     U = stack_like([a.range_W_left for a in analyses])
-    in_range = times(U, times(U.transpose(0, 2, 1), w_scaled))
+    in_range = stacked_matvec(U, stacked_matvec(U.transpose(0, 2, 1), w_scaled))
     outside = w_scaled - in_range
-    fp_metric = times(stack_like([a._basis_p for a in analyses]),
-                      times(stack_like([a._particular_map for a in analyses]), -in_range))
+    fp_metric = stacked_matvec(stack_like([a._basis_p for a in analyses]),
+                      stacked_matvec(stack_like([a._particular_map for a in analyses]), -in_range))
     fp = fp_metric if analyses[0].metric_is_identity else fp_metric / np.array([a.metric_sqrt for a in analyses])
     unbalanced = outside / wrench_scale
     out = []
-    for b, (w_squared, outside_squared) in enumerate(zip(dots(w_scaled), dots(outside))):
+    squares = zip(stacked_dots(w_scaled, w_scaled), stacked_dots(outside, outside))
+    for b, (w_squared, outside_squared) in enumerate(squares):
         norm = math.sqrt(w_squared)
         out.append((fp[b], unbalanced[b], math.sqrt(outside_squared) / norm if norm > 0 else 0.0))
     return out
@@ -342,19 +338,16 @@ def split_many(analyses: list[Analysis], forces: np.ndarray) -> list[Components]
     def stack(name: str) -> np.ndarray:
         return stack_like([a.metric_bases[name] for a in analyses])
 
-    def times(M: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.matmul(M, v[:, :, None])[:, :, 0]
-
-    produced = times(stack_like([a.grasp.W for a in analyses]), forces)
-    coeffs = times(stack_like([a._particular_map for a in analyses]),
+    produced = stacked_matvec(stack_like([a.grasp.W for a in analyses]), forces)
+    coeffs = stacked_matvec(stack_like([a._particular_map for a in analyses]),
                    np.array([a.wrench_scale for a in analyses]) * produced)
     # contiguous coefficient rows: BLAS reads a strided vector in another order
-    fp1 = times(stack("active"), np.ascontiguousarray(coeffs[:, :p1]))
-    fp2 = times(stack("passive"), np.ascontiguousarray(coeffs[:, p1:]))
+    fp1 = stacked_matvec(stack("active"), np.ascontiguousarray(coeffs[:, :p1]))
+    fp2 = stacked_matvec(stack("passive"), np.ascontiguousarray(coeffs[:, p1:]))
     metric_sqrt = None if identity else np.array([a.metric_sqrt for a in analyses])
     fh = (forces if identity else metric_sqrt * forces) - fp1 - fp2
     B_h1 = stack("controllable_internal")
-    fh1 = times(B_h1, times(B_h1.transpose(0, 2, 1), fh))
+    fh1 = stacked_matvec(B_h1, stacked_matvec(B_h1.transpose(0, 2, 1), fh))
     fh2 = fh - fh1
     if identity:
         return [Components(active=fp1[b], passive=fp2[b], controllable_internal=fh1[b], uncontrollable_internal=fh2[b])

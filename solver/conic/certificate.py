@@ -9,7 +9,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import abs_max, amax, amin, layout_key, stack_like
+from ..linalg import (abs_max, amax, amin, layout_key, row_abs_max, row_extremes, stack_like, stacked_dots,
+                      stacked_matvec)
 from .form import ConicForm
 
 
@@ -104,29 +105,29 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
     X, S, Z = np.array(xs, dtype=float), np.array(ss, dtype=float), np.array(zs, dtype=float)
     ZS = np.concatenate((Z, S), axis=1)
     with np.errstate(over="ignore", invalid="ignore"):  # diverged rows are answered without these products below
-        sizes = _abs_peaks(ZS)
+        sizes = row_abs_max(ZS)
         q, b = np.array([f.q for f in forms]), np.array([f.b for f in forms])
-        Px = np.matmul(stack_like([f.P_dense for f in forms]), X[:, :, None])[:, :, 0]
+        Px = stacked_matvec(stack_like([f.P_dense for f in forms]), X)
         if first.A_dense is not None:
             A = stack_like([f.A_dense for f in forms])
-            Ax, ATz = np.matmul(A, X[:, :, None])[:, :, 0], np.matmul(Z[:, None, :], A)[:, 0, :]
+            Ax, ATz = stacked_matvec(A, X), np.matmul(Z[:, None, :], A)[:, 0, :]
         else:
             products = [f.A.matvecs(x, z) for f, x, z in zip(forms, xs, zs)]
             Ax, ATz = np.array([p[0] for p in products]), np.array([p[1] for p in products])
         primal_rows, dual_rows = Ax + S - b, Px + q + ATz
-        peaks = [_abs_peaks(v) for v in (primal_rows, b, Ax, dual_rows, q, Px, ATz)]
-        xPx = _dots(X, Px)
-        qx, bz = _dots(q, X), _dots(b, Z)
-        zero_part = _abs_peaks(S[:, cones.zero]) if cones.zero.size else None
+        peaks = [row_abs_max(v) for v in (primal_rows, b, Ax, dual_rows, q, Px, ATz)]
+        xPx = stacked_dots(X, Px)
+        qx, bz = stacked_dots(q, X), stacked_dots(b, Z)
+        zero_part = row_abs_max(S[:, cones.zero]) if cones.zero.size else None
         cone_parts = []
         if cones.nonneg.size:
-            cone_parts.append([-v for v in _extremes(ZS[:, cones.nonneg_both], np.ndarray.min, amin)])
+            cone_parts.append([-v for v in row_extremes(ZS[:, cones.nonneg_both], np.ndarray.min, amin)])
         if cones.soc_heads.size:  # ||v[1:]|| - v[0] per second-order cone, of z and s at once
             tails = ZS[:, cones.soc_tails_both]
             width, count = tails.shape[1], cones.soc_tail_starts_both.size
             starts = (cones.soc_tail_starts_both[None, :] + width * np.arange(len(forms))[:, None]).ravel()
             norms = np.sqrt(np.add.reduceat((tails * tails).ravel(), starts)).reshape(len(forms), count)
-            cone_parts.append(_extremes(norms - ZS[:, cones.soc_heads_both], np.ndarray.max, amax))
+            cone_parts.append(row_extremes(norms - ZS[:, cones.soc_heads_both], np.ndarray.max, amax))
     out = []
     for i in range(len(forms)):
         size = max(1.0, sizes[i])
@@ -150,25 +151,6 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
         failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
         out.append((residuals, "; ".join(failures)))
     return out
-
-
-def _abs_peaks(rows: np.ndarray) -> list[float]:
-    """max_j |rows[i, j]| of each row (0.0 for empty rows): exact, so the single vector's abs_max."""
-    if not rows.shape[1]:
-        return [0.0] * rows.shape[0]
-    return np.abs(rows).max(axis=1).tolist()
-
-
-def _extremes(rows: np.ndarray, reduce, single) -> list[float]:
-    """max or min (``reduce``) of each row; a zero is taken again with ``single`` (amax, amin) on the row alone,
-    where its sign is the one the single vector gets."""
-    values = reduce(rows, axis=1).tolist()
-    return [single(rows[i]) if value == 0.0 else value for i, value in enumerate(values)]
-
-
-def _dots(a: np.ndarray, b: np.ndarray) -> list[float]:
-    """a[i] @ b[i] of each row (numpy's stacked matmul: the single vectors' dot, bit for bit)."""
-    return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0].tolist()
 
 
 @dataclass(frozen=True)

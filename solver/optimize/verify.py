@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..linalg import abs_max, amin, layout_key, stack_like
+from ..linalg import abs_max, amin, layout_key, row_abs_max, row_extremes, stack_like, stacked_dots, stacked_matvec
 from ..conic import TOL_FEAS
 from .margins import friction_margins, friction_margins_many
 from ..subspaces import Components, split_key, split_many
@@ -142,28 +142,20 @@ def _verified_stack(problems: list[ForceProblem], F: np.ndarray) -> list[tuple[n
     analyses = [p.analysis for p in problems]
     grasps = [a.grasp for a in analyses]
 
-    def times(M: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.matmul(M, v[:, :, None])[:, :, 0]
-
-    def dots(a: np.ndarray, b: np.ndarray) -> list[float]:
-        return np.matmul(a[:, None, :], b[:, :, None])[:, 0, 0].tolist()
-
-    taus = times(stack_like([g.J_act for g in grasps]).transpose(0, 2, 1), F)
+    taus = stacked_matvec(stack_like([g.J_act for g in grasps]).transpose(0, 2, 1), F)
     w_scaled = np.array([a.wrench_scale for a in analyses]) * np.array([p.wrench for p in problems])
-    produced = times(stack_like([a.W_scaled for a in analyses]), np.array([a.force_scale for a in analyses]) * F)
+    force_scales = np.array([a.force_scale for a in analyses])
+    produced = stacked_matvec(stack_like([a.W_scaled for a in analyses]), force_scales * F)
     residual = produced + w_scaled
     components = split_many(analyses, F)
     deviation = np.array([c.uncontrollable_internal for c in components]) - np.array([p.fh2_nominal for p in problems])
     margins = friction_margins_many(grasps, F, [p.options.time_limit for p in problems])
-    f_peaks = np.abs(F).max(axis=1).tolist()
-    fp_peaks = np.abs(np.array([p.fp for p in problems])).max(axis=1).tolist()
-    worst = margins.min(axis=1).tolist() if margins.shape[1] else [0.0] * len(problems)
-    measured = zip(f_peaks, fp_peaks, dots(w_scaled, w_scaled), dots(produced, produced), dots(residual, residual),
-                   components, dots(deviation, deviation), margins, worst, dots(F, F))
+    f_peaks, fp_peaks = row_abs_max(F), row_abs_max(np.array([p.fp for p in problems]))
+    worst = row_extremes(margins, np.ndarray.min, amin) if margins.shape[1] else [0.0] * len(problems)
+    measured = zip(f_peaks, fp_peaks, stacked_dots(w_scaled, w_scaled), stacked_dots(produced, produced),
+                   stacked_dots(residual, residual), components, stacked_dots(deviation, deviation), margins, worst,
+                   stacked_dots(F, F))
     out = []
     for b, (problem, values) in enumerate(zip(problems, measured)):
-        measures = Measures(*values)
-        if measures.worst_margin == 0.0:  # the sign of a zero is the one the row's own minimum gives
-            measures = measures._replace(worst_margin=amin(measures.margins))
-        out.append((taus[b], judge(problem, F[b], taus[b], measures)))
+        out.append((taus[b], judge(problem, F[b], taus[b], Measures(*values))))
     return out
