@@ -27,7 +27,6 @@ from .clarabel_ import ClarabelBackend, has_candidate
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
 from .solve import _explained, _least_squares_at_best_margin, _without_loose_cap, optimize, settled, solve_problem
 from .form_stack import build_conic_forms
-from .standard_form import build_conic_form
 from .verify import verify, verify_many
 
 
@@ -68,7 +67,7 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
             entering.append((index, problem, time.perf_counter()))
         except Exception as exc:  # noqa: BLE001 - the item's own error, as optimize raises it
             out[index] = exc
-    for (index, problem, start), form in zip(entering, _forms([problem for _, problem, _ in entering])):
+    for (index, problem, start), form in zip(entering, build_conic_forms([problem for _, problem, _ in entering])):
         try:
             if isinstance(form, Exception):
                 raise form
@@ -99,21 +98,6 @@ def _in_lane(problem: ForceProblem) -> bool:
             and options.solver.lower() in ("auto", "clarabel")
             and (problem.h1 > 0 or bool(problem.analysis.grasp.friction.lifted))
             and _without_loose_cap(problem) is None)
-
-
-def _forms(problems: list[ForceProblem]) -> list:
-    """Each problem's conic form (built together where they share a structure), or the exception building it alone
-    raises."""
-    try:
-        return build_conic_forms(problems)
-    except Exception:  # noqa: BLE001 - an extreme item: each form on its own
-        out = []
-        for problem in problems:
-            try:
-                out.append(build_conic_form(problem))
-            except Exception as exc:  # noqa: BLE001
-                out.append(exc)
-        return out
 
 
 def _certify(lane: list[_Pending]) -> None:

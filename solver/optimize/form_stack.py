@@ -7,7 +7,7 @@ stacked as they are; the products of matrices are taken per problem, as alone (n
 symmetric rank-k update that a stacked matmul does not use, so a stack would change its last bits), and so is
 everything scalar (F_ref, the objective's scale). tests/solver/test_stacks.py compares every array of every form.
 
-    forms = build_conic_forms([problem, ...])   # each build_conic_form(problem)
+    forms = build_conic_forms([problem, ...])   # each build_conic_form(problem), or its exception
 """
 
 from __future__ import annotations
@@ -23,13 +23,17 @@ from .problem import ForceProblem, FrictionCone, Objective
 from .standard_form import build_conic_form, choose_formulation, force_reference, objective_scale
 
 
-def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm]:
-    """build_conic_form(problem) of each problem (default formulation); problems of one stack key are built
-    together, the others alone."""
-    out: list[ConicForm | None] = [None] * len(problems)
+def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm | Exception]:
+    """build_conic_form(problem) of each problem (default formulation), or the exception it raises; problems of one
+    stack key are built together, the others alone."""
+    out: list[ConicForm | Exception | None] = [None] * len(problems)
     groups: dict[tuple, list[int]] = {}
     for index, problem in enumerate(problems):
-        key = _stack_key(problem)
+        try:
+            key = _stack_key(problem)
+        except Exception as exc:  # noqa: BLE001 - the item's own error
+            out[index] = exc
+            continue
         if key is not None:
             groups.setdefault(key, []).append(index)
     for members in groups.values():
@@ -41,7 +45,13 @@ def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm]:
             continue
         for index, form in zip(members, forms):
             out[index] = form
-    return [form if form is not None else build_conic_form(problem) for form, problem in zip(out, problems)]
+    for index, problem in enumerate(problems):
+        if out[index] is None:
+            try:
+                out[index] = build_conic_form(problem)
+            except Exception as exc:  # noqa: BLE001 - the item's own error
+                out[index] = exc
+    return out
 
 
 def _stack_key(problem: ForceProblem) -> tuple | None:
