@@ -17,6 +17,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from concurrent.futures import TimeoutError as FutureTimeout
 
+from .collector import settle_collector
 from .datasets import STOP_POLL, DatasetError, raise_if_stopped, run_chunk
 
 #: Chunks in flight per worker: enough to keep every worker busy while the head of the queue is written.
@@ -29,11 +30,19 @@ WORKER_PRELOAD = {"analyze": ["graspforce.app.services"], "optimize": ["graspfor
                   "quality": ["graspforce.app.services", "scipy.spatial"]}
 
 
-def _ignore_sigint() -> None:
-    """Workers leave Ctrl-C to the parent, which writes what is done and stops."""
+def _start_worker() -> None:
+    """Workers leave Ctrl-C to the parent, which writes what is done and stops; the solver they were forked with is
+    out of the collector's sight (app.collector)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
+    settle_collector()
+
+
+def run_chunk_in_worker(operation: str, start: int, lines: list[bytes], timings: bool = False, shape=None):
+    """run_chunk in an engine's worker process (a Ray task: its first chunk settles the collector)."""
+    settle_collector()
+    return run_chunk(operation, start, lines, timings, shape)
 
 
 class LocalEngine:
@@ -48,7 +57,7 @@ class LocalEngine:
     def _new_pool(self, operation: str) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(WORKER_PRELOAD[operation])
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_ignore_sigint)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_start_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
         self._pool = self._new_pool(operation)
@@ -144,7 +153,7 @@ class RayEngine:
             env = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
             ray.init(runtime_env={"env_vars": env}, **kwargs)
             self._started = True
-        self._task = ray.remote(num_cpus=1, max_retries=POOL_RESTARTS)(run_chunk)
+        self._task = ray.remote(num_cpus=1, max_retries=POOL_RESTARTS)(run_chunk_in_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
         ray = self._ray

@@ -1,6 +1,5 @@
 """graspforce ASGI application: `uvicorn graspforce.app.main:app`."""
 
-import gc
 from contextlib import asynccontextmanager
 
 import anyio.to_thread
@@ -11,6 +10,7 @@ from fastapi.staticfiles import StaticFiles
 
 from graspforce import __version__
 from graspforce.app import errors
+from graspforce.app.collector import settle_collector
 from graspforce.app.config import get_settings
 from graspforce.app.direct import DirectGraspRoutes
 from graspforce.app.middleware import BodySizeLimit
@@ -36,22 +36,13 @@ Errors are application/problem+json (RFC 9457) with an `errors` list naming each
 """
 
 
-#: Allocations between two young-generation collections in a worker (CPython's default is 700). A 50-contact
-#: request allocates tens of thousands of short-lived objects (its request model, lists, small arrays): at 700 the
-#: collector ran dozens of times per request over them, about 0.4 ms of its 8.
-GC_YOUNG_THRESHOLD = 10_000
-
-
 @asynccontextmanager
 async def lifespan(_app):
     # The handlers are CPU-bound: a few threads per worker process are enough, and each keeps its own small
     # cache of Clarabel solvers, so anyio's default of 40 would only cost memory.
     anyio.to_thread.current_default_thread_limiter().total_tokens = get_settings().threads
-    # Everything imported so far lives as long as the worker: out of the collector's sight (gc.freeze), the
-    # occasional full collection no longer walks the ~90,000 objects of numpy, scipy, pydantic and FastAPI.
-    gc.freeze()
-    _, older, oldest = gc.get_threshold()
-    gc.set_threshold(GC_YOUNG_THRESHOLD, older, oldest)
+    # everything imported so far lives as long as the worker: out of the collector's sight (app.collector)
+    settle_collector()
     yield
 
 

@@ -169,6 +169,22 @@ def layout_key(matrix: np.ndarray) -> tuple[str, int]:
     """(orientation, leading dimension) of a 2-D matrix as BLAS receives it: ("rows", row stride) for unit column
     stride, ("columns", column stride) for unit row stride, ("copy", 0) otherwise (vectors and matrices with a unit
     dimension: "copy" too, numpy hands them over as they are contiguous)."""
+    shape, strides = matrix.shape, matrix.strides
+    key = _LAYOUTS.get((shape, strides, matrix.itemsize))
+    if key is None:
+        key = _layout(matrix)
+        if len(_LAYOUTS) < LAYOUT_CACHE_SIZE:
+            _LAYOUTS[shape, strides, matrix.itemsize] = key
+    return key
+
+
+#: Layouts kept by (shape, strides, item size): the batch path asks for the layouts of thousands of matrices of a
+#: few shapes, and the key is a function of these alone.
+LAYOUT_CACHE_SIZE = 4096
+_LAYOUTS: dict[tuple, tuple[str, int]] = {}
+
+
+def _layout(matrix: np.ndarray) -> tuple[str, int]:
     if matrix.ndim != 2 or matrix.shape[0] <= 1 or matrix.shape[1] <= 1:
         return ("copy", 0)
     item = matrix.itemsize

@@ -50,12 +50,13 @@ import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 import numpy as np
 
 from .errors import InvalidOptionsError
 from .grasp import Grasp
+from .lazy import cached_property
 from .linalg import (amax, layout_key, q_factor, solve_square, stack_like, stacked_dots, stacked_matvec, svd_full,
                      svd_stack)
 from .metric import Metric

@@ -18,9 +18,10 @@ import numpy as np
 
 from ..conic import ConicForm
 from ..conic.csc import CscArrays, _dense_pattern
-from ..linalg import layout_key, stack_like
+from ..linalg import layout_key, stack_like, stacked_matvec
 from .problem import ForceProblem, FrictionCone, Objective
-from .standard_form import build_conic_form, choose_formulation, force_reference, objective_scale
+from .standard_form import (OBJECTIVE_SCALE_RANGE, build_conic_form, choose_formulation, force_reference,
+                            objective_scale)
 
 
 def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm | Exception]:
@@ -81,17 +82,17 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
     B = stack_like([p.B for p in problems])  # (b, n, h1), each in its own layout (force_map keeps it)
     fixed = np.array([p.fixed for p in problems])
     wants_torques = options.objective is Objective.MIN_TORQUE or options.torque_limits is not None
+    torque_map, t_offset = _torque_maps(problems, B, fixed) if wants_torques else (None, None)
     if nx == nf:  # x = y: the problem's own maps, no padding
         F = B
-        T = np.array([p.torque_map for p in problems]) if wants_torques else None
+        T = torque_map
     else:
         F = np.zeros((count, n, nx))
         F[:, :, :nf] = B
         T = None
         if wants_torques:
             T = np.zeros((count, m, nx))
-            T[:, :, :nf] = np.array([p.torque_map for p in problems])
-    t_offset = np.array([p.torque_offset for p in problems]) if wants_torques else None
+            T[:, :, :nf] = torque_map
 
     # rows, in the order build_conic_form adds them: one-row cones and bounds (nonneg), then the round cones (soc)
     nonneg_A, nonneg_b = [], []
@@ -151,7 +152,7 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
         q[:, t0] = -1.0
     else:
         M, offset = (T, t_offset) if options.objective is Objective.MIN_TORQUE else (F, fixed)
-        two_over = np.array([2.0 / objective_scale(p, F_ref) for p, F_ref in zip(problems, F_refs)])
+        two_over = 2.0 / _objective_scales(problems, scales)
         P = two_over[:, None, None] * np.array([M[i].T @ M[i] for i in range(count)])  # alone: numpy's syrk
         q = two_over[:, None] * np.array([M[i].T @ offset[i] for i in range(count)])
         P = P * (scales * scales)[:, None, None]
@@ -169,3 +170,33 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
                       force_offset=fixed[i], formulation="reduced", build_time=share, row_labels=None,
                       relax_coef=None, variable_scale=F_refs[i], margin_index=t0 if margin else None)
             for i in range(count)]
+
+
+def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ForceProblem.torque_map (b, z, h1) and torque_offset (b, z), J_act^T B and J_act^T fixed: one stacked matmul
+    each on J_act laid out as alone (linalg.stack_like), so one BLAS call per problem as alone; a stack of problems
+    whose J_act differ in layout takes each problem's own."""
+    actuated = [p.analysis.grasp.J_act for p in problems]
+    first = layout_key(actuated[0])
+    if any(layout_key(J) != first for J in actuated):
+        return np.array([p.torque_map for p in problems]), np.array([p.torque_offset for p in problems])
+    J_T = stack_like(actuated).transpose(0, 2, 1)
+    return np.matmul(J_T, B), stacked_matvec(J_T, fixed)
+
+
+def _objective_scales(problems: list[ForceProblem], F_refs: np.ndarray) -> np.ndarray:
+    """objective_scale(problem, F_ref) of each problem (b,): the same operations elementwise, the mean of the squared
+    levers a 1-D segment sum per problem (np.add.reduce's order on each segment)."""
+    first = problems[0]
+    if first.options.objective is not Objective.MIN_TORQUE:
+        return np.array([objective_scale(p, F_ref) for p, F_ref in zip(problems, F_refs.tolist())])
+    grasps = [p.analysis.grasp for p in problems]
+    z = grasps[0].z
+    if not z:
+        return np.array([objective_scale(p, F_ref) for p, F_ref in zip(problems, F_refs.tolist())])
+    lengths = np.array([g.length_scale for g in grasps])
+    levers = np.where(np.array([g.actuated_prismatic for g in grasps]), 1.0, lengths[:, None])
+    squares = levers * levers
+    means = np.add.reduceat(squares.ravel(), np.arange(0, squares.size, z)) / z
+    low, high = OBJECTIVE_SCALE_RANGE
+    return np.minimum(np.maximum(F_refs * F_refs * means, low), high)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from functools import cached_property
+from ..lazy import cached_property
 from enum import Enum
 
 import numpy as np

@@ -169,7 +169,7 @@ def test_a_body_sent_in_chunks_is_read_whole(direct_calls):
 def test_workers_keep_their_startup_objects_out_of_the_collector():
     import gc
 
-    from graspforce.app.main import GC_YOUNG_THRESHOLD
+    from graspforce.app.collector import GC_YOUNG_THRESHOLD
 
     with TestClient(app):
         assert gc.get_threshold()[0] == GC_YOUNG_THRESHOLD

@@ -316,3 +316,28 @@ def test_no_bases_and_fields_shape_the_answers(tmp_path):
         assert set(json.loads(line)["result"]) == {"status", "objective_value"}
     bad = _run("run", "optimize", str(source), "-o", str(target), "--fields", "status,torque", check=False)
     assert bad.returncode == 1 and b"torque" in bad.stderr and b"joint_torques" in bad.stderr
+
+
+def _collector_state():
+    import gc
+    return gc.get_threshold()[0], gc.get_freeze_count()
+
+
+def test_dataset_workers_keep_the_solver_out_of_the_collector():
+    """A worker starts with the solver it was forked with frozen (app.collector), so the collector's full passes do
+    not walk it on every chunk; the parent process, which may be a library user's, keeps its own collector."""
+    import gc
+
+    from graspforce.app.collector import GC_YOUNG_THRESHOLD
+    from graspforce.app.engines import LocalEngine
+
+    before = gc.get_threshold()
+    engine = LocalEngine(workers=1)
+    pool = engine._new_pool("optimize")
+    try:
+        threshold, frozen = pool.submit(_collector_state).result(timeout=120)
+    finally:
+        pool.shutdown()
+    assert threshold == GC_YOUNG_THRESHOLD
+    assert frozen > 10_000  # numpy, pydantic and the service, imported by the forkserver before the fork
+    assert gc.get_threshold() == before
