@@ -28,14 +28,13 @@ def grasp_spec(request: GraspRequest) -> GraspSpec:
     hand = request.hand
     couplings = hand.couplings
     pose = request.base_pose
+    # the named tuples made from their fields in order (a request has dozens; keywords cost twice as much)
     return GraspSpec(
-        contacts=tuple(ContactSpec(model=c.model, position=c.position, normal=c.normal, direction=c.direction,
-                                   mu=c.mu, torsion=c.torsion, length=c.length, half_extents=c.half_extents,
-                                   finger=c.finger, link=c.link, stiffness=c.stiffness, name=c.name,
-                                   rolling=c.rolling)
-                       for c in request.contacts),
-        hand=HandSpec(fingers=tuple(FingerSpec(f.name, tuple(JointSpec(j.name, j.type, j.axis, j.point)
-                                                             for j in f.joints)) for f in hand.fingers),
+        contacts=tuple([_contact((c.model, c.position, c.normal, c.direction, c.mu, c.torsion, c.length,
+                                  c.half_extents, c.finger, c.link, c.stiffness, c.name, c.rolling))
+                        for c in request.contacts]),
+        hand=HandSpec(fingers=tuple([_finger((f.name, tuple([_joint((j.name, j.type, j.axis, j.point))
+                                                              for j in f.joints]))) for f in hand.fingers]),
                       urdf=hand.urdf, mjcf=hand.mjcf,
                       couplings=None if couplings is None else CouplingsSpec(couplings.S, couplings.actuators,
                                                                              couplings.stiffness)),
@@ -48,6 +47,9 @@ def grasp_spec(request: GraspRequest) -> GraspSpec:
         locked_joints=tuple(request.locked_joints or ()),
         scene=None if request.scene is None else scene_spec(request.scene),
     )
+
+
+_contact, _finger, _joint = ContactSpec._make, FingerSpec._make, JointSpec._make
 
 
 def scene_spec(scene: SceneRequest) -> SceneSpec:

@@ -28,7 +28,7 @@ from .couplings import Couplings
 from .couplings import from_matrix as couplings_from_matrix
 from .errors import InvalidGraspError
 from .grasp import Grasp
-from .grasp_stack import ChainGeometry, assemble_chain_grasps
+from .grasp_stack import ASSEMBLY_STACK_SIZE, ChainArrays, ChainGeometry, assemble_stack
 from .hand_models import link_distance_warnings, load_hand_model, lock_joints
 from .hand_models.scene import SceneLimits
 from .metric import Metric
@@ -176,34 +176,92 @@ def build_grasp(spec: GraspSpec, scene_limits: SceneLimits | None = None) -> Gra
 
 def build_grasps(specs: Sequence[GraspSpec], scene_limits: SceneLimits | None = None) -> list[Grasp | Exception]:
     """:func:`build_grasp` of each spec, or the exception it raises: joint-chain grasps of one structure are
-    assembled together (solver.grasp_stack), each bit for bit the grasp built alone."""
+    assembled together (solver.grasp_stack), each bit for bit the grasp built alone.
+
+    Specs of one structure (:func:`_chain_structure`: everything the checks of a joint-chain grasp read but its
+    numbers) are checked once, on the first of them, and their numbers read into stacked arrays in one pass; a
+    structure the first spec fails, or a stack with a bad number in it, is built spec by spec, so each spec gets its
+    own error."""
     if len(specs) == 1:  # one grasp: its own builder, without a stack's bookkeeping
         try:
             return [build_grasp(specs[0], scene_limits)]
         except Exception as exc:  # noqa: BLE001 - handed to the caller
             return [exc]
     out: list[Grasp | Exception | None] = [None] * len(specs)
-    chains: list[tuple[int, ChainGeometry, list[dict]]] = []
+    structures: dict[tuple, list[int]] = {}
     for index, spec in enumerate(specs):
         try:
             if _is_chain_grasp(spec):
-                names = _checked_names(spec)
-                chains.append((index, *_chain_geometry(spec, names)))
+                structures.setdefault(_chain_structure(spec), []).append(index)
             else:
                 out[index] = build_grasp(spec, scene_limits)
         except Exception as exc:  # noqa: BLE001 - handed to the caller, item by item
             out[index] = exc
-    grasps = assemble_chain_grasps([geometry for _, geometry, _ in chains])
-    for (index, _, warnings), grasp in zip(chains, grasps):
-        if isinstance(grasp, Exception):
-            out[index] = grasp
+    for members in structures.values():
+        for first in range(0, len(members), ASSEMBLY_STACK_SIZE):
+            chunk = members[first:first + ASSEMBLY_STACK_SIZE]
+            if len(chunk) >= 2:
+                for index, grasp in zip(chunk, _assembled_structure([specs[i] for i in chunk])):
+                    out[index] = grasp
+    for index, spec in enumerate(specs):
+        if out[index] is None:  # alone: a structure of one, or a grasp its stack could not build
+            try:
+                out[index] = build_grasp(spec, scene_limits)
+            except Exception as exc:  # noqa: BLE001
+                out[index] = exc
+    return out
+
+
+def _chain_structure(spec: GraspSpec) -> tuple:
+    """What the checks and the structure of a joint-chain grasp read, all but its numbers: the fingers' names and
+    joints (names, kinds, whether a point is given), each contact's name, model, parameters, finger and link, which
+    vectors it gives, and which model-hand fields are given."""
+    return (spec.joint_positions is None, spec.base_pose is None, spec.origin is None,
+            tuple((f.name, tuple((j.name, j.type, j.point is None) for j in f.joints)) for f in spec.hand.fingers),
+            tuple((c.name, c.model, c.position is None, c.normal is None, c.direction is None, c.mu, c.torsion,
+                   c.length, c.rolling, None if c.half_extents is None else tuple(c.half_extents), c.finger,
+                   type(c.link), c.link) for c in spec.contacts))
+
+
+def _assembled_structure(specs: Sequence[GraspSpec]) -> list[Grasp | Exception | None]:
+    """build_grasp of specs of one _chain_structure (the first one's checks are everyone's), assembled in one stack;
+    None where a grasp is to be built alone (all of them when the structure fails its checks or the stack a number)."""
+    try:
+        template, warnings = _chain_geometry(specs[0], _checked_names(specs[0]))
+        if not len(template.joint_names):
+            return [None] * len(specs)
+        grasps = assemble_stack(template, _chain_arrays(specs, template))
+    except Exception:  # noqa: BLE001 - each spec is built alone, with its own error
+        return [None] * len(specs)
+    out: list[Grasp | Exception | None] = []
+    for spec, grasp in zip(specs, grasps):
+        if grasp is None:
+            out.append(None)
             continue
         try:
             grasp = grasp.with_warnings(warnings)
-            out[index] = grasp.with_couplings(_requested_couplings(specs[index], grasp, None))
+            out.append(grasp.with_couplings(_requested_couplings(spec, grasp, None)))
         except Exception as exc:  # noqa: BLE001
-            out[index] = exc
+            out.append(exc)
     return out
+
+
+def _chain_arrays(specs: Sequence[GraspSpec], template: ChainGeometry) -> ChainArrays:
+    """The numbers of specs of the template's structure, each array read in one conversion (the float64 values
+    that reading them spec by spec gives)."""
+    contacts = [spec.contacts for spec in specs]
+    joints = [[j for f in spec.hand.fingers for j in f.joints] for spec in specs]
+    origins = np.array([(0.0, 0.0, 0.0) if spec.origin is None else spec.origin for spec in specs], dtype=float)
+    return ChainArrays(
+        origins=origins,
+        positions=np.array([[c.position for c in cs] for cs in contacts], dtype=float),
+        normals=np.array([[c.normal for c in cs] for cs in contacts], dtype=float),
+        directions=np.array([[_NO_DIRECTION if c.direction is None else c.direction for c in cs] for cs in contacts],
+                            dtype=float),
+        has_direction=np.broadcast_to(template.has_direction, (len(specs), len(template.names))),
+        joint_axes=np.array([[j.axis for j in js] for js in joints], dtype=float),
+        joint_points=np.array([[(0.0, 0.0, 0.0) if j.point is None else j.point for j in js] for js in joints],
+                              dtype=float))
 
 
 def _is_chain_grasp(spec: GraspSpec) -> bool:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -70,6 +71,35 @@ class ChainGeometry:
                 tuple(self.contact_link), tuple(self.finger_sizes), self.prismatic.tobytes())
 
 
+class ChainArrays(NamedTuple):
+    """The numbers of B joint-chain grasps of one structure (k contacts, m joints), world frame: origins (B, 3) [m],
+    positions, normals and directions (B, k, 3) [m, -, -], has_direction (B, k) bool, joint_axes (B, m, 3) any
+    non-zero length, joint_points (B, m, 3) [m]."""
+
+    origins: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    directions: np.ndarray
+    has_direction: np.ndarray
+    joint_axes: np.ndarray
+    joint_points: np.ndarray
+
+    @classmethod
+    def of(cls, geometries: Sequence[ChainGeometry]) -> "ChainArrays":
+        def stacked(name: str, dtype=float) -> np.ndarray:
+            return np.array([getattr(g, name) for g in geometries], dtype=dtype)
+
+        return cls(stacked("origin"), stacked("positions"), stacked("normals"), stacked("directions"),
+                   stacked("has_direction", bool), stacked("joint_axes"), stacked("joint_points"))
+
+    def fits(self, template: ChainGeometry) -> bool:
+        """Every array of the shape the template's structure gives."""
+        B, k, m = len(self.origins), len(template.names), len(template.joint_names)
+        return (self.origins.shape == (B, 3) and self.positions.shape == self.normals.shape == self.directions.shape
+                == (B, k, 3) and self.has_direction.shape == (B, k) and self.has_direction.dtype == bool
+                and self.joint_axes.shape == self.joint_points.shape == (B, m, 3))
+
+
 def assemble_chain_grasps(geometries: Sequence[ChainGeometry]) -> list[Grasp | Exception]:
     """The grasp of each geometry, or the exception building it alone raises; grasps of one structure (at least two,
     with contacts and joints) are assembled in stacks, each bit for bit the grasp built alone."""
@@ -84,7 +114,7 @@ def assemble_chain_grasps(geometries: Sequence[ChainGeometry]) -> list[Grasp | E
             if len(chunk) < 2:
                 continue
             try:
-                grasps = _stacked([geometries[i] for i in chunk])
+                grasps = assemble_stack(geometries[chunk[0]], ChainArrays.of([geometries[i] for i in chunk]))
             except Exception:  # noqa: BLE001 - each grasp of the stack is built alone below, with its own error
                 continue
             for index, grasp in zip(chunk, grasps):
@@ -98,24 +128,27 @@ def assemble_chain_grasps(geometries: Sequence[ChainGeometry]) -> list[Grasp | E
     return out
 
 
-def _stacked(geometries: Sequence[ChainGeometry]) -> list[Grasp | None]:
-    """Grasp.from_arrays of B geometries of one structure at once (k contacts, m joints); None where a grasp's W or
-    J does not sum to a finite number (it is built alone, and raises its own error). Raises on a bad frame or axis
-    anywhere in the stack (then every grasp is built alone)."""
-    first = geometries[0]
-    B, k, m = len(geometries), len(first.names), len(first.joint_names)
+def assemble_stack(template: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
+    """Grasp.from_arrays of B grasps of the template's structure (its names, models, parameters, fingers, links and
+    joints; ``arrays`` their numbers) at once; None where a grasp's W or J does not sum to a finite number (it is
+    built alone, and raises its own error). Raises on a bad frame or axis anywhere in the stack, or on arrays of
+    another shape (then every grasp is built alone)."""
+    if not arrays.fits(template):
+        raise ValueError("arrays of another shape than the template's structure")
+    return _stacked(template, arrays)
+
+
+def _stacked(first: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
+    B, k, m = len(arrays.origins), len(first.names), len(first.joint_names)
     Grasp._check_chain_links(first.contact_finger, first.contact_link, first.finger_sizes)
-    frames = _frames_vectorized(np.concatenate([g.normals for g in geometries]),
-                                np.concatenate([g.directions for g in geometries]),
-                                np.concatenate([g.has_direction for g in geometries]), "contacts").reshape(B, k, 3, 3)
-    axes = np.concatenate([g.joint_axes for g in geometries])
+    frames = _frames_vectorized(arrays.normals.reshape(B * k, 3), arrays.directions.reshape(B * k, 3),
+                                arrays.has_direction.reshape(B * k), "contacts").reshape(B, k, 3, 3)
+    axes = arrays.joint_axes.reshape(B * m, 3)
     axis_norms = np.sqrt(np.einsum("ij,ij->i", axes, axes))
     if not (np.all(axis_norms > 0) and np.all(np.isfinite(axis_norms))):
         raise ValueError("a zero or non-finite joint axis")  # built alone: it names the joint
     axes = (axes / axis_norms[:, None]).reshape(B, m, 3)
-    points = np.array([g.joint_points for g in geometries], dtype=float).reshape(B, m, 3)
-    origins = np.array([g.origin for g in geometries], dtype=float).reshape(B, 3)
-    positions = np.array([g.positions for g in geometries], dtype=float).reshape(B, k, 3)
+    points, origins, positions = arrays.joint_points, arrays.origins, arrays.positions
     prismatic = np.asarray(first.prismatic, dtype=bool)
 
     twists = np.empty((B, 6, m))  # [a x (o - q); a] revolute, [a; 0] prismatic
@@ -158,7 +191,8 @@ def _stacked(geometries: Sequence[ChainGeometry]) -> list[Grasp | None]:
     fingers = tuple(None if f < 0 else int(f) for f in first.contact_finger)
     links = tuple(int(c) for c in first.contact_link)
     out: list[Grasp | None] = []
-    for b, geometry in enumerate(geometries):
+    joint_names = tuple(first.joint_names)
+    for b in range(B):
         if not surely_finite[b] and not _sums_finite(W[b], J[b]):
             out.append(None)
             continue
@@ -170,7 +204,7 @@ def _stacked(geometries: Sequence[ChainGeometry]) -> list[Grasp | None]:
             rms_distance = math.sqrt(float(np.einsum("ij,ij->", offsets[b], offsets[b])) / k)
             fallback = rms_distance if rms_distance > 0.0 else 1.0
             length = rms if rms > 1e-12 * max(fallback, 1e-300) and rms > 0.0 else fallback
-        out.append(Grasp(W=W[b], J=J[b], structure=structure, joint_names=tuple(geometry.joint_names),
+        out.append(Grasp(W=W[b], J=J[b], structure=structure, joint_names=joint_names,
                          prismatic=prismatic, length_scale=length, positions=positions[b], frames=frames[b],
                          contact_parameters=parameters, contact_fingers=fingers, contact_links=links,
                          origin=origins[b]))

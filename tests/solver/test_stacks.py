@@ -141,8 +141,8 @@ def test_a_stack_assembles_each_grasp_as_alone(seed, monkeypatch):
 
     sizes = []
     original = grasp_stack._stacked
-    monkeypatch.setattr(grasp_stack, "_stacked", lambda geometries: sizes.append(len(geometries)) or
-                        original(geometries))
+    monkeypatch.setattr(grasp_stack, "_stacked", lambda first, arrays: sizes.append(len(arrays.origins)) or
+                        original(first, arrays))
     specs = _chain_specs(seed)
     together = build_grasps(specs)
     assert sorted(sizes) == [2, 2, 2, 3, 3, 3, 5]  # every structure with two grasps or more was stacked
@@ -181,6 +181,30 @@ def test_a_bad_grasp_in_a_stack_gets_its_own_error_and_the_others_their_grasps(b
     assert (together[2].field, together[2].message) == (alone.value.field, alone.value.message)
     for index in (0, 1, 3, 4):
         _assert_same_grasp(together[index], build_grasp(specs[index]))
+
+
+@pytest.mark.parametrize("change", [
+    lambda d: _with_contact(d, 1, link=7),  # beyond the finger's joints
+    lambda d: _with_contact(d, 0, finger="sixth"),  # no such finger
+    lambda d: d["hand"]["fingers"][2]["joints"][1].pop("point") and d,  # a revolute joint without its point
+    lambda d: _with_contact(d, 2, model="line", length=0.01),  # a line contact without a direction
+])
+def test_a_structure_that_fails_its_checks_gives_every_grasp_its_own_error(change):
+    """The checks of a structure run once, on its first spec: when they fail, each spec is built alone and gets
+    the error it gets alone; the grasps of other structures in the same batch are still stacked."""
+    rng = np.random.default_rng(3)
+    docs = [transform_document(fig2_dexterous(), random_rotation(rng), rng.normal(0, 0.1, 3)) for _ in range(7)]
+    docs = [change(doc) if i % 2 else doc for i, doc in enumerate(docs)]
+    specs = [grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))) for doc in docs]
+    together = build_grasps(specs)
+    for index, (spec, built) in enumerate(zip(specs, together)):
+        if index % 2:
+            with pytest.raises(InvalidGraspError) as alone:
+                build_grasp(spec)
+            assert isinstance(built, InvalidGraspError)
+            assert (built.field, built.message) == (alone.value.field, alone.value.message)
+        else:
+            _assert_same_grasp(built, build_grasp(spec))
 
 
 # --- the batch lane of optimize: certificates and verifications of a stack (solver.optimize.batch) ----------------
