@@ -57,7 +57,7 @@ import numpy as np
 from .errors import InvalidOptionsError
 from .grasp import Grasp
 from .lazy import cached_property
-from .linalg import (amax, layout_key, q_factor, solve_square, stack_like, stacked_dots, stacked_matvec, svd_full,
+from .linalg import (amax, layouts, q_factor, solve_square, stack_like, stacked_dots, stacked_matvec, svd_full,
                      svd_stack)
 from .metric import Metric
 
@@ -283,9 +283,8 @@ def particular_forces(analyses: list[Analysis], wrenches: list[np.ndarray]) -> l
     groups: dict[tuple, list[int]] = {}
     for index, analysis in enumerate(analyses):
         try:
-            matrices = (analysis.range_W_left, analysis._basis_p, analysis._particular_map)
-            key = (analysis.n, analysis.rank_W, analysis.metric_is_identity, tuple(m.shape for m in matrices),
-                   tuple(layout_key(m) for m in matrices))
+            key = (analysis.n, analysis.rank_W, analysis.metric_is_identity,
+                   layouts(analysis.range_W_left, analysis._basis_p, analysis._particular_map))
             groups.setdefault(key, []).append(index)
         except Exception as exc:  # noqa: BLE001 - the item's own error
             out[index] = exc
@@ -323,9 +322,9 @@ def _particular_stack(analyses: list[Analysis], wrenches: np.ndarray) -> list[tu
 
 def split_key(analysis: Analysis) -> tuple:
     """What the analyses split together (split_many) share: shapes, the metric's kind and each matrix's layout."""
-    matrices = [analysis.metric_bases[name] for name in SUBSPACE_NAMES] + [analysis._particular_map, analysis.grasp.W]
+    bases = analysis.metric_bases
     return (analysis.n, analysis.rank_W, analysis.metric_is_identity,
-            tuple(m.shape for m in matrices), tuple(layout_key(m) for m in matrices))
+            layouts(*[bases[name] for name in SUBSPACE_NAMES], analysis._particular_map, analysis.grasp.W))
 
 
 def split_many(analyses: list[Analysis], forces: np.ndarray) -> list[Components]:
@@ -583,10 +582,7 @@ def _stacked_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
     start = time.perf_counter()
     if len(grasps) == 1:
         return [_head(grasps[0], rank_tolerance)]
-    scalings = [grasp.scalings for grasp in grasps]
-    force_scale = np.array([f for f, _, _ in scalings])  # (b, n)
-    wrench_scale = np.array([w for _, w, _ in scalings])  # (b, 6)
-    joint_scale = np.array([j for _, _, j in scalings])  # (b, m)
+    force_scale, wrench_scale, joint_scale = _stacked_scalings(grasps)
     W_stack = np.array([grasp.W for grasp in grasps]) * (wrench_scale[:, :, None] / force_scale[:, None, :])
     J_stack = np.array([grasp.J_act for grasp in grasps]) * ((1.0 / force_scale)[:, :, None] * joint_scale[:, None, :])
     U_w, s_w, Vt_w = svd_stack(W_stack)
@@ -606,6 +602,22 @@ def _stacked_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
             continue
         heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, r_w, r_j, U_j[b][:, r_j:], share))
     return heads
+
+
+def _stacked_scalings(grasps: list[Grasp]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grasp.scalings of grasps of one shape as (b, n), (b, 6) and (b, m) stacks, each row the grasp's own (the same
+    elementwise operations on the stacked lengths), and handed to the grasps that have not formed theirs yet."""
+    if any("scalings" in grasp.__dict__ for grasp in grasps):  # formed already: those are the grasps' values
+        scalings = [grasp.scalings for grasp in grasps]
+        return tuple(np.array([s[i] for s in scalings]) for i in range(3))
+    inverse = (1.0 / np.array([grasp.length_scale for grasp in grasps]))[:, None]
+    force_scale = np.where(np.array([grasp.moment_mask for grasp in grasps]), inverse, 1.0)  # shapes, not structures
+    wrench_scale = np.ones((len(grasps), 6))
+    wrench_scale[:, 3:] = inverse
+    joint_scale = np.where(np.array([grasp.actuated_prismatic for grasp in grasps]), 1.0, inverse)
+    for grasp, f, w, j in zip(grasps, force_scale, wrench_scale, joint_scale):
+        grasp.__dict__["scalings"] = (f, w, j)  # what its cached property would have formed, bit for bit
+    return force_scale, wrench_scale, joint_scale
 
 
 def _tail(grasp: Grasp, metric: Metric, rank_tolerance: float, head: _Head) -> Analysis:

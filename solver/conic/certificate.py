@@ -9,7 +9,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import (abs_max, amax, amin, layout_key, row_abs_max, row_extremes, stack_like, stacked_dots,
+from ..linalg import (abs_max, amax, amin, layouts, row_abs_max, row_extremes, stack_like, stacked_dots,
                       stacked_matvec)
 from .form import ConicForm
 
@@ -83,8 +83,8 @@ def certificate_many(forms: list[ConicForm], xs: list[np.ndarray], ss: list[np.n
     out: list = [None] * len(forms)
     groups: dict[tuple, list[int]] = {}
     for index, form in enumerate(forms):
-        key = (form.A.shape, form.P_dense.shape, tuple(form.cones), form.A_dense is not None, layout_key(form.P_dense),
-               form.A_dense is not None and layout_key(form.A_dense))
+        key = (form.A.shape, tuple(form.cones), form.A_dense is not None,
+               layouts(form.P_dense) if form.A_dense is None else layouts(form.P_dense, form.A_dense))
         groups.setdefault(key, []).append(index)
     for members in groups.values():
         if len(members) == 1:  # one form: the single statement (its own few calls)

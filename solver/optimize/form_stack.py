@@ -18,7 +18,7 @@ import numpy as np
 
 from ..conic import ConicForm
 from ..conic.csc import CscArrays, _dense_pattern
-from ..linalg import layout_key, stack_like, stacked_matvec
+from ..linalg import layout_key, layouts, stack_like, stacked_matvec
 from .problem import ForceProblem, FrictionCone, Objective
 from .standard_form import (OBJECTIVE_SCALE_RANGE, build_conic_form, choose_formulation, force_reference,
                             objective_scale)
@@ -65,7 +65,7 @@ def _stack_key(problem: ForceProblem) -> tuple | None:
         return None
     return (id(grasp.structure), grasp.z, problem.h1, options.objective, options.min_normal_force > 0.0,
             options.max_normal_force is not None, options.torque_limits is not None, options.min_friction_margin,
-            problem.analysis.metric_is_identity, layout_key(problem.B), problem.B.flags.c_contiguous)
+            problem.analysis.metric_is_identity, layouts(problem.B))
 
 
 def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:

@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..linalg import abs_max, amin, layout_key, row_abs_max, row_extremes, stack_like, stacked_dots, stacked_matvec
+from ..linalg import abs_max, amin, layouts, row_abs_max, row_extremes, stack_like, stacked_dots, stacked_matvec
 from ..conic import TOL_FEAS
 from .margins import friction_margins, friction_margins_many
 from ..subspaces import Components, split_key, split_many
@@ -124,7 +124,7 @@ def verify_many(problems: list[ForceProblem], forces: list[np.ndarray]) -> list[
     for index, problem in enumerate(problems):
         analysis = problem.analysis
         key = (id(analysis.grasp.structure), analysis.grasp.z, split_key(analysis),
-               layout_key(analysis.grasp.J_act), layout_key(analysis.W_scaled))
+               layouts(analysis.grasp.J_act, analysis.W_scaled))
         groups.setdefault(key, []).append(index)
     for members in groups.values():
         if len(members) == 1:

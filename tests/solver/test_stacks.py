@@ -32,6 +32,9 @@ def _grasps(seed: int):
     rng = np.random.default_rng(seed)
     makers = [fig2_dexterous] * 6 + [fig3_intermediate] * 3 + [fig4_power] * 2 + [fig2_compliant] * 2
     makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3 + [lambda: fingertip_grasp(20)] * 2
+    # one shape (n = 7), two structures: the moment component sits in another column
+    makers += [lambda: fingertip_grasp(2, models=["soft_finger", "point_friction"]),
+               lambda: fingertip_grasp(2, models=["point_friction", "soft_finger"])]
     out = []
     for make in makers:
         doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
@@ -53,8 +56,10 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
     together = analyze_many(grasps, 1e-9, metrics)
     assert len(together) == len(grasps)
     for grasp, metric, stacked in zip(grasps, metrics, together):
-        alone = analyze(grasp, 1e-9, metric)
+        alone = analyze(replace(grasp), 1e-9, metric)  # a fresh grasp: none of the stack's cached values
         assert stacked.grasp is grasp
+        for got, want in zip(grasp.scalings, alone.grasp.scalings, strict=True):
+            assert _same(got, want)
         assert (stacked.rank_W, stacked.rank_J, stacked.rank_A) == (alone.rank_W, alone.rank_J, alone.rank_A)
         assert stacked.threshold == alone.threshold and stacked.metric.kind == alone.metric.kind
         for name in ("W_scaled", "range_W_left", "range_W_right", "singular_W", "metric_sqrt", "to_metric"):
