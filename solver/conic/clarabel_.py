@@ -28,8 +28,15 @@ TOL_FEAS = 1e-11
 TOL_WELL_SCALED = 1e-10
 
 
+#: Clarabel's static regularization of the KKT system in the last attempt at a form (its default is 1e-8). Near a
+#: stall (AlmostSolved on lifted plane and rolling cones, a duality gap of 1e-7) the default's perturbation of the
+#: system is what keeps the answer from its certificate; a hundredth of it, with iterative refinement, certifies
+#: most of those answers (tests/solver/test_refined_retry.py).
+FINE_REGULARIZATION = 1e-10
+
+
 @lru_cache(maxsize=16)
-def _settings(time_limit: float, equilibrate: bool = True) -> clarabel.DefaultSettings:
+def _settings(time_limit: float, equilibrate: bool = True, regularization: float | None = None) -> clarabel.DefaultSettings:
     """Settings per time limit, built once (Clarabel only reads them when a solver is constructed).
 
     Equilibration and iterative refinement are skipped for forms that are of order one by construction
@@ -48,6 +55,8 @@ def _settings(time_limit: float, equilibrate: bool = True) -> clarabel.DefaultSe
     settings.tol_feas = tolerance or TOL_FEAS
     settings.presolve_enable = False  # no redundant rows by construction; presolve would also forbid updates
     settings.input_sparse_dropzeros = False  # keep the dense pattern of reduced forms (see csc.dense_pattern_csc)
+    if regularization is not None:
+        settings.static_regularization_constant = regularization
     return settings
 
 
@@ -110,11 +119,13 @@ class ConicResult:
     message: str
 
 
-def solve_conic(form: ConicForm, time_limit: float, careful: bool = False) -> ConicResult:
+def solve_conic(form: ConicForm, time_limit: float, careful: bool = False, fine: bool = False) -> ConicResult:
     """Solve a :class:`ConicForm` with Clarabel: the kind of answer, the primal x and, for :func:`certificate`, the
     slack s and dual z. ``careful``: with equilibration and iterative refinement even for a well-scaled form (on a
-    solver of its own), the settings of the last attempt at a form whose quick solve stopped short."""
-    settings = _settings(time_limit, careful or not form.well_scaled)
+    solver of its own), the settings of a later attempt at a form whose quick solve stopped short; ``fine``: careful,
+    and with the static regularization FINE_REGULARIZATION (the last attempt)."""
+    careful = careful or fine
+    settings = _settings(time_limit, careful or not form.well_scaled, FINE_REGULARIZATION if fine else None)
     try:
         try:
             solver = _new_solver(form, settings) if careful else _cached_solver(form, settings, time_limit)

@@ -18,21 +18,24 @@ class ClarabelBackend:
     cone_types = ("exact",)
 
     def solve(self, problem: ForceProblem, formulation: str | None = None,
-              pyramid_edges: int | None = None, careful: bool = False) -> BackendResult:
-        form, answer, info = self.run(problem, formulation, pyramid_edges, careful=careful)
+              pyramid_edges: int | None = None, careful: bool = False, fine: bool = False) -> BackendResult:
+        form, answer, info = self.run(problem, formulation, pyramid_edges, careful=careful, fine=fine)
         return self.result(form, answer, info, certificate(form, answer.x, answer.s, answer.z)
                            if has_candidate(answer) else None)
 
     def run(self, problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
-            form: ConicForm | None = None, careful: bool = False) -> tuple[ConicForm, ConicResult, SolverInfo]:
+            form: ConicForm | None = None, careful: bool = False,
+            fine: bool = False) -> tuple[ConicForm, ConicResult, SolverInfo]:
         """The form (``form``: built already) and Clarabel's answer, not yet judged (:meth:`result` does, with the
-        answer's certificate); ``careful``: see conic.solve_conic."""
+        answer's certificate); ``careful``, ``fine``: see conic.solve_conic."""
         if form is None:
             form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
-        r = solve_conic(form, problem.options.time_limit, careful)
+        r = solve_conic(form, problem.options.time_limit, careful, fine)
         label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"
-        if careful:
+        if fine:
+            label += " (refined, fine regularization)"
+        elif careful:
             label += " (refined)"
         info = SolverInfo(name=self.name, iterations=r.iterations, solve_time=r.solve_time or time.perf_counter() - t0,
                           build_time=form.build_time, formulation=label, message=r.message)

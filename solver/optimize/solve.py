@@ -207,13 +207,17 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             second = _accept(problem, retry, retry_backend, deadline)
             attempts.append(_attempt(retry, second))
         if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
-            remaining = _budgeted(problem, deadline)
-            if remaining is not None:  # the quick settings' form once more, refined and equilibrated
-                refined = ClarabelBackend().solve(remaining, result.info.formulation, careful=True)
+            for fine in (False, True):  # the quick settings' form once more, refined and equilibrated; then with
+                # a finer static regularization (conic.clarabel_.FINE_REGULARIZATION)
+                remaining = _budgeted(problem, deadline)
+                if remaining is None:
+                    break
+                refined = ClarabelBackend().solve(remaining, result.info.formulation, careful=True, fine=fine)
                 third = _accept(problem, refined, backend, deadline)
                 attempts.append(_attempt(refined, third))
                 if third is not None and third.status is not Status.SOLVER_ERROR:
                     second = third
+                    break
         if second is not None and second.status is not Status.SOLVER_ERROR:
             solution = second
         elif solution is None:

@@ -1,5 +1,6 @@
-"""The careful third attempt (solve.settled): a quick reduced solve and the full formulation that both stop short of
-the certificate get the reduced form once more with equilibration and iterative refinement.
+"""The careful attempts (solve.settled): a quick reduced solve and the full formulation that both stop short of the
+certificate get the reduced form once more with equilibration and iterative refinement, and then once more with a
+finer static regularization of the KKT system.
 
 tests/data/refined_retry.jsonl holds ten requests where both stop short: four fingertips with soft_rolling,
 point_friction and two plane contacts (lifted reduced forms), under random rigid motions, loads and options
@@ -25,14 +26,22 @@ LINES = (Path(__file__).parent.parent / "data" / "refined_retry.jsonl").read_byt
 OBJECTIVE_RTOL = 1e-7
 
 
-def test_the_careful_attempt_certifies_what_the_quick_ones_did_not():
+def test_the_careful_attempts_certify_what_the_quick_ones_did_not():
     answers = [graspforce.optimize(line) for line in LINES]
     refined = [a for a in answers if a["status"] == "optimal"]
-    assert len(refined) >= 5  # without the careful attempt every one of them is solver_error
+    # without the careful attempts every one of them is solver_error; with the refined one alone, 6 are optimal
+    assert len(refined) >= 8
+    fine = 0
     for answer in answers:
         attempts = answer["solver"]["attempts"]
-        assert attempts[-1].startswith("clarabel/reduced (refined): ")
+        assert attempts[2].startswith("clarabel/reduced (refined): ")
+        if len(attempts) == 4:  # the refined attempt stopped short too: the fine regularization's
+            assert attempts[3].startswith("clarabel/reduced (refined, fine regularization): ")
+            fine += answer["status"] == "optimal"
+        else:
+            assert len(attempts) == 3 and answer["status"] == "optimal"
         assert answer["status"] in ("optimal", "solver_error")
+    assert fine >= 2
 
 
 @pytest.mark.parametrize("index", range(len(LINES)))
