@@ -141,8 +141,8 @@ def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
     original = clarabel_module.solve_conic
     calls = []
 
-    def tampered(form, time_limit, careful=False):
-        result = original(form, time_limit, careful)
+    def tampered(form, time_limit, careful=False, fine=False):
+        result = original(form, time_limit, careful, fine)
         calls.append(form.formulation)
         if len(calls) == 1 and result.x is not None:
             result.x = result.x * 1.01  # a primal that no longer matches its dual
