@@ -4,10 +4,12 @@
                                                                                  same forms, >= 60x naive cvxpy
     the same, Fig. 3-like grasps and 20-fingertip grasps (count / 2 of each)    <= 2x the Clarabel call alone
     the Clarabel call alone, Fig. 3 and Fig. 4 forms                             <= 250 us each (naive cvxpy beside)
-    /v1/batch/optimize, 64 Fig. 2 grasps, per grasp                              <= 1.2x the in-process batch path
+    /v1/batch/optimize, 64 Fig. 2-like grasps, per grasp                         <= 1.2x the in-process batch path
+                                                                                 (the same batch, one of each in turn)
     graspforce run quality --workers 1, Fig. 2-like, per grasp                   <= 2x Qhull + the closure solve alone
     --workers 2 against --workers 1                                              >= 1.8x
     single-request HTTP p50 (regression guard)                                   >= 12x naive, p99/p50 <= 3
+                                                                                 (server and naive on one core)
 
 "Per grasp" is the whole command a user runs (process start, reading, answering, writing) over the count, bases
 left out (--no-bases). "The Clarabel call alone" is building or updating the solver and solving, on the forms the
@@ -20,6 +22,7 @@ Run: make bench-datasets  (or: python -m bench.datasets [--count N])
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import json
 import os
@@ -110,10 +113,65 @@ def hull_and_closure_alone(lines: list[bytes]) -> float:
     return median_seconds(once, min_time=1.0)
 
 
-def in_process_batch(lines: list[bytes]) -> float:
+@contextlib.contextmanager
+def one_core(server_pid: int):
+    """This process and the server's process tree on the first core of this one's while the block runs.
+
+    A request waits for its answer, so a server and its client never compute at once; on two cores the two processes
+    sit on different ones, and on this machine the cores' speeds drifted apart by up to 2x for seconds at a time,
+    which made the ratio of the HTTP path to the in-process path anything from 1.0 to 2.0. On one core both see the
+    same speed. (Linux; elsewhere the block runs as it is.)"""
+    if not hasattr(os, "sched_setaffinity"):
+        yield
+        return
+    own = os.sched_getaffinity(0)
+    core = {min(own)}
+    pids = [server_pid]
+    for pid in pids:  # the server's tree: uvicorn and its worker
+        try:
+            pids += [int(child) for child in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+        except OSError:
+            pass
+    saved = {pid: os.sched_getaffinity(pid) for pid in pids}
+    try:
+        for pid in pids:
+            os.sched_setaffinity(pid, core)
+        os.sched_setaffinity(0, core)
+        yield
+    finally:
+        os.sched_setaffinity(0, own)
+        for pid, cores in saved.items():
+            try:
+                os.sched_setaffinity(pid, cores)
+            except ProcessLookupError:
+                pass
+
+
+def batch_over_http_and_in_process(port: int, lines: list[bytes], rounds: int = 40) -> tuple[float, float]:
+    """One /v1/batch/optimize call of 64 of ``lines`` (lean client) and the same batch answered in this process
+    (batch_documents, encoded), in turn: the machine's speed changes in phases of about a second, which both see
+    alike. Medians per grasp (HTTP, in-process)."""
+    import orjson
+
     items = [json.loads(line) for line in lines[:64]]
     settings = Settings()
-    return median_seconds(lambda: batch_documents(items, settings, "/v1/batch/optimize"), min_time=1.0) / len(items)
+    client = bench_http.LeanClient(port)
+    raw = bench_http.LeanClient.request("/v1/batch/optimize", orjson.dumps({"requests": items}))
+    over_http, in_process = [], []
+    try:
+        for round_ in range(rounds + 3):
+            start = time.perf_counter()
+            status, data = client.exchange(raw)
+            middle = time.perf_counter()
+            orjson.dumps(batch_documents(items, settings, "/v1/batch/optimize"), option=orjson.OPT_SERIALIZE_NUMPY)
+            end = time.perf_counter()
+            assert status == 200 and data.count(b'"optimal"') == len(items), data[:300]
+            if round_ >= 3:  # warm-up
+                over_http.append(middle - start)
+                in_process.append(end - middle)
+    finally:
+        client.close()
+    return float(np.median(over_http)) / len(items), float(np.median(in_process)) / len(items)
 
 
 def stages(lines: list[bytes]) -> list[tuple[str, float]]:
@@ -178,6 +236,9 @@ def naive_cvxpy(make) -> float:
 
 
 def main() -> None:
+    from graspforce.app.collector import settle_collector
+
+    settle_collector()  # the baselines run in this process under the collector the service's workers have
     parser = argparse.ArgumentParser()
     parser.add_argument("--count", type=int, default=10_000)
     parser.add_argument("--http-seconds", type=int, default=5)
@@ -203,9 +264,13 @@ def main() -> None:
         seconds = clarabel_alone([json.dumps(make()).encode()])
         rows.append((f"Clarabel call alone, {name} form (naive cvxpy {fmt_us(naive[name]).strip()})",
                      fmt_us(seconds), "<= 250 us", seconds <= 250e-6))
-    workers2 = command_seconds("optimize", data["Fig. 2-like"], 2) / len(data["Fig. 2-like"])
-    rows.append(("run optimize --workers 2 against --workers 1, Fig. 2-like", f"{fig2 / workers2:.2f}x", ">= 1.8x",
-                 fig2 / workers2 >= 1.8))
+    # the two worker counts in turn, twice, the faster run of each (the machine's speed drifts between runs)
+    workers2 = command_seconds("optimize", data["Fig. 2-like"], 2)
+    workers1 = command_seconds("optimize", data["Fig. 2-like"], 1)
+    workers2 = min(workers2, command_seconds("optimize", data["Fig. 2-like"], 2))
+    scaling = min(workers1, fig2 * len(data["Fig. 2-like"])) / workers2
+    rows.append(("run optimize --workers 2 against --workers 1, Fig. 2-like", f"{scaling:.2f}x", ">= 1.8x",
+                 scaling >= 1.8))
     quality_lines = dataset(fig2_dexterous, max(count // 2, 64), seed=2)
     quality = command_seconds("quality", quality_lines, 1) / len(quality_lines)
     floor = hull_and_closure_alone(quality_lines)
@@ -213,15 +278,17 @@ def main() -> None:
                  f"{fmt_us(quality)} / {fmt_us(floor)} = {quality / floor:.1f}x", "<= 2x", quality <= 2 * floor))
     proc, port = bench_http.start_server(1)
     try:
-        batch = bench_http.batch_per_grasp(port)
-        lean = bench_http.lean_latency(port, bench_http.fig2_bodies(), 2000)
+        with one_core(proc.pid):  # the server and its baselines on one core (see one_core)
+            batch, local = batch_over_http_and_in_process(port, data["Fig. 2-like"])
+            lean = bench_http.lean_latency(port, bench_http.fig2_bodies(), 2000)
+            naive["Fig. 2 (one core)"] = naive_cvxpy(fig2_dexterous)
     finally:
         bench_http.stop_server(proc)
-    local = in_process_batch(data["Fig. 2-like"])
-    rows.append(("/v1/batch/optimize, 64 Fig. 2, per grasp / in-process batch path",
+    rows.append(("/v1/batch/optimize, 64 Fig. 2-like, per grasp / in-process batch path",
                  f"{fmt_us(batch)} / {fmt_us(local)} = {batch / local:.2f}x", "<= 1.2x", batch <= 1.2 * local))
-    rows.append(("single-request HTTP p50, naive / p50", f"{naive['Fig. 2'] / lean.p50:.1f}x (p50 {fmt_us(lean.p50)})",
-                 ">= 12x", naive["Fig. 2"] >= 12 * lean.p50))
+    alike = naive["Fig. 2 (one core)"]
+    rows.append(("single-request HTTP p50, naive / p50", f"{alike / lean.p50:.1f}x (p50 {fmt_us(lean.p50)})",
+                 ">= 12x", alike >= 12 * lean.p50))
     rows.append(("single-request HTTP p99 / p50", f"{lean.p99 / lean.p50:.2f}", "<= 3", lean.p99 <= 3 * lean.p50))
     breakdown = stages(data["Fig. 2-like"][:2000])
     width = max(len(r[0]) for r in rows)
