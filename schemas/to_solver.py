@@ -28,13 +28,14 @@ def grasp_spec(request: GraspRequest) -> GraspSpec:
     hand = request.hand
     couplings = hand.couplings
     pose = request.base_pose
-    # the named tuples made from their fields in order (a request has dozens; keywords cost twice as much)
+    # the named tuples made from their fields in order (a request has dozens, and keywords cost three times as
+    # much; tests/api/test_to_solver.py checks every field's place)
     return GraspSpec(
-        contacts=tuple([_contact((c.model, c.position, c.normal, c.direction, c.mu, c.torsion, c.length,
-                                  c.half_extents, c.finger, c.link, c.stiffness, c.name, c.rolling))
+        contacts=tuple([_new(ContactSpec, (c.model, c.position, c.normal, c.direction, c.mu, c.torsion, c.length,
+                                           c.half_extents, c.finger, c.link, c.stiffness, c.name, c.rolling))
                         for c in request.contacts]),
-        hand=HandSpec(fingers=tuple([_finger((f.name, tuple([_joint((j.name, j.type, j.axis, j.point))
-                                                              for j in f.joints]))) for f in hand.fingers]),
+        hand=HandSpec(fingers=tuple([_new(FingerSpec, (f.name, tuple([_new(JointSpec, (j.name, j.type, j.axis, j.point))
+                                                                       for j in f.joints]))) for f in hand.fingers]),
                       urdf=hand.urdf, mjcf=hand.mjcf,
                       couplings=None if couplings is None else CouplingsSpec(couplings.S, couplings.actuators,
                                                                              couplings.stiffness)),
@@ -49,7 +50,7 @@ def grasp_spec(request: GraspRequest) -> GraspSpec:
     )
 
 
-_contact, _finger, _joint = ContactSpec._make, FingerSpec._make, JointSpec._make
+_new = tuple.__new__
 
 
 def scene_spec(scene: SceneRequest) -> SceneSpec:
