@@ -212,6 +212,41 @@ def test_a_structure_that_fails_its_checks_gives_every_grasp_its_own_error(chang
             _assert_same_grasp(built, build_grasp(spec))
 
 
+def _contact_changed(spec, index, **changes):
+    contacts = list(spec.contacts)
+    contacts[index] = contacts[index]._replace(**changes)
+    return replace(spec, contacts=tuple(contacts))
+
+
+@pytest.mark.parametrize("change", [
+    lambda s: _contact_changed(s, 0, position=(0.1, 0.2)),  # a library caller's malformed vectors
+    lambda s: _contact_changed(s, 1, normal=(0.0, 0.0, 1.0, 0.0)),
+    lambda s: _contact_changed(s, 0, position=("a", "b", "c")),
+    lambda s: _contact_changed(s, 2, position=(float("nan"), 0.0, 0.0)),
+    lambda s: _contact_changed(s, 2, normal=(float("inf"), 0.0, 1.0)),
+    lambda s: replace(s, origin=(0.0, 0.0)),
+    lambda s: _contact_changed(s, 0, position=np.array([0.01, 0.02, 0.03])),  # and well-formed ones of other types
+    lambda s: _contact_changed(s, 0, position=(1, 2, 3)),
+])
+def test_specs_a_library_caller_builds_get_in_a_batch_what_they_get_alone(change):
+    """The solver's API takes plain specs, not validated requests: whatever is in them, a spec among others of its
+    structure gets the grasp, or the exception (class and message), that it gets alone."""
+    rng = np.random.default_rng(5)
+    docs = [transform_document(fig2_dexterous(), random_rotation(rng), rng.normal(0, 0.1, 3)) for _ in range(5)]
+    specs = [grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))) for doc in docs]
+    specs[1], specs[3] = change(specs[1]), change(specs[3])
+    with np.errstate(over="ignore", invalid="ignore"):
+        together = build_grasps(specs)
+    for spec, built in zip(specs, together):
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                alone = build_grasp(spec)
+        except Exception as exc:  # noqa: BLE001 - compared with the batch's
+            assert isinstance(built, type(exc)) and str(built) == str(exc)
+        else:
+            _assert_same_grasp(built, alone)
+
+
 # --- the batch lane of optimize: certificates and verifications of a stack (solver.optimize.batch) ----------------
 def _same_value(a, b) -> bool:
     """Equal to the last bit, signed zeros and NaN included, through dicts, tuples and Components."""
