@@ -28,7 +28,8 @@ import orjson
 
 from .limits import RequestLimits
 
-ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY
+#: numpy arrays written by orjson itself, and each line's newline appended in the same buffer
+ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE
 
 
 class DatasetError(Exception):
@@ -75,7 +76,7 @@ def _answered_lines(operation: str, start: int, lines: list[bytes], settings, ti
         if item is None:
             items[offset] = {"index": start + offset, "ok": False, "result": None,
                              "error": _empty_line_problem(start + offset)}
-    return [orjson.dumps(item, option=ENCODE_OPTIONS) + b"\n" for item in items]
+    return [orjson.dumps(item, option=ENCODE_OPTIONS) for item in items]
 
 
 def strip_timings(document: dict) -> dict:
