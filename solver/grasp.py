@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from .lazy import cached_property
 
 import numpy as np
 
@@ -22,6 +21,7 @@ from .couplings import Couplings
 from .errors import InvalidGraspError
 from .grasp_matrix import grasp_matrix
 from .hand_jacobian import LOOP_MAX_JOINTS, Finger, JointType, hand_jacobian, joint_twists
+from .lazy import cached_property
 from .linalg import amax, amin
 from .structure import ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_structure
 

@@ -258,7 +258,6 @@ def _chain_arrays(specs: Sequence[GraspSpec], template: ChainGeometry) -> ChainA
         normals=np.array([[c.normal for c in cs] for cs in contacts], dtype=float),
         directions=np.array([[_NO_DIRECTION if c.direction is None else c.direction for c in cs] for cs in contacts],
                             dtype=float),
-        has_direction=np.broadcast_to(template.has_direction, (len(specs), len(template.names))),
         joint_axes=np.array([[j.axis for j in js] for js in joints], dtype=float),
         joint_points=np.array([[(0.0, 0.0, 0.0) if j.point is None else j.point for j in js] for js in joints],
                               dtype=float))

@@ -7,10 +7,11 @@ grasps of one hand). Each stacked grasp is the grasp :meth:`Grasp.from_arrays` b
 the frames, axes and twists take the vectorized passes that the single path's loops are written to match, W and J
 the same products (elementwise, and one matmul per grasp inside numpy's stacked matmul), and the lengths the same
 reductions per row (tests/solver/test_stacks.py compares every array). A stack with anything wrong in it (a zero
-normal, an overflow) is built again grasp by grasp, so each grasp gets its own error, naming its own field.
+normal, an overflow) is built again grasp by grasp, so each grasp gets its own error, naming its own field (the
+grouping, the checks and that fallback are grasp_spec.build_grasps').
 
-    geometry = ChainGeometry(origin=..., names=..., ...)   # what Grasp.from_arrays takes, as one value
-    grasps = assemble_chain_grasps([geometry, ...])       # a Grasp, or the exception its own build raises, each
+    template = ChainGeometry(origin=..., names=..., ...)   # one grasp as Grasp.from_arrays takes it, validated
+    grasps = assemble_stack(template, ChainArrays(...))   # B grasps of its structure: a Grasp, or None (built alone)
 """
 
 from __future__ import annotations
@@ -64,68 +65,24 @@ class ChainGeometry:
         """The grasp built alone (Grasp.from_arrays)."""
         return Grasp.from_arrays(**{name: getattr(self, name) for name in self.__dataclass_fields__})
 
-    @property
-    def structure_key(self) -> tuple:
-        """What grasps assembled in one stack must share (everything but the numbers)."""
-        return (tuple(self.names), tuple(self.models), tuple(self.parameters), tuple(self.contact_finger),
-                tuple(self.contact_link), tuple(self.finger_sizes), self.prismatic.tobytes())
-
 
 class ChainArrays(NamedTuple):
     """The numbers of B joint-chain grasps of one structure (k contacts, m joints), world frame: origins (B, 3) [m],
-    positions, normals and directions (B, k, 3) [m, -, -], has_direction (B, k) bool, joint_axes (B, m, 3) any
-    non-zero length, joint_points (B, m, 3) [m]."""
+    positions, normals and directions (B, k, 3) [m, -, -] (directions where the structure gives them), joint_axes
+    (B, m, 3) any non-zero length, joint_points (B, m, 3) [m]."""
 
     origins: np.ndarray
     positions: np.ndarray
     normals: np.ndarray
     directions: np.ndarray
-    has_direction: np.ndarray
     joint_axes: np.ndarray
     joint_points: np.ndarray
-
-    @classmethod
-    def of(cls, geometries: Sequence[ChainGeometry]) -> "ChainArrays":
-        def stacked(name: str, dtype=float) -> np.ndarray:
-            return np.array([getattr(g, name) for g in geometries], dtype=dtype)
-
-        return cls(stacked("origin"), stacked("positions"), stacked("normals"), stacked("directions"),
-                   stacked("has_direction", bool), stacked("joint_axes"), stacked("joint_points"))
 
     def fits(self, template: ChainGeometry) -> bool:
         """Every array of the shape the template's structure gives."""
         B, k, m = len(self.origins), len(template.names), len(template.joint_names)
         return (self.origins.shape == (B, 3) and self.positions.shape == self.normals.shape == self.directions.shape
-                == (B, k, 3) and self.has_direction.shape == (B, k) and self.has_direction.dtype == bool
-                and self.joint_axes.shape == self.joint_points.shape == (B, m, 3))
-
-
-def assemble_chain_grasps(geometries: Sequence[ChainGeometry]) -> list[Grasp | Exception]:
-    """The grasp of each geometry, or the exception building it alone raises; grasps of one structure (at least two,
-    with contacts and joints) are assembled in stacks, each bit for bit the grasp built alone."""
-    out: list[Grasp | Exception | None] = [None] * len(geometries)
-    groups: dict[tuple, list[int]] = {}
-    for index, geometry in enumerate(geometries):
-        if len(geometry.names) and len(geometry.joint_names):
-            groups.setdefault(geometry.structure_key, []).append(index)
-    for members in groups.values():
-        for first in range(0, len(members), ASSEMBLY_STACK_SIZE):
-            chunk = members[first:first + ASSEMBLY_STACK_SIZE]
-            if len(chunk) < 2:
-                continue
-            try:
-                grasps = assemble_stack(geometries[chunk[0]], ChainArrays.of([geometries[i] for i in chunk]))
-            except Exception:  # noqa: BLE001 - each grasp of the stack is built alone below, with its own error
-                continue
-            for index, grasp in zip(chunk, grasps):
-                out[index] = grasp
-    for index, geometry in enumerate(geometries):
-        if out[index] is None:
-            try:
-                out[index] = geometry.grasp()
-            except Exception as exc:  # noqa: BLE001 - handed to the caller, item by item
-                out[index] = exc
-    return out
+                == (B, k, 3) and self.joint_axes.shape == self.joint_points.shape == (B, m, 3))
 
 
 def assemble_stack(template: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
@@ -141,8 +98,9 @@ def assemble_stack(template: ChainGeometry, arrays: ChainArrays) -> list[Grasp |
 def _stacked(first: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
     B, k, m = len(arrays.origins), len(first.names), len(first.joint_names)
     Grasp._check_chain_links(first.contact_finger, first.contact_link, first.finger_sizes)
-    frames = _frames_vectorized(arrays.normals.reshape(B * k, 3), arrays.directions.reshape(B * k, 3),
-                                arrays.has_direction.reshape(B * k), "contacts").reshape(B, k, 3, 3)
+    has_direction = np.tile(np.asarray(first.has_direction, dtype=bool), B)  # which contacts give one: structural
+    frames = _frames_vectorized(arrays.normals.reshape(B * k, 3), arrays.directions.reshape(B * k, 3), has_direction,
+                                "contacts").reshape(B, k, 3, 3)
     axes = arrays.joint_axes.reshape(B * m, 3)
     axis_norms = np.sqrt(np.einsum("ij,ij->i", axes, axes))
     if not (np.all(axis_norms > 0) and np.all(np.isfinite(axis_norms))):

@@ -178,12 +178,6 @@ def layout_key(matrix: np.ndarray) -> tuple[str, int]:
     return key
 
 
-def layouts(*matrices: np.ndarray) -> tuple:
-    """(shape, strides) of each matrix: what stacks of equal layouts are grouped by (matrices of equal shapes and
-    strides have equal :func:`layout_key`, and this key is cheaper to take)."""
-    return tuple([(m.shape, m.strides) for m in matrices])
-
-
 #: Layouts kept by (shape, strides, item size): the batch path asks for the layouts of thousands of matrices of a
 #: few shapes, and the key is a function of these alone.
 LAYOUT_CACHE_SIZE = 4096
@@ -199,6 +193,12 @@ def _layout(matrix: np.ndarray) -> tuple[str, int]:
     if matrix.strides[0] == item and matrix.strides[1] % item == 0 and matrix.strides[1] >= item * matrix.shape[0]:
         return ("columns", matrix.strides[1] // item)
     return ("copy", 0)
+
+
+def layouts(*matrices: np.ndarray) -> tuple:
+    """(shape, strides) of each matrix: what stacks of equal layouts are grouped by (matrices of equal shapes and
+    strides have equal :func:`layout_key`, and this key is cheaper to take)."""
+    return tuple([(m.shape, m.strides) for m in matrices])
 
 
 # --- stacks: each row the single vector's quantity, to the last bit (see stack_like) -----------------------------

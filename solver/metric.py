@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from .lazy import cached_property
 
 import numpy as np
 
 from .errors import InvalidGraspError
+from .lazy import cached_property
 
 
 class MetricKind:

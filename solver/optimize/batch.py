@@ -7,7 +7,7 @@ The common case takes the batch lane: an exact-cone problem for Clarabel, balanc
 forces and no loose normal-force cap. The forms of problems of one structure are built together (form_stack), each
 is solved (Clarabel is called once per grasp in any case), then the certificates of forms of one structure are checked in one stacked pass
 (conic.certificate_many) and the answers of grasps of one shape verified in another (verify_many), each quantity
-the one the single problem gives. From there every problem goes on as alone (solve.settled): a failed certificate
+the one the single problem gives. From there every problem goes on as alone (solve.answer_from): a failed certificate
 or verification retries, an infeasible answer is explained, max_margin takes its least-squares stage. Everything
 else is answered by optimize itself.
 """
@@ -24,8 +24,8 @@ from ..conic import ConicForm, ConicResult
 from ..conic.certificate import certificate, certificate_many
 from ..subspaces import Analysis
 from .clarabel_ import ClarabelBackend, has_candidate
-from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, Objective, OptimizeOptions, SolverInfo, Status
-from .solve import _explained, _least_squares_at_best_margin, _without_loose_cap, optimize, settled, solve_problem
+from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, OptimizeOptions, SolverInfo, Status
+from .solve import _without_loose_cap, answer_from, optimize, solve_problem
 from .form_stack import build_conic_forms
 from .verify import verify, verify_many
 
@@ -79,13 +79,8 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
     verifications = _verify([p for p in lane if p.result.status is Status.OPTIMAL and p.result.f is not None])
     for pending in lane:
         try:
-            problem = pending.problem
-            solution = settled(problem, backend, pending.result, pending.start, pending.deadline,
-                               verifications.get(pending.index))
-            solution = _explained(solution, pending.deadline)
-            if problem.options.objective is Objective.MAX_MARGIN and solution.status is Status.OPTIMAL:
-                solution = _least_squares_at_best_margin(problem, solution, backend, pending.start, pending.deadline)
-            out[pending.index] = solution
+            out[pending.index] = answer_from(pending.problem, backend, pending.result, pending.start,
+                                             pending.deadline, verifications.get(pending.index))
         except Exception as exc:  # noqa: BLE001
             out[pending.index] = exc
     return out

@@ -20,13 +20,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from ..lazy import cached_property
 from enum import Enum
 
 import numpy as np
 
 from ..choices import as_choice, as_choice_text
 from ..errors import InvalidOptionsError
+from ..lazy import cached_property
 from ..subspaces import Analysis, Components, particular_forces
 
 #: w is unbalanceable when its part outside R(W) exceeds this fraction of it (scaled metric).

@@ -7,7 +7,8 @@ Backends by friction cone:
 Every answer passes :func:`verify` before it is returned; a failed verification or a backend error triggers
 one retry (the other Clarabel formulation, or Clarabel on the same pyramid QP), and when the first answer came from
 Clarabel's quick settings (a well-scaled reduced form) a third attempt solves that form with equilibration and
-iterative refinement; if those fail too the status is solver_error with the reason, never a silent wrong answer.
+iterative refinement, and a fourth with a finer static regularization as well; if those fail too the status is
+solver_error with the reason, never a silent wrong answer.
 """
 
 from __future__ import annotations
@@ -103,8 +104,21 @@ def solve_problem(problem: ForceProblem) -> ForceSolution:
         return _explained(_fixed_force(problem))
     start = time.perf_counter()
     deadline = start + options.time_limit  # one budget for every solve of the request: it bounds the answer's time
-    solution = _optimum(problem, backend, start, deadline)
-    if options.objective is Objective.MAX_MARGIN and solution.status is Status.OPTIMAL:
+    return _with_unique_margin(problem, _optimum(problem, backend, start, deadline), backend, start, deadline)
+
+
+def answer_from(problem: ForceProblem, backend, result: BackendResult, start: float, deadline: float,
+                verification: tuple | None = None) -> ForceSolution:
+    """solve_problem's answer to a problem without a loose cap whose first solve is done already (``result``, and
+    ``verification`` when it was verified too): the batch lane's way in (optimize.batch)."""
+    solution = _explained(settled(problem, backend, result, start, deadline, verification), deadline)
+    return _with_unique_margin(problem, solution, backend, start, deadline)
+
+
+def _with_unique_margin(problem: ForceProblem, solution: ForceSolution, backend, start: float,
+                        deadline: float) -> ForceSolution:
+    """An optimal max_margin answer made unique (its least-squares stage); any other answer as it is."""
+    if problem.options.objective is Objective.MAX_MARGIN and solution.status is Status.OPTIMAL:
         return _least_squares_at_best_margin(problem, solution, backend, start, deadline)
     return solution
 
@@ -231,9 +245,9 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
 
 def _refinable(problem: ForceProblem, backend, result: BackendResult) -> bool:
     """The first answer came from Clarabel's quick settings (a well-scaled reduced form: no equilibration, no
-    iterative refinement), so the same form solved carefully is a third opinion. On lifted reduced forms with plane
-    and rolling cones Clarabel can stop short there (AlmostSolved after a few iterations, a duality gap of 1e-7 to
-    1e-5), and the full formulation too."""
+    iterative refinement), so the same form solved carefully is a third opinion, and finely regularized a fourth. On
+    lifted reduced forms with plane and rolling cones Clarabel can stop short there (AlmostSolved after a few
+    iterations, a duality gap of 1e-7 to 1e-5), and the full formulation too."""
     if not isinstance(backend, ClarabelBackend) or result.info.formulation != "reduced":
         return False
     if problem.options.friction_cone is not FrictionCone.EXACT:
