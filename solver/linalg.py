@@ -9,8 +9,10 @@ several times that. The analysis calls them up to a dozen times per request, so 
     svd_stack(a)          the same for each matrix of a stack (b, r, c), the same bits as one by one
     q_factor(B, complete) the Q of B = Q R, (r, min(r, c)) or (r, r)       numpy's own geqrf/orgqr gufuncs
     solve_square(A, B)    A X = B, A (r, r) non-singular                     numpy's own gesv gufunc
+    solve_squares(A, B)   the same for each matrix of a stack, NaN where singular
+    least_squares(A, B)   min ||A X - B|| of least ||X||, stacks too         numpy's own gelsd gufunc
 
-Each runs exactly the LAPACK routine ``np.linalg.svd`` / ``qr`` / ``solve`` runs, on the same input, so its result is
+Each runs exactly the LAPACK routine ``np.linalg.svd`` / ``qr`` / ``solve`` / ``lstsq`` runs, on the same input, so its result is
 numpy's to the last bit (tests/solver/test_linalg.py checks it), without the wrapper's argument checks and
 conversions; ``q_factor`` skips R, which the analysis never reads. Being numpy's, the analysis and the optimizer import
 no scipy (half a second of a cold start).
@@ -33,8 +35,9 @@ try:  # numpy's LAPACK gufuncs: the fast path, when this numpy exposes them as n
     _QR_GUFUNCS = all(hasattr(_umath_linalg, name) for name in ("qr_r_raw", "qr_reduced", "qr_complete"))
     _SVD_GUFUNC = hasattr(_umath_linalg, "svd_f")
     _SOLVE_GUFUNC = hasattr(_umath_linalg, "solve")
+    _LSTSQ_GUFUNC = hasattr(_umath_linalg, "lstsq")
 except ImportError:  # pragma: no cover - depends on the numpy build
-    _QR_GUFUNCS = _SVD_GUFUNC = _SOLVE_GUFUNC = False
+    _QR_GUFUNCS = _SVD_GUFUNC = _SOLVE_GUFUNC = _LSTSQ_GUFUNC = False
 
 
 #: 1-D arrays up to this many entries are reduced in Python (numpy beyond: its setup cost is then amortized).
@@ -108,14 +111,38 @@ def svd_stack(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def solve_square(A: np.ndarray, B: np.ndarray) -> np.ndarray | None:
     """X with A X = B for A (r, r), B (r, k): ``np.linalg.solve(A, B)``'s LAPACK gesv called directly; None when A is
     singular to working precision (gesv's info > 0, where numpy's wrapper raises)."""
-    if not _SOLVE_GUFUNC:  # pragma: no cover - depends on the numpy build
-        try:
-            return np.linalg.solve(A, B)
-        except np.linalg.LinAlgError:
-            return None
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):  # a singular A leaves NaN
-        X = _umath_linalg.solve(A, B, signature="dd->d")
+    X = solve_squares(A, B)
     return X if np.isfinite(np.add.reduce(X, axis=None)) else None
+
+
+def solve_squares(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """X with A X = B for A (..., r, r), B (..., r, k), each matrix by LAPACK's gesv as ``np.linalg.solve`` calls it
+    (a stack's matrices each as alone); NaN where a matrix is singular to working precision (numpy raises)."""
+    if not _SOLVE_GUFUNC:  # pragma: no cover - depends on the numpy build
+        return _each(np.linalg.solve, A, B, A.shape[-1])
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):  # a singular A leaves NaN
+        return _umath_linalg.solve(A, B, signature="dd->d")
+
+
+def least_squares(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """The least-squares solution of least norm X of A X = B for A (..., r, c), B (..., r, k), r, c, k > 0, each
+    matrix by LAPACK's gelsd as ``np.linalg.lstsq(A, B, rcond=None)`` calls it (a stack's matrices each as alone);
+    NaN where gelsd does not converge (numpy raises)."""
+    if not _LSTSQ_GUFUNC:  # pragma: no cover - depends on the numpy build
+        return _each(lambda a, b: np.linalg.lstsq(a, b, rcond=None)[0], A, B, A.shape[-1])
+    rcond = np.finfo(float).eps * max(A.shape[-2:])
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):  # no convergence leaves NaN
+        return _umath_linalg.lstsq(A, B, rcond, signature="ddd->ddid")[0]
+
+
+def _each(solve, A: np.ndarray, B: np.ndarray, columns: int) -> np.ndarray:  # pragma: no cover - numpy builds
+    """solve(A[i], B[i]) of each matrix of a stack (NaN where numpy raises), without the gufuncs."""
+    if A.ndim == 2:
+        try:
+            return solve(A, B)
+        except np.linalg.LinAlgError:
+            return np.full((columns, B.shape[-1]), np.nan)
+    return np.array([_each(solve, a, b, columns) for a, b in zip(A, B)])
 
 
 def q_factor(B: np.ndarray, complete: bool = False) -> np.ndarray:
