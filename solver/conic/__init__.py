@@ -4,6 +4,7 @@
     ConicForm, plain_form, ConeRows     form.py: the data of min 1/2 x'Px + q'x s.t. Ax + s = b, s in K
     add_friction_rows, pyramid_facets   friction_rows.py: contact forces kept in their friction sets (or pyramids)
     solve_conic -> ConicResult          clarabel_.py: the call (settings, per-thread solver reuse)
+    unconstrained_optimum(s)            unconstrained.py: the optimum where no constraint is active, no iteration
     certificate                         certificate.py: optimality from (x, s, z), relative KKT residuals
 """
 

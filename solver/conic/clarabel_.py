@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
-from dataclasses import dataclass
 from functools import lru_cache
 
 import clarabel
@@ -13,7 +12,7 @@ import numpy as np
 
 from ..errors import SolverFailureError
 from .csc import CscArrays
-from .form import ConicForm
+from .form import ConicForm, ConicResult
 
 _CONES = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}
 _SOLVED = {clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved}
@@ -114,20 +113,6 @@ def _cached_solver(form: ConicForm, settings, time_limit: float):
     if len(cache) > SOLVER_CACHE_SIZE:
         cache.popitem(last=False)
     return solver
-
-
-@dataclass
-class ConicResult:
-    """What Clarabel returned: kind (solved | infeasible | unbounded | error), the primal x, slack s and dual z
-    (None unless solved), iterations, solve time [s] and Clarabel's status text."""
-
-    kind: str
-    x: np.ndarray | None
-    s: np.ndarray | None
-    z: np.ndarray | None
-    iterations: int
-    solve_time: float
-    message: str
 
 
 def solve_conic(form: ConicForm, time_limit: float, careful: bool = False, fine: bool = False) -> ConicResult:

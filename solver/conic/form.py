@@ -34,6 +34,10 @@ class ConicForm:
     relax_coef: np.ndarray | None = None  # slack added per unit relaxation of the row's constraint
     A_dense: np.ndarray | None = None  # A itself when the form is small and dense (reduced): cheaper products
     margin_index: int | None = None  # max_margin: the variable t (the margin [N] is x[margin_index] * variable_scale)
+    # a force problem's min_force or min_torque objective, P = M'M for the force or torque map M: its unconstrained
+    # minimizer exists (conic.unconstrained); False for max_margin and the programs that are not force problems
+    quadratic: bool = False
+    free_directions: bool = False  # x has directions f does not see (lifted cone variables): P is singular along them
 
     def margin(self, x: np.ndarray) -> float | None:
         """The margin [N] a max_margin solution x maximized (exact cones: the friction margin; pyramids: the
@@ -46,6 +50,20 @@ class ConicForm:
         if self.formulation != "reduced":
             return None
         return (self.A.shape, self.P.shape, tuple(self.cones))
+
+
+@dataclass
+class ConicResult:
+    """A solve's answer: kind (solved | infeasible | unbounded | error), the primal x, slack s and dual z (None unless
+    solved), iterations, solve time [s] and the solver's status text."""
+
+    kind: str
+    x: np.ndarray | None
+    s: np.ndarray | None
+    z: np.ndarray | None
+    iterations: int
+    solve_time: float
+    message: str
 
 
 def plain_form(q: np.ndarray, A: np.ndarray, b: np.ndarray, cones: list[tuple[str, int]], *, formulation: str,

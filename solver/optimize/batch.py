@@ -4,12 +4,13 @@ last bit, with the work around the solver calls done once per stack.
     solutions = optimize_many([(analysis, wrench, options), ...])   # a ForceSolution, or the exception, each
 
 The common case takes the batch lane: an exact-cone problem for Clarabel, balanceable, with controllable internal
-forces and no loose normal-force cap. The forms of problems of one structure are built together (form_stack), each
-is solved (Clarabel is called once per grasp in any case), then the certificates of forms of one structure are checked in one stacked pass
-(conic.certificate_many) and the answers of grasps of one shape verified in another (verify_many), each quantity
-the one the single problem gives. From there every problem goes on as alone (solve.answer_from): a failed certificate
-or verification retries, an infeasible answer is explained, max_margin takes its least-squares stage. Everything
-else is answered by optimize itself.
+forces and no loose normal-force cap. The forms of problems of one structure are built together (form_stack); their
+unconstrained optima are looked for together (conic.unconstrained_optima: where no constraint is active that is
+the optimum, with no solver call); each of the others is solved by Clarabel, once per grasp. Then the certificates
+of forms of one structure are checked in one stacked pass (conic.certificate_many) and the answers of grasps of one
+shape verified in another (verify_many), each quantity the one the single problem gives. From there every problem
+goes on as alone (solve.answer_from): a failed certificate or verification retries, an infeasible answer is
+explained, max_margin takes its least-squares stage. Everything else is answered by optimize itself.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from ..conic import ConicForm, ConicResult
 from ..conic.certificate import certificate, certificate_many
+from ..conic.unconstrained import unconstrained_optima
 from ..subspaces import Analysis
 from .clarabel_ import ClarabelBackend, has_candidate
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, OptimizeOptions, SolverInfo, Status
@@ -67,11 +69,12 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
             entering.append((index, problem, time.perf_counter()))
         except Exception as exc:  # noqa: BLE001 - the item's own error, as optimize raises it
             out[index] = exc
-    for (index, problem, start), form in zip(entering, build_conic_forms([problem for _, problem, _ in entering])):
+    forms = build_conic_forms([problem for _, problem, _ in entering])
+    for (index, problem, start), form, unconstrained in zip(entering, forms, _unconstrained(entering, forms)):
         try:
             if isinstance(form, Exception):
                 raise form
-            form, answer, info = backend.run(problem, None, form=form)
+            form, answer, info = backend.run(problem, None, form=form, unconstrained=unconstrained)
             lane.append(_Pending(index, problem, start, start + problem.options.time_limit, form, answer, info))
         except Exception as exc:  # noqa: BLE001
             out[index] = exc
@@ -93,6 +96,21 @@ def _in_lane(problem: ForceProblem) -> bool:
             and options.solver.lower() in ("auto", "clarabel")
             and (problem.h1 > 0 or bool(problem.analysis.grasp.friction.lifted))
             and _without_loose_cap(problem) is None)
+
+
+def _unconstrained(entering: list[tuple[int, ForceProblem, float]], forms: list) -> list[tuple | None]:
+    """(the unconstrained optimum or None,) of each form whose first solve looks for it (conic.unconstrained: forms
+    of one structure in one stacked pass), None for the others (and for a form that failed to build)."""
+    asked = [k for k, ((_, problem, _), form) in enumerate(zip(entering, forms))
+             if not isinstance(form, Exception) and ClarabelBackend.tries_unconstrained(problem)]
+    out: list[tuple | None] = [None] * len(forms)
+    try:
+        found = unconstrained_optima([forms[k] for k in asked])
+    except Exception:  # noqa: BLE001 - an extreme item: each form looks on its own (run does)
+        return out
+    for k, optimum in zip(asked, found):
+        out[k] = (optimum,)
+    return out
 
 
 def _certify(lane: list[_Pending]) -> None:

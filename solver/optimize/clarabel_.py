@@ -7,8 +7,13 @@ import time
 import numpy as np
 
 from ..conic import ConicForm, ConicResult, certificate, solve_conic
+from ..conic.unconstrained import unconstrained_optimum
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form
+
+#: SolverInfo.name of an answer that needed no solver: the objective's unconstrained minimizer met every constraint.
+UNCONSTRAINED = "unconstrained"
+
 
 class ClarabelBackend:
     """Exact friction cones (SOCP) through Clarabel's own API, reduced or full formulation; with ``pyramid_edges``
@@ -24,22 +29,34 @@ class ClarabelBackend:
                            if has_candidate(answer) else None)
 
     def run(self, problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
-            form: ConicForm | None = None, careful: bool = False,
-            fine: bool = False) -> tuple[ConicForm, ConicResult, SolverInfo]:
-        """The form (``form``: built already) and Clarabel's answer, not yet judged (:meth:`result` does, with the
-        answer's certificate); ``careful``, ``fine``: see conic.solve_conic."""
+            form: ConicForm | None = None, careful: bool = False, fine: bool = False,
+            unconstrained: tuple[ConicResult | None] | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
+        """The form (``form``: built already) and its answer, not yet judged (:meth:`result` does, with the answer's
+        certificate): for solver "auto", exact cones and a first attempt, :func:`first_solve`'s; else Clarabel's
+        (``careful``, ``fine``: see conic.solve_conic). ``unconstrained``: (the form's unconstrained optimum or
+        None,) when it was looked for already (the batch's stacked pass, conic.unconstrained_optima)."""
         if form is None:
             form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
-        r = solve_conic(form, problem.options.time_limit, careful, fine)
+        if unconstrained is not None and unconstrained[0] is not None:
+            r, name = unconstrained[0], UNCONSTRAINED
+        elif unconstrained is None and self.tries_unconstrained(problem, pyramid_edges, careful or fine):
+            r, name = first_solve(form, problem.options.time_limit)
+        else:
+            r, name = solve_conic(form, problem.options.time_limit, careful, fine), self.name
         label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"
         if fine:
             label += " (refined, fine regularization)"
         elif careful:
             label += " (refined)"
-        info = SolverInfo(name=self.name, iterations=r.iterations, solve_time=r.solve_time or time.perf_counter() - t0,
+        info = SolverInfo(name=name, iterations=r.iterations, solve_time=r.solve_time or time.perf_counter() - t0,
                           build_time=form.build_time, formulation=label, message=r.message)
         return form, r, info
+
+    @staticmethod
+    def tries_unconstrained(problem: ForceProblem, pyramid_edges: int | None = None, careful: bool = False) -> bool:
+        """A first quick attempt of solver "auto" at exact cones: it looks for the unconstrained optimum first."""
+        return pyramid_edges is None and not careful and problem.options.solver.lower() == "auto"
 
     @staticmethod
     def result(form: ConicForm, r: ConicResult, info: SolverInfo,
@@ -60,6 +77,16 @@ class ClarabelBackend:
             if r.kind == "solved":
                 info.message = f"optimality certificate failed: {failure}"
         return BackendResult(Status.SOLVER_ERROR, None, info)
+
+
+def first_solve(form: ConicForm, time_limit: float) -> tuple[ConicResult, str]:
+    """The first solve of an exact-cone form for solver "auto", and the name of what answered: the objective's
+    unconstrained minimizer when it meets every constraint (conic.unconstrained: exact, no iteration), else Clarabel
+    with its quick settings."""
+    r = unconstrained_optimum(form)
+    if r is not None:
+        return r, UNCONSTRAINED
+    return solve_conic(form, time_limit), ClarabelBackend.name
 
 
 def has_candidate(r: ConicResult) -> bool:

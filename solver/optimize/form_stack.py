@@ -168,7 +168,8 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
                                                         data=A_data[i]),
                       b=b[i], well_scaled=well_scaled, A_dense=A[i], cones=list(cones), force_map=force_maps[i],
                       force_offset=fixed[i], formulation="reduced", build_time=share, row_labels=None,
-                      relax_coef=None, variable_scale=F_refs[i], margin_index=t0 if margin else None)
+                      relax_coef=None, variable_scale=F_refs[i], margin_index=t0 if margin else None,
+                      quadratic=not margin)
             for i in range(count)]
 
 

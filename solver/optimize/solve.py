@@ -1,8 +1,9 @@
 """optimize(): build the problem once, solve it with the named backend, verify, retry, report.
 
 Backends by friction cone:
-    exact   : auto | clarabel (Clarabel direct)  ·  cvxpy (cvxpy's choice)  ·  ecos | scs | clarabel via cvxpy as
-              "cvxpy-<name>" (or "ecos", "scs" directly)
+    exact   : auto (min_force, min_torque: the unconstrained optimum where no constraint is active, see
+              conic.unconstrained; else Clarabel direct) | clarabel (Clarabel direct)  ·  cvxpy (cvxpy's choice)  ·
+              ecos | scs | clarabel via cvxpy as "cvxpy-<name>" (or "ecos", "scs" directly)
     pyramid : auto (= osqp) | any installed qpsolvers backend (osqp, clarabel, ecos, highs, scs, ...)
 Every answer passes :func:`verify` before it is returned; a failed verification or a backend error triggers
 one retry (the other Clarabel formulation, or Clarabel on the same pyramid QP), and when the first answer came from

@@ -316,4 +316,6 @@ def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str
                      A_dense=A if formulation == "reduced" else None,
                      cones=cones, force_map=F, force_offset=layout.f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs,
-                     variable_scale=F_ref, margin_index=layout.t0 if layout.margin else None)
+                     variable_scale=F_ref, margin_index=layout.t0 if layout.margin else None,
+                     quadratic=problem.options.objective is not Objective.MAX_MARGIN,
+                     free_directions=layout.cone_map is not None)

@@ -1,0 +1,154 @@
+"""The unconstrained optimum of a conic form, which is the form's optimum when no constraint is active there.
+
+For min 1/2 x'Px + q'x s.t. Ax + s = b, s in K, with no equality rows, let x* minimize the objective alone:
+P x* = -q (the least-squares solution when P is singular: the cone variables of lifted line and plane contacts have
+directions that the force does not see). When s* = b - A x* lies in K, then (x*, s*, z = 0) meets every KKT
+condition:
+
+    A x* + s* = b,   P x* + q + A'z = 0,   s* in K,   z in K*,   s*'z = 0
+
+So x* is an optimum. It is found without an interior-point iteration, and it is exact instead of being within the
+solver's tolerance. This is the case of grasps whose least-torque (or least-force) internal force already satisfies
+every friction cone and limit. An example is a power grasp whose idle contacts carry no force (Fig. 4). At those
+contacts the force sits at the cone's apex and so does the dual, so an interior-point method converges only
+linearly: 15 Clarabel iterations on Fig. 4 against 9 on Fig. 3, and forces that are 1e-5 off the exact optimum.
+
+The answer is a :class:`ConicResult` like Clarabel's, and the same KKT certificate judges it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from ..linalg import layouts, least_squares, solve_squares, stack_like, stacked_matvec
+from .form import ConicForm, ConicResult
+
+#: s* may lie outside K by this much, relative to max(1, max|b|), and still count as inside: roundoff where s* sits
+#: on a cone's apex or boundary (an idle contact's zero force lands about 1e-15 outside). The certificate takes up to
+#: 1e-7.
+INSIDE_RTOL = 1e-12
+
+#: The message of an answer found here, where Clarabel's status text would be.
+MESSAGE = "unconstrained optimum: no friction cone or limit is active"
+
+
+def unconstrained_optimum(form: ConicForm) -> ConicResult | None:
+    """The optimum of ``form`` when it is the objective's unconstrained minimizer (module docstring); None when the
+    form has equality rows or a linear objective (max_margin), or when the minimizer leaves the cones."""
+    rows = _eligible(form)
+    if rows is None:
+        return None
+    start = time.perf_counter()
+    x = _minimizers(form.free_directions, form.P_dense, -form.q[:, None])[:, 0]
+    Ax = form.A_dense @ x if form.A_dense is not None else form.A.matvecs(x, np.zeros(form.b.size))[0]
+    return _judged(form, x, form.b - Ax, rows, time.perf_counter() - start)
+
+
+def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
+    """:func:`unconstrained_optimum` of each form: forms of one structure (cones, shapes, layouts) together, in
+    (b, ...) stacks, each answer the one the form gets alone, to the last bit: LAPACK's gesv or gelsd per matrix and
+    one BLAS product per matrix, as alone, and the same test of the cones."""
+    out: list[ConicResult | None] = [None] * len(forms)
+    groups: dict[tuple, list[int]] = {}
+    for index, form in enumerate(forms):
+        if form.A_dense is not None and _eligible(form) is not None:
+            key = (tuple(form.cones), form.free_directions, layouts(form.P_dense, form.A_dense))
+            groups.setdefault(key, []).append(index)
+        else:
+            out[index] = unconstrained_optimum(form)
+    for members in groups.values():
+        group = [forms[i] for i in members]
+        if len(group) == 1:
+            out[members[0]] = unconstrained_optimum(group[0])
+            continue
+        start = time.perf_counter()
+        X = _minimizers(group[0].free_directions, np.array([form.P_dense for form in group]),
+                        -np.array([form.q for form in group])[:, :, None])[:, :, 0]
+        S = np.array([form.b for form in group]) - stacked_matvec(stack_like([form.A_dense for form in group]), X)
+        rows = _eligible(group[0])
+        near = _near_cones(S, rows).tolist()
+        share = (time.perf_counter() - start) / len(group)
+        for index, form, x, s, candidate in zip(members, group, X, S, near):
+            if candidate:  # the exact test of each candidate is the single form's
+                out[index] = _judged(form, x, s, rows, share)
+    return out
+
+
+#: A stack's minimizers whose slack is outside a cone by more than this (relative, as INSIDE_RTOL) are out at once:
+#: far beyond any rounding between the stacked test and the single one, so only a form that fails alone is left out.
+CLEARLY_OUTSIDE = 1e-6
+
+
+def _near_cones(S: np.ndarray, rows) -> np.ndarray:
+    """(b,) bool: each slack S[i] within CLEARLY_OUTSIDE of the cones (NaN: not), in a few stacked operations."""
+    nonneg, socs = rows
+    with np.errstate(invalid="ignore", over="ignore"):
+        scale = np.maximum(1.0, np.max(np.abs(S), axis=1))
+        worst = np.full(S.shape[0], np.inf)
+        if socs:
+            heads = np.array([head for head, _ in socs])
+            width = socs[0][1] - socs[0][0]
+            if all(stop - head == width for head, stop in socs):
+                tails = S[:, heads[:, None] + np.arange(1, width)[None, :]]
+                worst = np.min(S[:, heads] - np.sqrt(np.sum(tails * tails, axis=2)), axis=1)
+            else:
+                worst = np.min([S[:, head] - np.linalg.norm(S[:, head + 1:stop], axis=1) for head, stop in socs],
+                               axis=0)
+        if nonneg:
+            worst = np.minimum(worst, np.min(S[:, list(nonneg)], axis=1))
+        return worst >= -CLEARLY_OUTSIDE * scale
+
+
+def _eligible(form: ConicForm):
+    """The form's cone rows (_rows) when it may have an unconstrained optimum: a quadratic objective, no equality
+    rows; else None."""
+    return _rows(tuple(form.cones)) if form.quadratic else None
+
+
+def _minimizers(free_directions: bool, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Minimizers x of 1/2 x'Px - Q'x: P x = Q, the least-squares solution of least norm where P is singular by
+    construction (free directions); NaN where LAPACK fails."""
+    return least_squares(P, Q) if free_directions else solve_squares(P, Q)
+
+
+def _judged(form: ConicForm, x: np.ndarray, s: np.ndarray, rows, seconds: float) -> ConicResult | None:
+    """The answer (x, s, z = 0) when x is finite and s = b - A x lies in the cones, else None."""
+    values = s.tolist()
+    if not all(map(math.isfinite, x.tolist())):
+        return None
+    tolerance = INSIDE_RTOL * max(1.0, max(map(abs, form.b.tolist()), default=0.0))
+    if not _inside(values, rows, tolerance):
+        return None
+    return ConicResult("solved", x, s, np.zeros_like(s), 0, seconds, MESSAGE)
+
+
+def _inside(s: list[float], rows: tuple[tuple[int, ...], tuple[tuple[int, int], ...]], tolerance: float) -> bool:
+    """s in K, each cone within ``tolerance`` (NaN is outside): the second-order cones first, where a minimizer that
+    is not the optimum leaves K."""
+    nonneg, socs = rows
+    for head, stop in socs:
+        if not s[head] - math.sqrt(math.fsum(v * v for v in s[head + 1:stop])) >= -tolerance:
+            return False
+    return all(s[i] >= -tolerance for i in nonneg)
+
+
+@lru_cache(maxsize=256)
+def _rows(cones: tuple[tuple[str, int], ...]) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]] | None:
+    """(nonnegative rows, (head, stop) of each second-order cone) of a form's cones; None when there are equality rows
+    (the full formulation)."""
+    nonneg: list[int] = []
+    socs: list[tuple[int, int]] = []
+    row = 0
+    for kind, dim in cones:
+        if kind == "zero":
+            return None
+        if kind == "nonneg":
+            nonneg.extend(range(row, row + dim))
+        else:
+            socs.append((row, row + dim))
+        row += dim
+    return tuple(nonneg), tuple(socs)
