@@ -3,7 +3,8 @@
     graspforce run optimize --workers 1, 10,000 Fig. 2-like grasps, per grasp   <= 3x the Clarabel call alone on the
                                                                                  same forms, >= 60x naive cvxpy
     the same, Fig. 3-like grasps and 20-fingertip grasps (count / 2 of each)    <= 2x the Clarabel call alone
-    the Clarabel call alone, Fig. 3 and Fig. 4 forms                             <= 250 us each (naive cvxpy beside)
+    the solve alone, Fig. 3 and Fig. 4 forms                                     <= 250 us each (Clarabel itself and
+                                                                                 naive cvxpy beside)
     /v1/batch/optimize, 64 Fig. 2-like grasps, per grasp                         <= 1.2x the in-process batch path
                                                                                  (the same batch, one of each in turn)
     graspforce run quality --workers 1, Fig. 2-like, per grasp                   <= 2x Qhull + the closure solve alone
@@ -13,8 +14,11 @@
 
 "Per grasp" is the whole command a user runs (process start, reading, answering, writing) over the count, bases
 left out (--no-bases). "The Clarabel call alone" is building or updating the solver and solving, on the forms the
-service builds for the same requests (bench.targets.service_forms), as the service calls it; Qhull alone is
-scipy's ConvexHull on the same primitive wrenches, the closure solve its conic program.
+service builds for the same requests (bench.targets.service_forms), as the service calls it (the per-grasp baselines
+leave out the service's look for an unconstrained optimum, which never applies to these sets: the baseline is
+Clarabel's alone). "The solve alone" is the solve the service makes on a form (optimize.clarabel_.first_solve:
+the unconstrained optimum where no constraint is active, else Clarabel). Qhull alone is scipy's ConvexHull on the
+same primitive wrenches, the closure solve its conic program.
 
 Run: make bench-datasets  (or: python -m bench.datasets [--count N])
 """
@@ -89,6 +93,22 @@ def clarabel_alone(lines: list[bytes]) -> float:
         return solve_conic(forms[state["i"] % len(forms)], 1.0)
 
     return median_seconds(once, min_time=1.0)
+
+
+def service_solve_alone(lines: list[bytes]) -> tuple[float, str]:
+    """Median of the solve the service makes on the forms of ``lines`` (optimize.clarabel_.first_solve: the
+    unconstrained optimum where no constraint is active, else Clarabel), per grasp, and what answered them."""
+    from graspforce.solver.optimize.clarabel_ import first_solve
+
+    forms = service_forms(lines[:64])
+    names = sorted({first_solve(form, 1.0)[1] for form in forms})
+    state = {"i": 0}
+
+    def once():
+        state["i"] += 1
+        return first_solve(forms[state["i"] % len(forms)], 1.0)
+
+    return median_seconds(once, min_time=1.0), " and ".join(names)
 
 
 def hull_and_closure_alone(lines: list[bytes]) -> float:
@@ -261,9 +281,10 @@ def main() -> None:
                      f"{fmt_us(per_grasp[kind])} / {fmt_us(alone[kind])} = {per_grasp[kind] / alone[kind]:.1f}x",
                      "<= 2x", per_grasp[kind] <= 2 * alone[kind]))
     for name, make in (("Fig. 3", fig3_intermediate), ("Fig. 4", fig4_power)):
-        seconds = clarabel_alone([json.dumps(make()).encode()])
-        rows.append((f"Clarabel call alone, {name} form (naive cvxpy {fmt_us(naive[name]).strip()})",
-                     fmt_us(seconds), "<= 250 us", seconds <= 250e-6))
+        line = [json.dumps(make()).encode()]
+        seconds, answered = service_solve_alone(line)
+        rows.append((f"the solve alone, {name} form ({answered}; Clarabel itself {fmt_us(clarabel_alone(line)).strip()}"
+                     f", naive cvxpy {fmt_us(naive[name]).strip()})", fmt_us(seconds), "<= 250 us", seconds <= 250e-6))
     # the two worker counts in turn, twice, the faster run of each (the machine's speed drifts between runs)
     workers2 = command_seconds("optimize", data["Fig. 2-like"], 2)
     workers1 = command_seconds("optimize", data["Fig. 2-like"], 1)

@@ -1,4 +1,5 @@
-"""The request-path bench times the Clarabel call the service makes: its forms are the service's own."""
+"""The request-path bench times the solve the service makes: its forms are the service's own, solved as the service
+solves them (the unconstrained optimum where no constraint is active, else Clarabel)."""
 
 import numpy as np
 import orjson
@@ -9,7 +10,7 @@ from graspforce.app.services import optimize_json
 from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.targets import IN_PROCESS_TARGETS, service_forms
-from graspforce.solver.conic import solve_conic as solve_conic_result
+from graspforce.solver.optimize.clarabel_ import first_solve
 
 
 @pytest.mark.parametrize("name", [name for name, _ in IN_PROCESS_TARGETS])
@@ -18,8 +19,8 @@ def test_the_timed_forms_give_the_service_answers_bit_for_bit(name):
     settings = Settings()
     for body, form in zip(bodies, service_forms(bodies)):
         answer = orjson.loads(orjson.dumps(optimize_json(body, settings), option=orjson.OPT_SERIALIZE_NUMPY))
-        result = solve_conic_result(form, settings.solver_time_limit)
+        result, name = first_solve(form, settings.solver_time_limit)
         forces = form.force_map @ result.x + form.force_offset
         assert answer["status"] == "optimal"
-        assert answer["solver"]["iterations"] == result.iterations
+        assert (answer["solver"]["name"], answer["solver"]["iterations"]) == (name, result.iterations)
         np.testing.assert_array_equal(forces, np.array(answer["contact_forces"]))
