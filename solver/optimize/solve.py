@@ -151,18 +151,25 @@ def _least_squares_at_best_margin(problem: ForceProblem, best: ForceSolution, ba
                                               min_friction_margin=max(options.min_friction_margin, t_star - tie)))
     if _budgeted(second, deadline) is None:
         best.info.attempts.append("least-squares stage: no time left; the first optimum stands")
-        return best
+        return _reporting_margin(best, t_star)
     unique = _optimum(second, backend, start, deadline)
     if unique.status is not Status.OPTIMAL:
         best.info.attempts.append(f"least-squares stage: {unique.status.value} ({unique.message}); the first "
                                   "optimum stands")
-        return best
+        return _reporting_margin(best, t_star)
     unique.problem = problem
     unique.objective_value = t_star
     unique.info.maximized_margin = t_star
     unique.info.attempts = best.info.attempts + [f"least-squares force within {tie:.3g} N of the best margin "
                                                  f"{t_star:.9g} N: " + "; ".join(unique.info.attempts)]
     return unique
+
+
+def _reporting_margin(best: ForceSolution, t_star: float) -> ForceSolution:
+    """The first optimum, standing without its least-squares stage, reports the margin it maximized, as the unique
+    answer does: for pyramids the pyramid margin, not the exact cones' (friction_margins has those)."""
+    best.objective_value = t_star
+    return best
 
 
 def _without_loose_cap(problem: ForceProblem) -> ForceProblem | None:
