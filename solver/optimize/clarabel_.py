@@ -32,7 +32,7 @@ class ClarabelBackend:
             form: ConicForm | None = None, careful: bool = False, fine: bool = False,
             unconstrained: tuple[ConicResult | None] | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
         """The form (``form``: built already) and its answer, not yet judged (:meth:`result` does, with the answer's
-        certificate): for solver "auto", exact cones and a first attempt, :func:`first_solve`'s; else Clarabel's
+        certificate): for solver "auto" and a first attempt, :func:`first_solve`'s; else Clarabel's
         (``careful``, ``fine``: see conic.solve_conic). ``unconstrained``: (the form's unconstrained optimum or
         None,) when it was looked for already (the batch's stacked pass, conic.unconstrained_optima)."""
         if form is None:
@@ -40,7 +40,7 @@ class ClarabelBackend:
         t0 = time.perf_counter()
         if unconstrained is not None and unconstrained[0] is not None:
             r, name = unconstrained[0], UNCONSTRAINED
-        elif unconstrained is None and self.tries_unconstrained(problem, pyramid_edges, careful or fine):
+        elif unconstrained is None and self.tries_unconstrained(problem, careful or fine):
             r, name = first_solve(form, problem.options.time_limit)
         else:
             r, name = solve_conic(form, problem.options.time_limit, careful, fine), self.name
@@ -54,9 +54,10 @@ class ClarabelBackend:
         return form, r, info
 
     @staticmethod
-    def tries_unconstrained(problem: ForceProblem, pyramid_edges: int | None = None, careful: bool = False) -> bool:
-        """A first quick attempt of solver "auto" at exact cones: it looks for the unconstrained optimum first."""
-        return pyramid_edges is None and not careful and problem.options.solver.lower() == "auto"
+    def tries_unconstrained(problem: ForceProblem, careful: bool = False) -> bool:
+        """A first quick attempt of solver "auto" (exact cones or pyramids): it looks for the unconstrained optimum
+        first."""
+        return not careful and problem.options.solver.lower() == "auto"
 
     @staticmethod
     def result(form: ConicForm, r: ConicResult, info: SolverInfo,
@@ -80,7 +81,7 @@ class ClarabelBackend:
 
 
 def first_solve(form: ConicForm, time_limit: float) -> tuple[ConicResult, str]:
-    """The first solve of an exact-cone form for solver "auto", and the name of what answered: the objective's
+    """The first solve of a form for solver "auto", and the name of what answered: the objective's
     unconstrained minimizer when it meets every constraint (conic.unconstrained: exact, no iteration), else Clarabel
     with its quick settings."""
     r = unconstrained_optimum(form)

@@ -13,11 +13,10 @@ import graspforce
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from tests.helpers import random_rotation, transform_document
 
-#: The forces of equivalent requests agree to this, relative to the largest force; an optimum whose objective is
-#: ~0 (Fig. 4 at min torque: ||tau||^2 ~ 1e-14, the torque map's conditioning) is as precise as the solver's
-#: absolute tolerance allows, about 1e-5 (FLAT_OPTIMUM_RTOL).
+#: The forces of equivalent requests agree to this, relative to the largest force (Fig. 4 at min torque too, whose
+#: optimum of zero torques is found in closed form: an interior-point answer there was only as precise as the
+#: solver's absolute tolerance, about 1e-5).
 FORCE_RTOL = 1e-6
-FLAT_OPTIMUM_RTOL = 1e-5
 
 GRASPS = {**PAPER_GRASPS, "mixed_fingertips": lambda: fingertip_grasp(
     5, models=["soft_finger", "point_friction", "line", "soft_finger", "point_friction"],
@@ -57,7 +56,7 @@ def test_equivalent_requests_give_the_same_forces(name, objective, cone):
     assert base["status"] == "optimal", base["message"]
     reference = forces_by_contact(base)
     scale = max(np.abs(f).max() for f in reference.values())
-    rtol = FLAT_OPTIMUM_RTOL if abs(base["objective_value"]) < 1e-9 else FORCE_RTOL
+    rtol = FORCE_RTOL
     reversed_ = copy.deepcopy(doc)
     reversed_["contacts"] = reversed_["contacts"][::-1]
     for variant in (reversed_, moved_elsewhere(doc, 7)):
@@ -67,3 +66,29 @@ def test_equivalent_requests_give_the_same_forces(name, objective, cone):
             np.testing.assert_allclose(force, reference[contact], rtol=0, atol=rtol * scale,
                                        err_msg=f"{name} {objective} {cone} {contact}")
         assert answer["objective_value"] == pytest.approx(base["objective_value"], rel=1e-7, abs=1e-12)
+
+
+@pytest.mark.parametrize("cone", ["exact", "pyramid"])
+def test_a_first_optimum_standing_without_its_second_stage_reports_the_margin_it_maximized(cone, monkeypatch):
+    from graspforce.solver.optimize import solve
+    from graspforce.solver.optimize.problem import ForceSolution, Objective, SolverInfo, Status
+
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    doc["options"] = {"objective": "max_margin", "friction_cone": cone, "max_normal_force": 10.0}
+    unique = graspforce.optimize(doc)
+    first_stage = solve._optimum
+
+    def second_stage_fails(problem, backend, start, deadline):
+        if problem.options.objective is Objective.MIN_FORCE and problem.options.min_friction_margin > 0:
+            return ForceSolution(Status.SOLVER_ERROR, problem, SolverInfo(name="test"), message="made to fail")
+        return first_stage(problem, backend, start, deadline)
+
+    monkeypatch.setattr(solve, "_optimum", second_stage_fails)
+    standing = graspforce.optimize(doc)
+    assert "the first optimum stands" in standing["solver"]["attempts"][-1]
+    assert standing["objective_value"] == pytest.approx(unique["objective_value"], rel=1e-6)
+    exact = min(c["friction_margin"] for c in standing["contacts"])
+    if cone == "pyramid":  # the margin to the inscribed pyramids, below the exact cones' own
+        assert standing["objective_value"] < exact - 1e-3 * abs(exact)
+    else:
+        assert standing["objective_value"] == pytest.approx(exact, rel=1e-6)
