@@ -70,7 +70,7 @@ def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
                         -np.array([form.q for form in group])[:, :, None])[:, :, 0]
         S = np.array([form.b for form in group]) - stacked_matvec(stack_like([form.A_dense for form in group]), X)
         rows = _eligible(group[0])
-        near = _near_cones(S, rows).tolist()
+        near = _near_cones(S, np.array([form.b for form in group]), rows).tolist()
         share = (time.perf_counter() - start) / len(group)
         for index, form, x, s, candidate in zip(members, group, X, S, near):
             if candidate:  # the exact test of each candidate is the single form's
@@ -78,16 +78,17 @@ def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
     return out
 
 
-#: A stack's minimizers whose slack is outside a cone by more than this (relative, as INSIDE_RTOL) are out at once:
-#: far beyond any rounding between the stacked test and the single one, so only a form that fails alone is left out.
+#: A stack's minimizers whose slack is outside a cone by more than this, relative to max(1, max|b|, max|s|), are out
+#: at once: a million times INSIDE_RTOL and far beyond any rounding between the stacked test and the single one, so
+#: only a form that fails alone is left out.
 CLEARLY_OUTSIDE = 1e-6
 
 
-def _near_cones(S: np.ndarray, rows) -> np.ndarray:
+def _near_cones(S: np.ndarray, B: np.ndarray, rows) -> np.ndarray:
     """(b,) bool: each slack S[i] within CLEARLY_OUTSIDE of the cones (NaN: not), in a few stacked operations."""
     nonneg, socs = rows
     with np.errstate(invalid="ignore", over="ignore"):
-        scale = np.maximum(1.0, np.max(np.abs(S), axis=1))
+        scale = np.maximum(1.0, np.maximum(np.max(np.abs(S), axis=1), np.max(np.abs(B), axis=1)))
         worst = np.full(S.shape[0], np.inf)
         if socs:
             heads = np.array([head for head, _ in socs])
