@@ -36,9 +36,16 @@ $(VENV)/.installed: pyproject.toml $(VENV)/.installed-serve
 	touch $@
 
 
+# The project's modules byte-compiled where the editable install imports them from, as pip compiles an installed
+# package: where PYTHONDONTWRITEBYTECODE is set, every process would otherwise compile them again at its start (0.15 s
+# of each `graspforce run`, server and test subprocess). Up-to-date files are only looked at.
+COMPILE := $(BIN)/python -m compileall -q -j 0 graspforce app solver schemas bench tests
+
 install: $(VENV)/.installed $(THREE)
+	@$(COMPILE) > /dev/null
 
 install-serve: $(VENV)/.installed-serve $(THREE)
+	@$(COMPILE) > /dev/null
 
 serve: install-serve
 	$(BIN)/graspforce serve --host $(HOST) --port $(PORT) --workers $(WORKERS)
