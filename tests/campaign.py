@@ -137,9 +137,24 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     if doc["options"]["objective"] == "max_margin":
         atol *= doc["options"].get("max_normal_force", 1.0)
     if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL, atol):
+        if _reference_stopped_short(grasp, doc, reference, result["objective_value"], value, atol):
+            return "reference inaccurate", []
         return "compared", [f"{seed}: {doc['options']['objective']} {result['objective_value']!r} against the "
                            f"reference's {value!r}"]
     return f"compared ({status})", []
+
+
+def _reference_stopped_short(grasp, doc: dict, reference: dict, ours: float, theirs: float, atol: float) -> bool:
+    """A max_margin optimum above the reference's is the reference's shortfall, not ours, when the independent
+    statement itself reaches ours: solved again with the margin's floor at ours (less the tolerance), it is feasible
+    (seen: cvxpy's Clarabel stopping at 0.6380397 with status optimal, and reaching 0.6380408 with the floor). A
+    margin below the reference's, or one the statement cannot reach, stays a disagreement."""
+    if doc["options"]["objective"] != "max_margin" or ours <= theirs:
+        return False
+    floor = ours - (VALUE_RTOL * abs(ours) + atol)
+    status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True,
+                                       **{**reference, "min_margin": max(floor, reference.get("min_margin", 0.0))})
+    return status == "optimal" and value is not None and _close(ours, value, VALUE_RTOL, atol)
 
 
 def _close(value: float, reference: float, rtol: float, atol: float = VALUE_ATOL) -> bool:

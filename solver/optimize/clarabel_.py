@@ -17,7 +17,9 @@ UNCONSTRAINED = "unconstrained"
 
 class ClarabelBackend:
     """Exact friction cones (SOCP) through Clarabel's own API, reduced or full formulation; with ``pyramid_edges``
-    the same on the inscribed-pyramid QP (the certified reference a QP backend's optimum is checked against)."""
+    the same on the inscribed-pyramid QP (the certified reference a QP backend's optimum is checked against). For
+    solver "auto" a first attempt takes the form's unconstrained optimum instead, where no constraint is active there
+    (conic.unconstrained): Clarabel is not called."""
 
     name = "clarabel"
     cone_types = ("exact",)
