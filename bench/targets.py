@@ -9,10 +9,10 @@ ran the naive cvxpy build-and-solve of Fig. 2 in about NAIVE_AT_TARGETS (its HTT
 than it); each run also prints the same targets scaled by this run's own naive time, so a slower or faster machine
 reads them on its own scale. The verdict stays the absolute one.
 
-Beside each in-process row stands the Clarabel call alone on the same bodies (building or updating the solver and
-solving, as the service calls it): the part of the path that no change keeping the answers can shorten, because
-"no answer may change beyond 1e-9" fixes Clarabel's data, settings and so its iterates (see the README's precision
-note). Where that alone exceeds the target, the target cannot be met by the rest of the path.
+Beside each in-process row stands the solve alone on the same bodies, as the service makes it
+(optimize.clarabel_.first_solve: the unconstrained optimum where no constraint is active, else the Clarabel call,
+building or updating the solver and solving): the part of the path that the rest of it cannot shorten. Where that
+alone exceeds the target, the target cannot be met by the rest of the path.
 
 Run: make bench-targets  (or: python -m bench.targets [--seconds 10])
 """
@@ -29,7 +29,7 @@ from bench import bench_http
 from bench.scenes import benchmark_documents
 from bench.timing import median_seconds
 from graspforce.schemas.to_solver import to_options
-from graspforce.solver.conic import solve_conic as solve_conic_result
+from graspforce.solver.optimize.clarabel_ import first_solve
 from graspforce.solver.optimize.problem import ForceProblem
 from graspforce.solver.conic import ConicForm
 from graspforce.solver.optimize.standard_form import build_conic_form
@@ -63,16 +63,17 @@ def service_forms(bodies: list[bytes]) -> list[ConicForm]:
     return forms
 
 
-def clarabel_call(bodies: list[bytes]) -> float:
-    """[s] median of the Clarabel call alone over ``bodies``: the service's conic forms of them, solved in turn by
-    solve_conic_result as the optimizer calls it (a cached solver updated, or a new one when equilibrated)."""
+def solve_call(bodies: list[bytes]) -> float:
+    """[s] median of the solve alone over ``bodies``: the service's conic forms of them, solved in turn by
+    first_solve as the optimizer calls it (the unconstrained optimum where no constraint is active; else a cached
+    Clarabel solver updated, or a new one when equilibrated)."""
     settings = Settings()
     forms = service_forms(bodies)
     state = {"i": 0}
 
     def once():
         state["i"] += 1
-        return solve_conic_result(forms[state["i"] % len(forms)], settings.solver_time_limit)
+        return first_solve(forms[state["i"] % len(forms)], settings.solver_time_limit)
 
     return median_seconds(once, min_time=1.0)
 
@@ -92,7 +93,7 @@ def main() -> None:
         rows.append((f"in-process JSON -> JSON, {name}",
                      f"{t * 1e6:.0f} us (scaled target {scaled * 1e6:.0f} us: {verdict(t <= scaled)})",
                      f"<= {target * 1e6:.0f} us", t <= target))
-        floors.append((name, clarabel_call(bodies), t, target))
+        floors.append((name, solve_call(bodies), t, target))
     ratio = r.naive / r.lean.p50
     rows.append(("HTTP /v1/optimize Fig. 2, lean client: naive cvxpy / p50",
                  f"{ratio:.1f}x (p50 {r.lean.p50 * 1e6:.0f} us, naive {r.naive * 1e6:.0f} us)",
@@ -116,10 +117,11 @@ def main() -> None:
     print(f"\n{'target':62s} {'measured':48s} {'wanted':>16s}")
     for label, measured, wanted, ok in rows:
         print(f"{label:62s} {measured:48s} {wanted:>16s}  {verdict(ok)}")
-    print(f"\n{'the Clarabel call alone (fixed by the answers)':62s} {'Clarabel':>10s} {'the rest':>10s} {'target':>10s}")
-    for name, clarabel, total, target in floors:
-        print(f"{name:62s} {clarabel * 1e6:8.0f} us {(total - clarabel) * 1e6:7.0f} us {target * 1e6:7.0f} us"
-              f"  {'Clarabel alone exceeds the target' if clarabel > target else ''}")
+    print(f"\n{'the solve alone (first_solve, as the service makes it)':62s} {'solve':>10s} {'the rest':>10s} "
+          f"{'target':>10s}")
+    for name, solve, total, target in floors:
+        print(f"{name:62s} {solve * 1e6:8.0f} us {(total - solve) * 1e6:7.0f} us {target * 1e6:7.0f} us"
+              f"  {'the solve alone exceeds the target' if solve > target else ''}")
 
 
 if __name__ == "__main__":
