@@ -16,9 +16,9 @@
 left out (--no-bases). "The Clarabel call alone" is building or updating the solver and solving, on the forms the
 service builds for the same requests (bench.targets.service_forms), as the service calls it (the per-grasp baselines
 leave out the service's look for an unconstrained optimum, which never applies to these sets: the baseline is
-Clarabel's alone). "The solve alone" is the solve the service makes on a form (optimize.clarabel_.first_solve:
-the unconstrained optimum where no constraint is active, else Clarabel). Qhull alone is scipy's ConvexHull on the
-same primitive wrenches, the closure solve its conic program.
+Clarabel's alone). "The solve alone" is the solve the service makes on a form (bench.targets.solve_call,
+first_solve: the unconstrained optimum where no constraint is active, else Clarabel). Qhull alone is scipy's
+ConvexHull on the same primitive wrenches, the closure solve its conic program.
 
 Run: make bench-datasets  (or: python -m bench.datasets [--count N])
 """
@@ -40,7 +40,7 @@ import numpy as np
 
 from bench import bench_http
 from bench.timing import fmt_us, median_seconds
-from bench.targets import service_forms
+from bench.targets import service_forms, solve_call
 from graspforce.app.config import Settings
 from graspforce.app.services import batch_documents, parse_request, request_analysis
 from graspforce.schemas.examples import fig2_dexterous, fig3_intermediate, fig4_power, fingertip_grasp
@@ -95,20 +95,11 @@ def clarabel_alone(lines: list[bytes]) -> float:
     return median_seconds(once, min_time=1.0)
 
 
-def service_solve_alone(lines: list[bytes]) -> tuple[float, str]:
-    """Median of the solve the service makes on the forms of ``lines`` (optimize.clarabel_.first_solve: the
-    unconstrained optimum where no constraint is active, else Clarabel), per grasp, and what answered them."""
+def answered_by(lines: list[bytes]) -> str:
+    """What answers the service's first solve of the forms of ``lines`` (Clarabel, or the unconstrained optimum)."""
     from graspforce.solver.optimize.clarabel_ import first_solve
 
-    forms = service_forms(lines[:64])
-    names = sorted({first_solve(form, 1.0)[1] for form in forms})
-    state = {"i": 0}
-
-    def once():
-        state["i"] += 1
-        return first_solve(forms[state["i"] % len(forms)], 1.0)
-
-    return median_seconds(once, min_time=1.0), " and ".join(names)
+    return " and ".join(sorted({first_solve(form, 1.0)[1] for form in service_forms(lines[:64])}))
 
 
 def hull_and_closure_alone(lines: list[bytes]) -> float:
@@ -282,7 +273,7 @@ def main() -> None:
                      "<= 2x", per_grasp[kind] <= 2 * alone[kind]))
     for name, make in (("Fig. 3", fig3_intermediate), ("Fig. 4", fig4_power)):
         line = [json.dumps(make()).encode()]
-        seconds, answered = service_solve_alone(line)
+        seconds, answered = solve_call(line), answered_by(line)
         rows.append((f"the solve alone, {name} form ({answered}; Clarabel itself {fmt_us(clarabel_alone(line)).strip()}"
                      f", naive cvxpy {fmt_us(naive[name]).strip()})", fmt_us(seconds), "<= 250 us", seconds <= 250e-6))
     # the two worker counts in turn, twice, the faster run of each (the machine's speed drifts between runs)

@@ -31,7 +31,7 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
     the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
     norms of its terms. Returns (residuals, '' or what fails)."""
-    cones = _cone_indices(tuple(form.cones))
+    cones = cone_indices(tuple(form.cones))
     zs = np.concatenate((z, s))
     size = max(1.0, abs_max(zs))
     if not size <= DIVERGED:  # NaN included
@@ -101,7 +101,7 @@ def certificate_many(forms: list[ConicForm], xs: list[np.ndarray], ss: list[np.n
 def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
     """certificate_many of forms of one structure."""
     first = forms[0]
-    cones = _cone_indices(tuple(first.cones))
+    cones = cone_indices(tuple(first.cones))
     X, S, Z = np.array(xs, dtype=float), np.array(ss, dtype=float), np.array(zs, dtype=float)
     ZS = np.concatenate((Z, S), axis=1)
     with np.errstate(over="ignore", invalid="ignore"):  # diverged rows are answered without these products below
@@ -123,11 +123,8 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
         if cones.nonneg.size:
             cone_parts.append([-v for v in row_extremes(ZS[:, cones.nonneg_both], np.ndarray.min, amin)])
         if cones.soc_heads.size:  # ||v[1:]|| - v[0] per second-order cone, of z and s at once
-            tails = ZS[:, cones.soc_tails_both]
-            width, count = tails.shape[1], cones.soc_tail_starts_both.size
-            starts = (cones.soc_tail_starts_both[None, :] + width * np.arange(len(forms))[:, None]).ravel()
-            norms = np.sqrt(np.add.reduceat((tails * tails).ravel(), starts)).reshape(len(forms), count)
-            cone_parts.append(row_extremes(norms - ZS[:, cones.soc_heads_both], np.ndarray.max, amax))
+            cone_parts.append(row_extremes(soc_excess(ZS, cones.soc_heads_both, cones.soc_tails_both,
+                                                      cones.soc_tail_starts_both), np.ndarray.max, amax))
     out = []
     for i in range(len(forms)):
         size = max(1.0, sizes[i])
@@ -153,8 +150,18 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
     return out
 
 
+def soc_excess(V: np.ndarray, heads: np.ndarray, tails: np.ndarray, tail_starts: np.ndarray) -> np.ndarray:
+    """(b, cones): ||v[tail]|| - v[head] of each second-order cone (positive: outside it) of each row v of V (b, rows),
+    from ConeIndices' rows, the squares of each tail summed as one 1-D segment of a reduceat."""
+    tail = V[:, tails]
+    width, count = tail.shape[1], tail_starts.size
+    starts = (tail_starts[None, :] + width * np.arange(len(V))[:, None]).ravel()
+    norms = np.sqrt(np.add.reduceat((tail * tail).ravel(), starts)).reshape(len(V), count)
+    return norms - V[:, heads]
+
+
 @dataclass(frozen=True)
-class _ConeIndices:
+class ConeIndices:
     zero: np.ndarray  # rows of zero cones
     nonneg: np.ndarray  # rows of orthants
     soc_heads: np.ndarray  # first row of each second-order cone
@@ -174,7 +181,7 @@ def _starts(sizes: tuple[int, ...]) -> np.ndarray:
 
 
 @lru_cache(maxsize=256)
-def _cone_indices(cones: tuple[tuple[str, int], ...]) -> _ConeIndices:
+def cone_indices(cones: tuple[tuple[str, int], ...]) -> ConeIndices:
     """Row indices of each cone kind of a form (cached: forms of one structure share their cones)."""
     zero, nonneg, heads, tails, starts = [], [], [], [], []
     row = 0
@@ -189,6 +196,6 @@ def _cone_indices(cones: tuple[tuple[str, int], ...]) -> _ConeIndices:
             tails.extend(range(row + 1, row + dim))
         row += dim
     zero, nonneg, heads, tails, starts = (np.array(v, dtype=np.intp) for v in (zero, nonneg, heads, tails, starts))
-    return _ConeIndices(zero, nonneg, heads, tails, starts, np.concatenate((nonneg, nonneg + row)),
+    return ConeIndices(zero, nonneg, heads, tails, starts, np.concatenate((nonneg, nonneg + row)),
                         np.concatenate((heads, heads + row)), np.concatenate((tails, tails + row)),
                         np.concatenate((starts, starts + tails.size)))

@@ -25,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..linalg import layouts, least_squares, solve_squares, stack_like, stacked_matvec
+from .certificate import ConeIndices, cone_indices, soc_excess
 from .form import ConicForm, ConicResult
 
 #: s* may lie outside K by this much, relative to max(1, max|b|), and still count as inside: roundoff where s* sits
@@ -44,8 +45,7 @@ def unconstrained_optimum(form: ConicForm) -> ConicResult | None:
         return None
     start = time.perf_counter()
     x = _minimizers(form.free_directions, form.P_dense, -form.q[:, None])[:, 0]
-    Ax = form.A_dense @ x if form.A_dense is not None else form.A.matvecs(x, np.zeros(form.b.size))[0]
-    return _judged(form, x, form.b - Ax, rows, time.perf_counter() - start)
+    return _judged(form, x, form.b - form.A_dense @ x, rows, time.perf_counter() - start)
 
 
 def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
@@ -55,11 +55,9 @@ def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
     out: list[ConicResult | None] = [None] * len(forms)
     groups: dict[tuple, list[int]] = {}
     for index, form in enumerate(forms):
-        if form.A_dense is not None and _eligible(form) is not None:
+        if _eligible(form) is not None:
             key = (tuple(form.cones), form.free_directions, layouts(form.P_dense, form.A_dense))
             groups.setdefault(key, []).append(index)
-        else:
-            out[index] = unconstrained_optimum(form)
     for members in groups.values():
         group = [forms[i] for i in members]
         if len(group) == 1:
@@ -68,9 +66,10 @@ def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
         start = time.perf_counter()
         X = _minimizers(group[0].free_directions, np.array([form.P_dense for form in group]),
                         -np.array([form.q for form in group])[:, :, None])[:, :, 0]
-        S = np.array([form.b for form in group]) - stacked_matvec(stack_like([form.A_dense for form in group]), X)
+        B = np.array([form.b for form in group])
+        S = B - stacked_matvec(stack_like([form.A_dense for form in group]), X)
         rows = _eligible(group[0])
-        near = _near_cones(S, np.array([form.b for form in group]), rows).tolist()
+        near = _near_cones(S, B, cone_indices(tuple(group[0].cones))).tolist()
         share = (time.perf_counter() - start) / len(group)
         for index, form, x, s, candidate in zip(members, group, X, S, near):
             if candidate:  # the exact test of each candidate is the single form's
@@ -84,30 +83,22 @@ def unconstrained_optima(forms: list[ConicForm]) -> list[ConicResult | None]:
 CLEARLY_OUTSIDE = 1e-6
 
 
-def _near_cones(S: np.ndarray, B: np.ndarray, rows) -> np.ndarray:
+def _near_cones(S: np.ndarray, B: np.ndarray, cones: ConeIndices) -> np.ndarray:
     """(b,) bool: each slack S[i] within CLEARLY_OUTSIDE of the cones (NaN: not), in a few stacked operations."""
-    nonneg, socs = rows
     with np.errstate(invalid="ignore", over="ignore"):
         scale = np.maximum(1.0, np.maximum(np.max(np.abs(S), axis=1), np.max(np.abs(B), axis=1)))
         worst = np.full(S.shape[0], np.inf)
-        if socs:
-            heads = np.array([head for head, _ in socs])
-            width = socs[0][1] - socs[0][0]
-            if all(stop - head == width for head, stop in socs):
-                tails = S[:, heads[:, None] + np.arange(1, width)[None, :]]
-                worst = np.min(S[:, heads] - np.sqrt(np.sum(tails * tails, axis=2)), axis=1)
-            else:
-                worst = np.min([S[:, head] - np.linalg.norm(S[:, head + 1:stop], axis=1) for head, stop in socs],
-                               axis=0)
-        if nonneg:
-            worst = np.minimum(worst, np.min(S[:, list(nonneg)], axis=1))
+        if cones.soc_heads.size:
+            worst = -np.max(soc_excess(S, cones.soc_heads, cones.soc_tails, cones.soc_tail_starts), axis=1)
+        if cones.nonneg.size:
+            worst = np.minimum(worst, np.min(S[:, cones.nonneg], axis=1))
         return worst >= -CLEARLY_OUTSIDE * scale
 
 
 def _eligible(form: ConicForm):
-    """The form's cone rows (_rows) when it may have an unconstrained optimum: a quadratic objective, no equality
-    rows; else None."""
-    return _rows(tuple(form.cones)) if form.quadratic else None
+    """The form's cone rows (_rows) when it may have an unconstrained optimum: a quadratic objective, a dense A (the
+    reduced formulation), no equality rows; else None."""
+    return _rows(tuple(form.cones)) if form.quadratic and form.A_dense is not None else None
 
 
 def _minimizers(free_directions: bool, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
@@ -139,17 +130,12 @@ def _inside(s: list[float], rows: tuple[tuple[int, ...], tuple[tuple[int, int], 
 
 @lru_cache(maxsize=256)
 def _rows(cones: tuple[tuple[str, int], ...]) -> tuple[tuple[int, ...], tuple[tuple[int, int], ...]] | None:
-    """(nonnegative rows, (head, stop) of each second-order cone) of a form's cones; None when there are equality rows
-    (the full formulation)."""
-    nonneg: list[int] = []
-    socs: list[tuple[int, int]] = []
-    row = 0
-    for kind, dim in cones:
-        if kind == "zero":
-            return None
-        if kind == "nonneg":
-            nonneg.extend(range(row, row + dim))
-        else:
-            socs.append((row, row + dim))
-        row += dim
-    return tuple(nonneg), tuple(socs)
+    """(nonnegative rows, (head, stop) of each second-order cone) of a form's cones, from the certificate's
+    ConeIndices (a one-row second-order cone is s0 >= 0); None when there are equality rows (the full
+    formulation)."""
+    indices = cone_indices(cones)
+    if indices.zero.size:
+        return None
+    ends = np.append(indices.soc_tail_starts[1:], indices.soc_tails.size)
+    stops = indices.soc_heads + 1 + (ends - indices.soc_tail_starts)
+    return tuple(indices.nonneg.tolist()), tuple(zip(indices.soc_heads.tolist(), stops.tolist()))

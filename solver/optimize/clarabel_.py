@@ -40,10 +40,11 @@ class ClarabelBackend:
         if form is None:
             form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
-        if unconstrained is not None and unconstrained[0] is not None:
+        if unconstrained is None:
+            unconstrained = (unconstrained_optimum(form) if self.tries_unconstrained(problem, careful or fine)
+                             else None,)
+        if unconstrained[0] is not None:
             r, name = unconstrained[0], UNCONSTRAINED
-        elif unconstrained is None and self.tries_unconstrained(problem, careful or fine):
-            r, name = first_solve(form, problem.options.time_limit)
         else:
             r, name = solve_conic(form, problem.options.time_limit, careful, fine), self.name
         label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"
