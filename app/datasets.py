@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import orjson
 
+from .collector import held_collection
 from .limits import RequestLimits
 
 #: numpy arrays written by orjson itself, and each line's newline appended in the same buffer
@@ -47,7 +48,8 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
     # answered a slice at a time: a slice's grasps are analyzed together, and a large --chunk-size holds no more
     # than a slice's requests and answers as objects (the rest as encoded lines)
     for first in range(0, len(lines), STACK_LINES):
-        out += _answered_lines(operation, start + first, lines[first:first + STACK_LINES], settings, timings, shape)
+        with held_collection():
+            out += _answered_lines(operation, start + first, lines[first:first + STACK_LINES], settings, timings, shape)
     return out
 
 

@@ -341,3 +341,81 @@ def test_dataset_workers_keep_the_solver_out_of_the_collector():
     assert threshold == GC_YOUNG_THRESHOLD
     assert frozen > 10_000  # numpy, pydantic and the service, imported by the forkserver before the fork
     assert gc.get_threshold() == before
+
+
+def _collections_while_answering(lines: list[bytes]) -> tuple[int, int]:
+    """In a worker: run_chunk over lines, counting the collections that start inside a slice and after one."""
+    import gc
+
+    from graspforce.app import datasets
+
+    inside, counts = [False], [0, 0]
+    original = datasets._answered_lines
+
+    def answered(*args):
+        inside[0] = True
+        try:
+            return original(*args)
+        finally:
+            inside[0] = False
+
+    def count(phase, info):
+        if phase == "start":
+            counts[0 if inside[0] else 1] += 1
+
+    datasets._answered_lines = answered
+    gc.callbacks.append(count)
+    try:
+        datasets.run_chunk("optimize", 0, lines)
+    finally:
+        gc.callbacks.remove(count)
+        datasets._answered_lines = original
+    return counts[0], counts[1]
+
+
+def test_dataset_workers_collect_between_slices_not_inside_them():
+    """A young collection inside a slice walks the slice's live objects for nothing; a worker collects after each
+    slice instead (app.collector.held_collection), at least once per slice."""
+    from graspforce.app.engines import LocalEngine
+
+    lines = [orjson.dumps(PAPER_GRASPS["fig2_dexterous"]())] * 256  # four slices, well over 10,000 allocations each
+    engine = LocalEngine(workers=1)
+    pool = engine._new_pool("optimize")
+    try:
+        inside, after = pool.submit(_collections_while_answering, lines).result(timeout=120)
+    finally:
+        pool.shutdown()
+    assert inside == 0
+    assert after >= 4
+
+
+def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
+    """Cyclic garbage made inside the block lives until the block ends, not longer; outside graspforce's own
+    processes the block leaves the owner's collector alone."""
+    import gc
+    import weakref
+
+    from graspforce.app import collector
+
+    class Node:
+        pass
+
+    def cycle():
+        node = Node()
+        node.self = node
+        return weakref.ref(node)
+
+    with collector.held_collection():  # this test process is a library user's: its collector is untouched
+        assert gc.isenabled()
+    monkeypatch.setattr(collector, "_settled", True)
+    thresholds = gc.get_threshold()
+    gc.set_threshold(10**9, *thresholds[1:])  # only the block's own collection may free the cycle
+    try:
+        with collector.held_collection():
+            assert not gc.isenabled()
+            ref = cycle()
+            assert ref() is not None
+        assert gc.isenabled()
+        assert ref() is None
+    finally:
+        gc.set_threshold(*thresholds)
