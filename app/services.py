@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from graspforce.schemas.documents import analysis_document, quality_document, solution_document
+from graspforce.schemas.request_reader import GraspRead, read_request
 from graspforce.schemas.requests import REQUEST_MODELS, GraspRequest
 from graspforce.schemas.to_solver import grasp_spec, to_options, to_quality_options
 from graspforce.solver.grasp import Grasp
@@ -203,10 +204,12 @@ def finish(operation: str, item: Prepared, analysis, limits: RequestLimits, solv
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
 
 
-def parse_request(operation: str, body: bytes | str) -> GraspRequest:
-    """Validate a raw JSON body with the operation's request model (pydantic's parser: NaN, infinities and bad JSON
-    are 422s)."""
-    return REQUEST_MODELS[operation].model_validate_json(body)
+def parse_request(operation: str, body: bytes | str) -> GraspRequest | GraspRead:
+    """Validate a raw JSON body: read by schemas.request_reader where it accepts the body (the request model's values,
+    four to six times faster), else by the operation's request model, whose errors are the 422s (pydantic's parser:
+    NaN, infinities and bad JSON too)."""
+    read = read_request(operation, body)
+    return read if read is not None else REQUEST_MODELS[operation].model_validate_json(body)
 
 
 def answer_request(operation: str, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:

@@ -405,7 +405,8 @@ def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
         node.self = node
         return weakref.ref(node)
 
-    with collector.held_collection():  # this test process is a library user's: its collector is untouched
+    monkeypatch.setattr(collector, "_settled", False)  # a library user's process: its collector is untouched
+    with collector.held_collection():
         assert gc.isenabled()
     monkeypatch.setattr(collector, "_settled", True)
     thresholds = gc.get_threshold()
