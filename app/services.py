@@ -204,12 +204,15 @@ def finish(operation: str, item: Prepared, analysis, limits: RequestLimits, solv
 NUMERICAL_FAILURES = (np.linalg.LinAlgError, ZeroDivisionError, OverflowError, FloatingPointError)
 
 
-def parse_request(operation: str, body: bytes | str) -> GraspRequest | GraspRead:
-    """Validate a raw JSON body: read by schemas.request_reader where it accepts the body (the request model's values,
-    four to six times faster), else by the operation's request model, whose errors are the 422s (pydantic's parser:
-    NaN, infinities and bad JSON too)."""
+def parse_request(operation: str, body: bytes | str | dict) -> GraspRequest | GraspRead:
+    """Validate a raw JSON body or a parsed batch item: read by schemas.request_reader where it accepts it (the request
+    model's values, three to five times faster), else by the operation's request model, whose errors are the 422s
+    (pydantic's parser: NaN, infinities and bad JSON too)."""
     read = read_request(operation, body)
-    return read if read is not None else REQUEST_MODELS[operation].model_validate_json(body)
+    if read is not None:
+        return read
+    model = REQUEST_MODELS[operation]
+    return model.model_validate_json(body) if isinstance(body, (bytes, str)) else model.model_validate(body)
 
 
 def answer_request(operation: str, request: GraspRequest, limits: RequestLimits) -> dict[str, Any]:
@@ -289,8 +292,7 @@ def run_items(operation: str, items: list, limits: RequestLimits, *, start: int 
     parsed: list[tuple[int, GraspRequest]] = []
     for offset, item in enumerate(items):
         try:
-            request = parse_request(operation, item) if isinstance(item, (bytes, str)) \
-                else REQUEST_MODELS[operation].model_validate(item)
+            request = parse_request(operation, item)
             parsed.append((offset, request))
         except Exception as exc:
             out[offset] = _error_item(start + offset, exc, name(start + offset))

@@ -170,16 +170,20 @@ class AnalyzeRead(GraspRead):
     contact_forces: Annotated[list[MomentValue], Meta(max_length=MAX_MATRIX_COLUMNS)] | None = None
 
 
-_DECODERS = {operation: msgspec.json.Decoder(read) for operation, read in
-             (("analyze", AnalyzeRead), ("optimize", OptimizeRead), ("quality", QualityRead))}
+READS: dict[str, type[GraspRead]] = {"analyze": AnalyzeRead, "optimize": OptimizeRead, "quality": QualityRead}
+_DECODERS = {operation: msgspec.json.Decoder(read) for operation, read in READS.items()}
 
 
-def read_request(operation: str, body: bytes | str) -> GraspRead | None:
-    """The request in ``body`` read as the operation's request model would read it, or None where this reader does
-    not accept it (the request model then reads it, and gives its own errors)."""
+def read_request(operation: str, body: bytes | str | dict) -> GraspRead | None:
+    """The request in ``body`` (JSON text, or a batch item already parsed) read as the operation's request model would
+    read it, or None where this reader does not accept it (the request model then reads it, and gives its own
+    errors)."""
     try:
-        request = _DECODERS[operation].decode(body)
-    except (msgspec.MsgspecError, ValueError):  # ValueError: text that is not UTF-8, among others
+        if isinstance(body, (bytes, str)):
+            request = _DECODERS[operation].decode(body)
+        else:
+            request = msgspec.convert(body, READS[operation])
+    except (msgspec.MsgspecError, ValueError, TypeError):  # ValueError: text that is not UTF-8, among others
         return None
     return request if _passes_checks(request) else None
 

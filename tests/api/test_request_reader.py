@@ -28,9 +28,10 @@ from tests.helpers import random_rotation, transform_document
 OPERATIONS = ("analyze", "optimize", "quality")
 
 
-def _by_model(operation: str, body: bytes | str):
+def _by_model(operation: str, body: bytes | str | dict):
+    model = REQUEST_MODELS[operation]
     try:
-        return REQUEST_MODELS[operation].model_validate_json(body)
+        return model.model_validate_json(body) if isinstance(body, (bytes, str)) else model.model_validate(body)
     except ValidationError as exc:
         return exc
 
@@ -47,7 +48,18 @@ def _readings(operation: str, request) -> str:
 
 
 def _check(operation: str, body: bytes | str) -> bool:
-    """The reader's answer on ``body`` is the request model's; True when the reader accepted it."""
+    """The reader's answer on ``body`` is the request model's, on the JSON text and on the batch item it parses to
+    (json.loads: NaN and infinities included); True when the reader accepted the text."""
+    try:
+        item = json.loads(body)
+    except ValueError:
+        item = None
+    if item is not None:
+        read = read_request(operation, item)
+        if read is not None:
+            model = _by_model(operation, item)
+            assert not isinstance(model, ValidationError), (item, model)
+            assert _readings(operation, read) == _readings(operation, model), item
     read = read_request(operation, body)
     if read is None:
         return False
@@ -81,6 +93,7 @@ def test_the_reader_accepts_dataset_requests_with_the_request_models_values(oper
             doc = {**doc, "contact_forces": [float(i) - 0.5 for i in range(n)]}
         body = json.dumps(doc)
         assert _check(operation, body), body[:300]
+        assert read_request(operation, json.loads(body)) is not None  # a batch item
         assert _check(operation, body.encode())
 
 
