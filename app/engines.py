@@ -28,6 +28,8 @@ POOL_RESTARTS = 2
 #: of importing it itself (about 1.5 s of CPU per worker on a 2-core machine, paid while the others compute).
 WORKER_PRELOAD = {"analyze": ["graspforce.app.services"], "optimize": ["graspforce.app.services"],
                   "quality": ["graspforce.app.services", "scipy.spatial"]}
+#: Also imported by the forkserver, last: its exit skips the interpreter's teardown (app.forkserver_exit).
+FORKSERVER_PRELOAD = ["graspforce.app.forkserver_exit"]
 
 
 def _start_worker() -> None:
@@ -56,7 +58,7 @@ class LocalEngine:
 
     def _new_pool(self, operation: str) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(WORKER_PRELOAD[operation])
+        context.set_forkserver_preload(WORKER_PRELOAD[operation] + FORKSERVER_PRELOAD)
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_start_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:

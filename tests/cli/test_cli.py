@@ -420,3 +420,18 @@ def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
         assert ref() is None
     finally:
         gc.set_threshold(*thresholds)
+
+
+def test_the_forkserver_leaves_without_the_interpreters_teardown():
+    """The engine's forkserver preloads app.forkserver_exit last; its exit handler runs before those registered
+    earlier (atexit is last-in, first-out) and ends the process at once, with status 0."""
+    from graspforce.app.engines import FORKSERVER_PRELOAD, WORKER_PRELOAD
+
+    assert all(FORKSERVER_PRELOAD[-1] == "graspforce.app.forkserver_exit" for _ in WORKER_PRELOAD)
+    code = ("import atexit, sys\n"
+            "atexit.register(print, 'teardown')\n"
+            "import graspforce.app.forkserver_exit\n"
+            "print('served', flush=True)\n"
+            "sys.exit(3)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=60)
+    assert done.stdout.split() == ["served"] and done.returncode == 0
