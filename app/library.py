@@ -13,14 +13,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import ValidationError
-
 from graspforce.solver.errors import GraspError, SolverFailureError
 
 from .encoding import encode, plain
 from .limits import RequestLimits
 from .problems import RequestError, grasp_error_problem, problem, validation_errors, validation_problem
-from .services import run_json
+from .services import is_validation_error, run_json
 
 _DEFAULT_LIMITS = RequestLimits()
 
@@ -42,14 +40,16 @@ def answer(operation: str, request: Request, limits: RequestLimits | None = None
     instance = f"/v1/{operation}"
     try:
         return plain(run_json(operation, _body(request), limits or _DEFAULT_LIMITS))
-    except ValidationError as exc:
-        raise RequestError(validation_problem(validation_errors(exc.errors(include_url=False)), instance)) from exc
     except SolverFailureError:
         raise
     except GraspError as exc:
         raise RequestError(grasp_error_problem(exc, instance)[1]) from exc
     except RecursionError as exc:
         raise RequestError(problem(400, "JSON nested too deeply", instance=instance)) from exc
+    except ValueError as exc:  # pydantic's ValidationError is one
+        if not is_validation_error(exc):
+            raise
+        raise RequestError(validation_problem(validation_errors(exc.errors(include_url=False)), instance)) from exc
 
 
 def analyze(request: Request, limits: RequestLimits | None = None) -> dict[str, Any]:

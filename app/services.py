@@ -12,16 +12,15 @@ process pool or Ray tasks) all call these, so one code path computes every answe
 from __future__ import annotations
 
 import logging
+import sys
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from pydantic import ValidationError
 
 from graspforce.schemas.documents import analysis_document, quality_document, solution_document
 from graspforce.schemas.request_reader import GraspRead, read_request
-from graspforce.schemas.requests import REQUEST_MODELS, GraspRequest
 from graspforce.schemas.to_solver import grasp_spec, to_options, to_quality_options
 from graspforce.solver.grasp import Grasp
 from graspforce.solver.subspaces import Analysis, analyze_many
@@ -37,6 +36,9 @@ from graspforce.solver.quality import evaluate_quality
 
 from .limits import RequestLimits
 from .problems import grasp_error_problem, problem, validation_errors, validation_problem
+
+if TYPE_CHECKING:  # pydantic and the request models load on first use: a request the reader does not accept
+    from graspforce.schemas.requests import GraspRequest
 
 log = logging.getLogger("graspforce")
 
@@ -211,6 +213,8 @@ def parse_request(operation: str, body: bytes | str | dict) -> GraspRequest | Gr
     read = read_request(operation, body)
     if read is not None:
         return read
+    from graspforce.schemas.requests import REQUEST_MODELS  # a worker whose every line the reader takes never needs it
+
     model = REQUEST_MODELS[operation]
     return model.model_validate_json(body) if isinstance(body, (bytes, str)) else model.model_validate(body)
 
@@ -368,11 +372,17 @@ def _analyses_or_errors(prepared: list[Prepared]) -> list:
         return out
 
 
+def is_validation_error(exc: BaseException) -> bool:
+    """A request model's refusal (a pydantic ValidationError; pydantic is loaded only once a request model is used)."""
+    pydantic = sys.modules.get("pydantic")
+    return pydantic is not None and isinstance(exc, pydantic.ValidationError)
+
+
 def _error_item(index: int, exc: Exception, where: str) -> dict[str, Any]:
     """The error entry of an item: the problem document its exception maps to, as the routes map it."""
     if isinstance(exc, NUMERICAL_FAILURES):
         exc = _degenerate(exc)
-    if isinstance(exc, ValidationError):
+    if is_validation_error(exc):
         error = validation_problem(validation_errors(exc.errors(include_url=False)), where)
     elif isinstance(exc, GraspError):
         _, error = grasp_error_problem(exc, where)

@@ -10,7 +10,7 @@ type, a bound, a check of the request models' validators, malformed JSON), and t
 with the request model: so every error is the request model's own, path and message, and the reader only has to be
 right about what it accepts. For that:
 
-- every bound, length and literal is the request model's (the shared constants of schemas/common.py); the solver's
+- every bound, length and literal is the request model's (the shared constants of schemas/bounds.py); the solver's
   pattern is anchored with \\Z (Python's $ also matches before a final newline, the request model's does not), and
   names are tested apart (_passes_checks);
 - the request models' validators are run again on the Structs (:func:`_passes_checks`), as the same predicates;
@@ -30,7 +30,7 @@ from typing import Annotated, Literal
 import msgspec
 from msgspec import UNSET, Meta, Struct, UnsetType, field
 
-from .common import (
+from .bounds import (
     LENGTH_RANGE, MAX_CONTACTS, MAX_COORDINATE, MAX_DIRECTION_ENTRY, MAX_FINGERS, MAX_FORCE, MAX_JOINTS_PER_FINGER,
     MAX_MATRIX_COLUMNS, MAX_MOMENT, MAX_NAME_LENGTH, STIFFNESS_RANGE,
 )

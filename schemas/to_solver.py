@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import binascii
+from typing import TYPE_CHECKING
 
 from graspforce.solver.errors import InvalidGraspError
 from graspforce.solver.grasp import Grasp
@@ -20,10 +21,12 @@ from graspforce.solver.metric import Metric
 from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions
 from graspforce.solver.quality import QualityOptions
 
-from .requests import GraspRequest, SceneRequest
+if TYPE_CHECKING:  # the request models (and pydantic) load only where a request model reads a request
+    from .request_reader import GraspRead
+    from .requests import GraspRequest, SceneRequest
 
 
-def grasp_spec(request: GraspRequest) -> GraspSpec:
+def grasp_spec(request: GraspRequest | GraspRead) -> GraspSpec:
     """The grasp of a validated request, as the solver's plain spec."""
     hand = request.hand
     couplings = hand.couplings

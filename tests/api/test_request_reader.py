@@ -241,3 +241,23 @@ def test_names_with_control_characters(name):
         setters[position](name)
         _check("optimize", json.dumps(doc))
         _check("optimize", json.dumps(doc, ensure_ascii=False).encode("utf-8", "surrogatepass"))
+
+
+def test_pydantic_loads_only_for_a_request_the_reader_leaves():
+    """A worker whose every line the reader takes never imports pydantic or builds the request models (0.1-0.2 s of
+    every run's start); the first request it leaves loads them, and its error is the request model's."""
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys\n"
+        "from graspforce.app.limits import RequestLimits\n"
+        "from graspforce.app.services import run_items\n"
+        "from graspforce.schemas.examples import fig2_dexterous\n"
+        "good = run_items('optimize', [json.dumps(fig2_dexterous())], RequestLimits())\n"
+        "print(good[0]['ok'], 'pydantic' in sys.modules)\n"
+        "bad = run_items('optimize', [b'{\"frobnicate\": 1}'], RequestLimits())\n"
+        "print(bad[0]['error']['errors'][0]['field'], 'pydantic' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={"OPENBLAS_NUM_THREADS": "1", "PATH": ""})
+    assert done.stdout.split() == ["True", "False", "frobnicate", "True"], done.stderr[-2000:]
