@@ -57,8 +57,8 @@ def analysis_document(analysis, *, include_bases: bool, warnings: list[dict], co
         "actuator_names": list(grasp.actuator_names),
         "couplings": None if grasp.couplings is None else grasp.couplings.source,
         "warnings": warnings,
-        "contact_slices": [{"name": s.name, "model": s.model.value, "start": s.start, "size": s.size,
-                            "frame": frame} for s, frame in zip(grasp.contact_slices, frames)],
+        "contact_slices": [{"name": name, "model": model, "start": start, "size": size, "frame": frame}
+                           for (name, model, start, _, size), frame in zip(grasp.structure.contact_rows, frames)],
         "components": None if components is None else components_document(components),
         "metric": analysis.metric.kind,
         "compliance": compliance_document(compliance),
@@ -111,8 +111,8 @@ def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, fr
     have no force rows); its moment about the contact point is the sum of its moment components about their axes,
     W[3:, moments of i] f_i (a moment column of W is [0; e])."""
     forces = f.tolist()
-    slices = grasp.contact_slices
-    world = [(None, None)] * len(slices)
+    rows = grasp.structure.contact_rows
+    world = [(None, None)] * len(rows)
     if grasp.frames is not None:
         structure = grasp.structure
         force_world = np.add.reduceat(grasp.W[:3] * f, structure.starts, axis=1).T.tolist()
@@ -121,11 +121,11 @@ def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, fr
             moment_parts[:, structure.moment_columns] = grasp.W[3:, structure.moment_columns] * f[structure.moment_columns]
             moment_world = np.add.reduceat(moment_parts, structure.starts, axis=1).T.tolist()
         else:
-            moment_world = [[0.0, 0.0, 0.0]] * len(slices)
+            moment_world = [[0.0, 0.0, 0.0]] * len(rows)
         world = list(zip(force_world, moment_world))
-    return [{"name": s.name, "model": s.model.value, "force": forces[s.start:s.stop], "friction_margin": margin,
-             "frame": frame, "force_world": fw, "moment_world": mw}
-            for s, margin, frame, (fw, mw) in zip(slices, margins.tolist(), frames, world)]
+    return [{"name": name, "model": model, "force": forces[start:stop], "friction_margin": margin, "frame": frame,
+             "force_world": fw, "moment_world": mw}
+            for (name, model, start, stop, _), margin, frame, (fw, mw) in zip(rows, margins.tolist(), frames, world)]
 
 
 def quality_document(analysis, report, *, warnings: list[dict]) -> dict:

@@ -159,10 +159,10 @@ class Analysis:
     def n(self) -> int:
         return self.grasp.n
 
-    @property
+    @cached_property
     def m(self) -> int:
         """Number of independent inputs z (the joints, or the actuators of a coupled hand): the m of every
-        rank and dimension formula."""
+        rank and dimension formula (read by most of the numbers below: kept)."""
         return self.grasp.z
 
     @property
