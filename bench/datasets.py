@@ -236,6 +236,10 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     return rows
 
 
+#: Rounds of naive cvxpy and 500 single HTTP requests taken in turn for their ratio (the median of the rounds').
+HTTP_RATIO_ROUNDS = 4
+
+
 def naive_cvxpy(make) -> float:
     from bench.bench_optimize import naive
     from graspforce.schemas.to_solver import to_grasp
@@ -293,14 +297,16 @@ def main() -> None:
         with one_core(proc.pid):  # the server and its baselines on one core (see one_core)
             batch, local = batch_over_http_and_in_process(port, data["Fig. 2-like"])
             lean = bench_http.lean_latency(port, bench_http.fig2_bodies(), 2000)
-            naive["Fig. 2 (one core)"] = naive_cvxpy(fig2_dexterous)
+            # the ratio from rounds of the two in turn: this machine's phases move either by up to 2x in a minute
+            rounds = [(naive_cvxpy(fig2_dexterous), bench_http.lean_latency(port, bench_http.fig2_bodies(), 500).p50)
+                      for _ in range(HTTP_RATIO_ROUNDS)]
     finally:
         bench_http.stop_server(proc)
     rows.append(("/v1/batch/optimize, 64 Fig. 2-like, per grasp / in-process batch path",
                  f"{fmt_us(batch)} / {fmt_us(local)} = {batch / local:.2f}x", "<= 1.2x", batch <= 1.2 * local))
-    alike = naive["Fig. 2 (one core)"]
-    rows.append(("single-request HTTP p50, naive / p50", f"{alike / lean.p50:.1f}x (p50 {fmt_us(lean.p50)})",
-                 ">= 12x", alike >= 12 * lean.p50))
+    ratio = float(np.median([alone / p50 for alone, p50 in rounds]))
+    rows.append(("single-request HTTP p50, naive / p50", f"{ratio:.1f}x (p50 {fmt_us(lean.p50)}, "
+                 f"{HTTP_RATIO_ROUNDS} rounds in turn)", ">= 12x", ratio >= 12))
     rows.append(("single-request HTTP p99 / p50", f"{lean.p99 / lean.p50:.2f}", "<= 3", lean.p99 <= 3 * lean.p50))
     breakdown = stages(data["Fig. 2-like"][:2000])
     width = max(len(r[0]) for r in rows)
