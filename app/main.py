@@ -17,6 +17,7 @@ from graspforce.app.middleware import BodySizeLimit
 from graspforce.app.routes import batch, grasps, health, viewer
 from graspforce.app.routes.viewer import STATIC
 from graspforce.schemas.requests import REQUEST_MODELS
+from graspforce.schemas.responses import BatchRequest
 
 DESCRIPTION = """Contact-force analysis and optimization for multifingered robot hands.
 **[Open the 3-D grasp viewer](/viewer)** (`/viewer?example=fig2`, `fig3`, `fig4`).
@@ -66,7 +67,7 @@ def create_app(direct_routes: bool = True):
             schema = get_openapi(title=application.title, version=application.version,
                                  description=application.description, routes=application.routes)
             components = schema.setdefault("components", {}).setdefault("schemas", {})
-            for model in REQUEST_MODELS.values():
+            for model in (*REQUEST_MODELS.values(), BatchRequest):
                 request_schema = model.model_json_schema(ref_template="#/components/schemas/{model}")
                 for name, definition in request_schema.pop("$defs", {}).items():
                     components.setdefault(name, definition)

@@ -162,6 +162,44 @@ def test_batch_over_the_limit_is_rejected_whole(client):
     assert r.json()["errors"][0]["field"] == "requests" and str(limit) in r.json()["detail"]
 
 
+@pytest.mark.parametrize("body", [
+    b'{"requests": []}', b'{"requests": [{}, {"contacts": []}]}', b'{"requests": [{"a": [1, 2.5, null, "x"]}]}',
+    b'{"requests": [{"a": NaN}]}', b'{"requests": 5}', b'{"requests": [1]}', b'{"requests": [], "x": 1}', b'[]',
+    b'{"requests": [], "requests": [{}]}', b'{not json', b'{"requests": [{"big": 123456789012345678901234567890}]}',
+])
+def test_batch_bodies_are_read_as_the_batch_model_reads_them(body):
+    """The batch routes parse their body once where it is {"requests": [objects]}; whatever that reads,
+    BatchRequest reads to the same items, and what it does not read is BatchRequest's to accept or refuse."""
+    from pydantic import ValidationError
+
+    from graspforce.app.routes.batch import batch_items
+    from graspforce.schemas.responses import BatchRequest
+
+    try:
+        expected = BatchRequest.model_validate_json(body).requests
+    except ValidationError as exc:
+        expected = exc
+    try:
+        got = batch_items(body)
+    except ValidationError as exc:
+        got = exc
+    if isinstance(expected, ValidationError):
+        assert isinstance(got, ValidationError) and got.errors() == expected.errors()
+    else:
+        assert repr(got) == repr(expected)
+
+
+def test_batch_body_errors_read_as_the_single_routes(client):
+    r = client.post("/v1/batch/optimize", content=b"{not json", headers={"content-type": "application/json"})
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "$" and "Invalid JSON" in r.json()["detail"]
+    r = client.post("/v1/batch/optimize", content=b'{"requests": []}', headers={"content-type": "text/plain"})
+    assert r.status_code == 415
+    r = client.post("/v1/batch/optimize", content=b"", headers={"content-type": "application/json"})
+    assert r.status_code == 422 and "body is required" in r.json()["detail"]
+    r = client.post("/v1/batch/optimize", json={"requests": [1]})
+    assert r.status_code == 422 and r.json()["errors"][0]["field"] == "requests[0]"
+
+
 def test_health(client):
     r = client.get("/healthz")
     assert r.status_code == 200 and r.json()["status"] == "ok" and r.json()["version"]
