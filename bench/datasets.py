@@ -263,8 +263,11 @@ def main() -> None:
              "Fig. 4": naive_cvxpy(fig4_power)}
     data = {kind: dataset(make, count if kind == "Fig. 2-like" else max(count // 2, 64)) for kind, make in KINDS.items()}
     fixed = command_seconds("optimize", data["Fig. 2-like"][:20], 1)
-    per_grasp = {kind: command_seconds("optimize", lines, 1) / len(lines) for kind, lines in data.items()}
-    alone = {kind: clarabel_alone(lines) for kind, lines in data.items()}
+    per_grasp, alone = {}, {}
+    for kind, lines in data.items():  # Clarabel alone just before and just after the command: phases drift
+        before = clarabel_alone(lines)
+        per_grasp[kind] = command_seconds("optimize", lines, 1) / len(lines)
+        alone[kind] = (before + clarabel_alone(lines)) / 2
     fig2 = per_grasp["Fig. 2-like"]
     rows.append(("run optimize --workers 1, Fig. 2-like, per grasp / Clarabel alone", f"{fmt_us(fig2)} / "
                  f"{fmt_us(alone['Fig. 2-like'])} = {fig2 / alone['Fig. 2-like']:.1f}x", "<= 3x",
