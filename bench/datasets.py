@@ -213,7 +213,7 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     _, seconds = mean(orjson.loads, lines)
     rows.append(("JSON parse alone (orjson.loads)", seconds))
     requests, seconds = mean(lambda line: parse_request("optimize", line), lines)
-    rows.append(("parse and validate (the request model)", seconds))
+    rows.append(("parse and validate (services.parse_request)", seconds))
 
     def chunked(fn, items):  # as a worker answers its lines: 64 at a time (app.datasets.STACK_LINES)
         chunks = [items[i:i + 64] for i in range(0, len(items), 64)]
