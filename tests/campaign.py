@@ -137,7 +137,8 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     if doc["options"]["objective"] == "max_margin":
         atol *= doc["options"].get("max_normal_force", 1.0)
     if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL, atol):
-        if _reference_stopped_short(grasp, doc, reference, result["objective_value"], value, atol):
+        if _reference_stopped_short(grasp, doc, reference, result["objective_value"], value, atol) or \
+                _loose_cap_misled_reference(grasp, doc, reference, result["objective_value"], value, atol):
             return "reference inaccurate", []
         return "compared", [f"{seed}: {doc['options']['objective']} {result['objective_value']!r} against the "
                            f"reference's {value!r}"]
@@ -155,6 +156,23 @@ def _reference_stopped_short(grasp, doc: dict, reference: dict, ours: float, the
     status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True,
                                        **{**reference, "min_margin": max(floor, reference.get("min_margin", 0.0))})
     return status == "optimal" and value is not None and _close(ours, value, VALUE_RTOL, atol)
+
+
+def _loose_cap_misled_reference(grasp, doc: dict, reference: dict, ours: float, theirs: float, atol: float) -> bool:
+    """A min_force or min_torque optimum above the reference's is the reference's shortfall when the statement without
+    its max_normal cap reaches ours at a point inside the cap: the capped feasible set lies inside the uncapped one,
+    so that point is the capped optimum too (seen, seed 173413: a 5.8e5 N cap over forces of about 1 N left cvxpy's
+    Clarabel 6.8e-7 N off the fh2 condition and 3.9e-6 below the optimum; without the cap it reaches ours to 6e-10).
+    An optimum the statement cannot reach, or whose reach breaks the cap, stays a disagreement."""
+    cap = reference.get("max_normal")
+    if doc["options"]["objective"] == "max_margin" or cap is None or ours <= theirs:
+        return False
+    status, value, f = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True,
+                                       **{key: v for key, v in reference.items() if key != "max_normal"})
+    if status != "optimal" or value is None or f is None:
+        return False
+    inside = all(f[s.start] <= cap for s in grasp.contact_slices)
+    return inside and _close(ours, value, VALUE_RTOL, atol)
 
 
 def _close(value: float, reference: float, rtol: float, atol: float = VALUE_ATOL) -> bool:

@@ -27,3 +27,22 @@ def test_seeds_the_campaign_found_wrong_agree_now(seed):
     worked on for minutes (it had no time limit)."""
     kind, problems = check(seed, Settings())
     assert kind.startswith("compared") and not problems
+
+
+def test_a_loose_cap_that_misleads_the_reference_is_told_apart(monkeypatch):
+    """Seed 173413: with its 5.8e5 N max_normal_force over forces of about 1 N, the independent statement stops 3.9e-6
+    below the optimum (6.8e-7 N off the fh2 condition) with status optimal; without the cap, which no optimum comes
+    near, it reaches ours to 6e-10. That is the reference's shortfall; a claim 1.5e-4 above it still disagrees."""
+    import tests.campaign as campaign
+
+    assert check(173413, Settings()) == ("reference inaccurate", [])
+    answer = campaign.run_item
+
+    def claiming_more(*args, **kwargs):
+        item = answer(*args, **kwargs)
+        item["result"]["objective_value"] *= 1 + 1.5e-4
+        return item
+
+    monkeypatch.setattr(campaign, "run_item", claiming_more)
+    kind, problems = check(173413, Settings())
+    assert kind == "compared" and problems
