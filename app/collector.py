@@ -8,7 +8,7 @@ pydantic and FastAPI keep for the life of the process. Measured on 1,280 Fig. 2-
 9-11% of the time went to the collector, about as much as leaving it off.
 
 Even every 10,000 allocations, a young collection in the middle of a run's slice of lines walked the slice's live
-requests, arrays and answers (about 10,000 objects, 1.6-2.5 ms, none of them garbage): 25-60 us a Fig. 2-like line.
+requests, arrays and answers (about 10,000 objects, 1.6-2.5 ms, none of them garbage): 48-64 µs a Fig. 2-like line.
 So a run's worker holds the collector off while it answers a slice and collects once after it, when the slice's
 objects are gone (held_collection).
 """

@@ -307,7 +307,7 @@ def main() -> None:
         bench_http.stop_server(proc)
     rows.append(("/v1/batch/optimize, 64 Fig. 2-like, per grasp / in-process batch path",
                  f"{fmt_us(batch)} / {fmt_us(local)} = {batch / local:.2f}x", "<= 1.2x", batch <= 1.2 * local))
-    ratio = float(np.median([alone / p50 for alone, p50 in rounds]))
+    ratio = float(np.median([naive_seconds / p50 for naive_seconds, p50 in rounds]))
     rows.append(("single-request HTTP p50, naive / p50", f"{ratio:.1f}x (p50 {fmt_us(lean.p50)}, "
                  f"{HTTP_RATIO_ROUNDS} rounds in turn)", ">= 12x", ratio >= 12))
     rows.append(("single-request HTTP p99 / p50", f"{lean.p99 / lean.p50:.2f}", "<= 3", lean.p99 <= 3 * lean.p50))

@@ -142,6 +142,7 @@ class GraspRead(_Read):
     matrices = None
     joint_positions = None
     base_pose = None
+    contact_forces = None  # a field of /v1/analyze only (AnalyzeRead)
 
     @property
     def object(self) -> ObjectRead:
@@ -158,19 +159,11 @@ class GraspRead(_Read):
                          if value is not UNSET)
 
 
-class OptimizeRead(GraspRead):
-    contact_forces = None  # not a field of /v1/optimize
-
-
-class QualityRead(GraspRead):
-    contact_forces = None
-
-
 class AnalyzeRead(GraspRead):
     contact_forces: Annotated[list[MomentValue], Meta(max_length=MAX_MATRIX_COLUMNS)] | None = None
 
 
-READS: dict[str, type[GraspRead]] = {"analyze": AnalyzeRead, "optimize": OptimizeRead, "quality": QualityRead}
+READS: dict[str, type[GraspRead]] = {"analyze": AnalyzeRead, "optimize": GraspRead, "quality": GraspRead}
 _DECODERS = {operation: msgspec.json.Decoder(read) for operation, read in READS.items()}
 
 
