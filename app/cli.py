@@ -3,6 +3,7 @@
     graspforce serve [--host H] [--port P] [--workers N]
     graspforce run {analyze|optimize|quality} INPUT -o OUTPUT [--workers N] [--engine local|ray]
                    [--ray-address ADDR] [--resume] [--chunk-size K] [--progress] [--no-bases] [--fields a,b,...]
+                   [--gzip-level 1-9]
 
 Data goes to OUTPUT (or stdout with -o -), progress and the summary to stderr. Exit status: 0 when every line has an
 answer (error lines included), 1 on a usage error, an unreadable input or an unwritable output, 130 when interrupted
@@ -18,7 +19,7 @@ import signal
 import sys
 import time
 
-from .datasets import STOP, AnswerShape, DatasetError, Stopped, count_lines, run_dataset
+from .datasets import GZIP_LEVEL, STOP, AnswerShape, DatasetError, Stopped, count_lines, run_dataset
 
 #: Exit statuses of a run that did not finish: Ctrl-C (SIGINT) and SIGTERM, as a shell reports a signal's end.
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
@@ -65,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "false) where a line does not say; a Fig. 2 answer is 7 kB with them")
     run.add_argument("--fields", default=None, help="keep only these top-level fields of each answer, comma-separated "
                      "(e.g. status,objective_value,joint_torques)")
+    run.add_argument("--gzip-level", type=int, default=GZIP_LEVEL, choices=range(1, 10), metavar="1-9",
+                     help=f"compression of a '.gz' OUTPUT, 1 fastest to 9 smallest (default {GZIP_LEVEL}); the "
+                     "workers compress their chunks")
     return parser
 
 
@@ -109,17 +113,16 @@ def run(args) -> int:
 
     previous = signal.signal(signal.SIGTERM, stop)
     try:
-        total = count_lines(args.input)
         if args.engine == "ray":
             from .engines import RayEngine
             engine = RayEngine(args.ray_address, args.workers)
         else:
             from .engines import LocalEngine
             engine = LocalEngine(args.workers)
-        bar = _progress_bar(total, args.progress)
+        bar = _progress_bar(args.input, args.progress)
         summary = run_dataset(args.operation, args.input, args.output, engine, chunk_size=args.chunk_size,
                               resume=args.resume, progress=bar.update if bar else None, timings=args.timings,
-                              shape=shape, on_resume=bar.resumed if bar else None)
+                              shape=shape, on_resume=bar.resumed if bar else None, gzip_level=args.gzip_level)
         if bar:
             bar.close()
     except DatasetError as exc:
@@ -188,8 +191,9 @@ class _Bar:
         sys.stderr.write("\n")
 
 
-def _progress_bar(total: int | None, forced: bool):
-    return _Bar(total) if forced or sys.stderr.isatty() else None
+def _progress_bar(input_path: str, forced: bool):
+    """The bar when it is shown (its total counted only then: a gzip input is read once more for it)."""
+    return _Bar(count_lines(input_path)) if forced or sys.stderr.isatty() else None
 
 
 if __name__ == "__main__":

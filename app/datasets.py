@@ -31,6 +31,10 @@ from .limits import RequestLimits
 
 #: numpy arrays written by orjson itself, and each line's newline appended in the same buffer
 ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE
+#: What an error line holds within its first 48 bytes (after its index), and an answer line does not.
+ERROR_MARK = b',"ok":false,'
+#: zlib's own default: 3.4 times faster than level 9 on answer lines, for a file 1% larger.
+GZIP_LEVEL = 6
 
 
 class DatasetError(Exception):
@@ -51,6 +55,36 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
         with held_collection():
             out += _answered_lines(operation, start + first, lines[first:first + STACK_LINES], settings, timings, shape)
     return out
+
+
+@dataclass(frozen=True)
+class EncodedChunk:
+    """A chunk's output lines joined in ``data`` (one gzip member when ``compressed``), with how many lines and
+    error lines it holds."""
+
+    data: bytes
+    lines: int
+    errors: int
+    compressed: bool = False
+
+
+def encoded_chunk(operation: str, start: int, lines: list[bytes], timings: bool = False,
+                  shape: AnswerShape | None = None, gzip_level: int | None = None) -> EncodedChunk:
+    """run_chunk's lines joined, and compressed as one gzip member at ``gzip_level`` (None: not compressed).
+
+    Engines' workers call this. When every core has a worker, a gzip output is compressed by the workers, side by
+    side, not by the one process that writes: compressing a Fig. 2 answer at level 9 took the writer 0.42 ms, more
+    than a worker takes to answer it, so the writer held every run to one core's pace."""
+    out = run_chunk(operation, start, lines, timings, shape)
+    data = b"".join(out)
+    if gzip_level is not None:
+        data = gzip_member(data, gzip_level)
+    return EncodedChunk(data, len(out), sum(1 for line in out if ERROR_MARK in line[:48]), gzip_level is not None)
+
+
+def gzip_member(data: bytes, level: int) -> bytes:
+    """One gzip member of ``data``, the same bytes wherever it is made (no time stamp)."""
+    return gzip.compress(data, compresslevel=level, mtime=0)
 
 
 #: Lines answered together (their grasps analyzed in one stack per shape).
@@ -167,9 +201,11 @@ def read_chunks(stream, chunk_size: int, skip: int) -> Iterator[tuple[int, list[
 class Output:
     """Appends complete chunks of lines to OUTPUT (stdout for '-'); gzip members for '*.gz'."""
 
-    def __init__(self, path: str, *, resume: bool) -> None:
+    def __init__(self, path: str, *, resume: bool, gzip_level: int = GZIP_LEVEL) -> None:
         self.path = path
         self.gz = path.endswith(".gz")
+        #: what the chunks are compressed at (None: the output is not gzip)
+        self.gzip_level = gzip_level if self.gz else None
         self.done = 0
         if path == "-":
             self.stream = sys.stdout.buffer
@@ -183,14 +219,15 @@ class Output:
         except OSError as exc:
             raise DatasetError(f"cannot write output {path!r}: {exc}") from exc
 
-    def write(self, lines: list[bytes]) -> None:
-        data = b"".join(lines)
+    def write(self, chunk: EncodedChunk) -> None:
+        """Append a chunk; a gzip output's chunk is compressed here unless its worker did it."""
+        data = gzip_member(chunk.data, self.gzip_level) if self.gz and not chunk.compressed else chunk.data
         try:
-            self.stream.write(gzip.compress(data, mtime=0) if self.gz else data)
+            self.stream.write(data)
             self.stream.flush()
         except OSError as exc:
             raise DatasetError(f"cannot write output {self.path!r}: {exc}") from exc
-        self.done += len(lines)
+        self.done += chunk.lines
 
     def close(self) -> None:
         if self.path != "-":
@@ -277,31 +314,37 @@ def raise_if_stopped() -> None:
 
 def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = 64,
                 resume: bool = False, progress=None, timings: bool = False, shape: AnswerShape | None = None,
-                on_resume=None) -> RunSummary:
+                on_resume=None, gzip_level: int = GZIP_LEVEL) -> RunSummary:
     """Answer every line of INPUT into OUTPUT with ``engine`` (see app.engines); ``progress(done)`` is called after
     every written chunk, ``on_resume(done)`` once with the lines a resumed OUTPUT already holds. KeyboardInterrupt
     (Ctrl-C) and :class:`Stopped` (SIGTERM) end the run after the chunks already answered are written."""
     summary = RunSummary()
-    output = Output(output_path, resume=resume)
-    summary.resumed_from = output.done
-    if on_resume is not None and output.done:
-        on_resume(output.done)
-    start = time.perf_counter()
-    stream = open_input(input_path)
+    stream = open_input(input_path)  # an unreadable input fails before OUTPUT is created or cut
+    output = None
     try:
+        output = Output(output_path, resume=resume, gzip_level=gzip_level)
+        summary.resumed_from = output.done
+        if on_resume is not None and output.done:
+            on_resume(output.done)
+        start = time.perf_counter()
         chunks = read_chunks(stream, chunk_size, output.done)
-        for result in engine.map_ordered(operation, chunks, timings, shape):
-            output.write(result)
-            raise_if_stopped()
-            summary.total += len(result)
-            summary.errors += sum(1 for line in result if b',"ok":false,' in line[:48])
-            if progress is not None:
-                progress(len(result))
-    except (KeyboardInterrupt, Stopped):
-        summary.interrupted = True
+        # the workers compress a gzip output when they have every core; with a core to spare, the writer does,
+        # beside them (the bytes are the same)
+        in_workers = output.gzip_level if engine.compresses_in_workers else None
+        try:
+            for chunk in engine.map_ordered(operation, chunks, timings, shape, in_workers):
+                output.write(chunk)
+                raise_if_stopped()
+                summary.total += chunk.lines
+                summary.errors += chunk.errors
+                if progress is not None:
+                    progress(chunk.lines)
+        except (KeyboardInterrupt, Stopped):
+            summary.interrupted = True
     finally:
         engine.close()
-        output.close()
+        if output is not None:
+            output.close()
         if stream is not sys.stdin.buffer:
             stream.close()
     summary.ok = summary.total - summary.errors

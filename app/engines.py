@@ -1,7 +1,8 @@
 """Engines that answer chunks of JSON lines: a local process pool, or Ray tasks on a local or remote cluster.
 
-Both run app.datasets.run_chunk, the same function, on the same chunks, and hand the results back in input order
-with a bounded number of chunks in flight, so they write the same bytes. The run logic (ordering, resume, error
+Both run app.datasets.encoded_chunk, the same function, on the same chunks (answered, joined and, for a gzip
+output, compressed in the worker), and hand the results back in input order with a bounded number of chunks in
+flight, so they write the same bytes. The run logic (ordering, resume, error
 lines) is in app.datasets; an engine only maps chunks.
 """
 
@@ -18,7 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from concurrent.futures import TimeoutError as FutureTimeout
 
 from .collector import settle_collector
-from .datasets import STOP_POLL, DatasetError, raise_if_stopped, run_chunk
+from .datasets import STOP_POLL, DatasetError, EncodedChunk, encoded_chunk, raise_if_stopped
 
 #: Chunks in flight per worker: enough to keep every worker busy while the head of the queue is written.
 IN_FLIGHT_PER_WORKER = 2
@@ -41,10 +42,11 @@ def _start_worker() -> None:
     settle_collector()
 
 
-def run_chunk_in_worker(operation: str, start: int, lines: list[bytes], timings: bool = False, shape=None):
-    """run_chunk in an engine's worker process (a Ray task: its first chunk settles the collector)."""
+def encoded_chunk_in_worker(operation: str, start: int, lines: list[bytes], timings: bool = False, shape=None,
+                            gzip_level: int | None = None) -> EncodedChunk:
+    """encoded_chunk in an engine's worker process (a Ray task: its first chunk settles the collector)."""
     settle_collector()
-    return run_chunk(operation, start, lines, timings, shape)
+    return encoded_chunk(operation, start, lines, timings, shape, gzip_level)
 
 
 class LocalEngine:
@@ -56,14 +58,20 @@ class LocalEngine:
         self.workers = workers or os.cpu_count() or 1
         self._pool: ProcessPoolExecutor | None = None
 
+    @property
+    def compresses_in_workers(self) -> bool:
+        """Workers compress a gzip output's chunks when they take every core; else the writer uses the one left."""
+        return self.workers >= (os.cpu_count() or 1)
+
     def _new_pool(self, operation: str) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(WORKER_PRELOAD[operation] + FORKSERVER_PRELOAD)
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_start_worker)
 
-    def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
+    def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
+                    gzip_level: int | None = None) -> Iterator[EncodedChunk]:
         self._pool = self._new_pool(operation)
-        self._timings, self._shape = timings, shape
+        self._timings, self._shape, self._gzip_level = timings, shape, gzip_level
         pending: deque = deque()
         limit = IN_FLIGHT_PER_WORKER * self.workers
         for start, lines in chunks:
@@ -74,9 +82,9 @@ class LocalEngine:
             yield self._result(operation, pending)
 
     def _submit(self, operation: str, start: int, lines: list[bytes]):
-        return self._pool.submit(run_chunk, operation, start, lines, self._timings, self._shape)
+        return self._pool.submit(encoded_chunk, operation, start, lines, self._timings, self._shape, self._gzip_level)
 
-    def _result(self, operation: str, pending: deque) -> list[bytes]:
+    def _result(self, operation: str, pending: deque) -> EncodedChunk:
         start, lines, future = pending.popleft()
         for attempt in range(POOL_RESTARTS + 1):
             try:
@@ -155,15 +163,19 @@ class RayEngine:
             env = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
             ray.init(runtime_env={"env_vars": env}, **kwargs)
             self._started = True
-        self._task = ray.remote(num_cpus=1, max_retries=POOL_RESTARTS)(run_chunk_in_worker)
+        self._task = ray.remote(num_cpus=1, max_retries=POOL_RESTARTS)(encoded_chunk_in_worker)
 
-    def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None) -> Iterator[list[bytes]]:
+    #: a cluster's workers compress a gzip output's chunks: the writer is one process for all of them
+    compresses_in_workers = True
+
+    def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
+                    gzip_level: int | None = None) -> Iterator[EncodedChunk]:
         ray = self._ray
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = IN_FLIGHT_PER_WORKER * max(cpus, 1)
         pending: deque = deque()
         for start, lines in chunks:
-            pending.append(self._task.remote(operation, start, lines, timings, shape))
+            pending.append(self._task.remote(operation, start, lines, timings, shape, gzip_level))
             while len(pending) >= limit:
                 yield self._get(pending.popleft())
         while pending:

@@ -42,6 +42,7 @@ from bench import bench_http
 from bench.timing import fmt_us, median_seconds
 from bench.targets import service_forms, solve_call
 from graspforce.app.config import Settings
+from graspforce.app.datasets import GZIP_LEVEL
 from graspforce.app.services import batch_documents, parse_request, request_analysis
 from graspforce.schemas.examples import fig2_dexterous, fig3_intermediate, fig4_power, fingertip_grasp
 from graspforce.solver.conic import solve_conic
@@ -68,14 +69,14 @@ def dataset(make, count: int, seed: int = 1) -> list[bytes]:
     return lines
 
 
-def command_seconds(operation: str, lines: list[bytes], workers: int) -> float:
-    """Wall time of `graspforce run OPERATION` over ``lines`` (the whole command)."""
+def command_seconds(operation: str, lines: list[bytes], workers: int, output: str = "out.jsonl") -> float:
+    """Wall time of `graspforce run OPERATION` over ``lines`` (the whole command) into OUTPUT (a name)."""
     with tempfile.TemporaryDirectory() as folder:
         source = Path(folder) / "in.jsonl"
         source.write_bytes(b"\n".join(lines) + b"\n")
         start = time.perf_counter()
         result = subprocess.run([sys.executable, "-m", "graspforce.app.cli", "run", operation, str(source), "-o",
-                                 f"{folder}/out.jsonl", "--workers", str(workers), "--no-bases"], env=ENV,
+                                 f"{folder}/{output}", "--workers", str(workers), "--no-bases"], env=ENV,
                                 capture_output=True)
         elapsed = time.perf_counter() - start
     if result.returncode != 0:
@@ -290,6 +291,7 @@ def main() -> None:
     scaling = min(workers1, fig2 * len(data["Fig. 2-like"])) / workers2
     rows.append(("run optimize --workers 2 against --workers 1, Fig. 2-like", f"{scaling:.2f}x", ">= 1.8x",
                  scaling >= 1.8))
+    gzip_workers2 = command_seconds("optimize", data["Fig. 2-like"], 2, "out.jsonl.gz")
     quality_lines = dataset(fig2_dexterous, max(count // 2, 64), seed=2)
     quality = command_seconds("quality", quality_lines, 1) / len(quality_lines)
     floor = hull_and_closure_alone(quality_lines)
@@ -318,6 +320,8 @@ def main() -> None:
           "below")
     for name, measured, target, ok in rows:
         print(f"{name:{width}s}  {measured:32s}  target {target:10s} {verdict(ok)}")
+    print(f"a gzip output (level {GZIP_LEVEL}, compressed by the workers), --workers 2: {gzip_workers2:.2f} s against "
+          f"{workers2:.2f} s for the plain file (no target)")
     print(f"where a Fig. 2-like grasp's time goes in a worker (in-process, 2,000 lines; Clarabel alone "
           f"{fmt_us(alone['Fig. 2-like']).strip()}):")
     for name, seconds in breakdown:

@@ -182,6 +182,22 @@ def test_gzip_in_and_out_and_resume_of_a_cut_gzip_file(dataset, reference_output
     assert gzip.decompress(gz_out.read_bytes()) == reference_output
 
 
+def test_gzip_output_is_the_same_bytes_whoever_compresses_it_and_its_level_is_honoured(dataset, reference_output):
+    """With --workers 1 on a machine of more cores the writer compresses beside the worker; with --workers 2 (every
+    core of the test machine) the workers compress their own chunks: one gzip file, member for member."""
+    folder, path, _, _ = dataset
+    outputs = {}
+    for workers, level in ((1, 6), (2, 6), (2, 1), (2, 9)):
+        out = folder / f"answers-{workers}-{level}.jsonl.gz"
+        _run("run", "optimize", str(path), "-o", str(out), "--workers", str(workers), "--gzip-level", str(level))
+        outputs[workers, level] = out.read_bytes()
+        assert gzip.decompress(outputs[workers, level]) == reference_output
+    assert outputs[1, 6] == outputs[2, 6]
+    assert len(outputs[2, 1]) > len(outputs[2, 6]) > len(outputs[2, 9])
+    result = _run("run", "optimize", str(path), "-o", str(folder / "x.jsonl.gz"), "--gzip-level", "0", check=False)
+    assert result.returncode == 1 and b"--gzip-level" in result.stderr
+
+
 def test_stdin_to_stdout(dataset):
     _, path, lines, _ = dataset
     body = ("\n".join(lines[:20]) + "\n").encode()
@@ -192,8 +208,11 @@ def test_stdin_to_stdout(dataset):
 
 
 def test_unreadable_input_and_empty_file(tmp_path):
-    result = _run("run", "optimize", str(tmp_path / "missing.jsonl"), "-o", str(tmp_path / "o.jsonl"), check=False)
+    kept = tmp_path / "kept.jsonl"
+    kept.write_bytes(b"an earlier run's answers\n")
+    result = _run("run", "optimize", str(tmp_path / "missing.jsonl"), "-o", str(kept), check=False)
     assert result.returncode == 1 and b"missing.jsonl" in result.stderr
+    assert kept.read_bytes() == b"an earlier run's answers\n"  # an unreadable input leaves OUTPUT as it was
     not_gzip = tmp_path / "plain.jsonl.gz"
     not_gzip.write_text('{"contacts": []}\n')
     result = _run("run", "optimize", str(not_gzip), "-o", str(tmp_path / "o.jsonl"), check=False)
@@ -435,3 +454,23 @@ def test_the_forkserver_leaves_without_the_interpreters_teardown():
             "sys.exit(3)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=60)
     assert done.stdout.split() == ["served"] and done.returncode == 0
+
+
+def test_an_encoded_chunk_holds_the_chunks_lines_and_counts_its_errors(tmp_path):
+    from graspforce.app.datasets import EncodedChunk, Output, encoded_chunk, run_chunk
+
+    doc = json.dumps(PAPER_GRASPS["fig2_dexterous"]()).encode()
+    lines = [doc, b"", b'{"contacts": [', doc]
+    plain = encoded_chunk("optimize", 5, lines)
+    packed = encoded_chunk("optimize", 5, lines, gzip_level=6)
+    assert plain.data == b"".join(run_chunk("optimize", 5, lines)) and not plain.compressed
+    assert packed.compressed and gzip.decompress(packed.data) == plain.data
+    assert (plain.lines, plain.errors) == (packed.lines, packed.errors) == (4, 2)
+    # the writer compresses a chunk its worker did not, into the member the worker would have made
+    for name, chunk in (("by-writer", plain), ("by-worker", packed)):
+        output = Output(str(tmp_path / f"{name}.jsonl.gz"), resume=False, gzip_level=6)
+        output.write(chunk)
+        output.close()
+        assert output.done == 4
+    assert (tmp_path / "by-writer.jsonl.gz").read_bytes() == (tmp_path / "by-worker.jsonl.gz").read_bytes()
+    assert isinstance(plain, EncodedChunk)
