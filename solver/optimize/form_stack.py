@@ -1,9 +1,10 @@
 """Reduced conic forms of problems of one structure built together: :func:`build_conic_form`'s rows, objective and
 scaling for a stack of problems in (b, ...) arrays, each form the one the problem gets alone, to the last bit.
 
-Stacked are the problems the batch lane solves most (solver.optimize.batch): the reduced formulation of grasps
-without line or plane contacts, exact cones. The rows are elementwise operations and gathers of f = B y + fixed,
-stacked as they are; the products of matrices are taken per problem, as alone (numpy multiplies M^T M by a
+Stacked are the problems the batch lane solves most (solver.optimize.batch): the reduced formulation, exact cones.
+Without line or plane contacts the rows are elementwise operations and gathers of f = B y + fixed, stacked as they
+are. With them, the lifted form's two SVDs (of B, for R(B)'s complement Q, and of Q^T L) are one gesdd call per
+problem on a stack, and its matrix-vector products stacked ones on matrices laid out as alone. The products of matrices are taken per problem, as alone (numpy multiplies M^T M by a
 symmetric rank-k update that a stacked matmul does not use, so a stack would change its last bits), and so is
 everything scalar (F_ref, the objective's scale). tests/solver/test_stacks.py compares every array of every form.
 
@@ -13,15 +14,16 @@ everything scalar (F_ref, the objective's scale). tests/solver/test_stacks.py co
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..conic import ConicForm
 from ..conic.csc import CscArrays, _dense_pattern
-from ..linalg import layout_key, layouts, stack_like, stacked_matvec
+from ..linalg import layout_key, layouts, stack_like, stacked_matvec, svd_stack
 from .problem import ForceProblem, FrictionCone, Objective
-from .standard_form import (OBJECTIVE_SCALE_RANGE, build_conic_form, choose_formulation, force_reference,
-                            objective_scale)
+from .standard_form import (LIFTED_RANK_RTOL, OBJECTIVE_SCALE_RANGE, build_conic_form, choose_formulation,
+                            force_reference, objective_scale)
 
 
 def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm | Exception]:
@@ -60,28 +62,63 @@ def _stack_key(problem: ForceProblem) -> tuple | None:
     when the problem is built alone (full formulation, lifted contacts, pyramids)."""
     grasp = problem.analysis.grasp
     options = problem.options
-    if (options.friction_cone is not FrictionCone.EXACT or grasp.friction.lifted
-            or choose_formulation(problem) != "reduced"):
+    if options.friction_cone is not FrictionCone.EXACT or choose_formulation(problem) != "reduced":
         return None
     return (id(grasp.structure), grasp.z, problem.h1, options.objective, options.min_normal_force > 0.0,
             options.max_normal_force is not None, options.torque_limits is not None, options.min_friction_margin,
             problem.analysis.metric_is_identity, layouts(problem.B))
 
 
+@dataclass
+class _StackedVariables:
+    """The variables of a stack of reduced forms (standard_form.VariableLayout, each array with a leading (b,)):
+    f = F x + f_offset, tau = T x + t_offset (T None unless a row or the objective needs it), and the variables the
+    friction cones act on, g = G x + g_offset with the layout's index arrays for them (f itself for point and soft
+    contacts; the lifted form's cone variables with line or plane contacts)."""
+
+    nf: int
+    nx: int
+    F: np.ndarray
+    f_offset: np.ndarray
+    T: np.ndarray | None
+    t_offset: np.ndarray | None
+    G: np.ndarray
+    g_offset: np.ndarray
+    nonneg_rows: np.ndarray
+    soc_rows: np.ndarray
+    soc_scale: np.ndarray
+    soc_starts: np.ndarray
+    soc_margin_scale: np.ndarray
+    soc_dims: tuple[int, ...]
+    lifted: bool
+
+
 def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
     start = time.perf_counter()
     first = problems[0]
     grasp, options = first.analysis.grasp, first.options
+    if grasp.friction.lifted:
+        variables = _stacked_lifted_variables(problems)
+    else:
+        variables = _stacked_point_variables(problems)
+    return _stacked_rows(problems, variables, start)
+
+
+def _wants_torques(options) -> bool:
+    return options.objective is Objective.MIN_TORQUE or options.torque_limits is not None
+
+
+def _stacked_point_variables(problems: list[ForceProblem]) -> _StackedVariables:
+    """x = [y, t]: f = fixed + B y (standard_form._variables, reduced, no lifted contacts)."""
+    first = problems[0]
+    grasp, options = first.analysis.grasp, first.options
     layout = grasp.friction
     count, n, m = len(problems), grasp.n, grasp.z
-    margin = options.objective is Objective.MAX_MARGIN
     nf = first.h1
-    t0 = nf
-    nx = nf + (1 if margin else 0)
-    m0 = options.min_friction_margin
+    nx = nf + (1 if options.objective is Objective.MAX_MARGIN else 0)
     B = stack_like([p.B for p in problems])  # (b, n, h1), each in its own layout (force_map keeps it)
     fixed = np.array([p.fixed for p in problems])
-    wants_torques = options.objective is Objective.MIN_TORQUE or options.torque_limits is not None
+    wants_torques = _wants_torques(options)
     torque_map, t_offset = _torque_maps(problems, B, fixed) if wants_torques else (None, None)
     if nx == nf:  # x = y: the problem's own maps, no padding
         F = B
@@ -93,23 +130,84 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
         if wants_torques:
             T = np.zeros((count, m, nx))
             T[:, :, :nf] = torque_map
+    return _StackedVariables(nf, nx, F, fixed, T, t_offset, F, fixed, layout.frictionless_rows, layout.soc_rows,
+                             layout.soc_scale, layout.soc_starts, layout.soc_margin_scale, layout.soc_dims, False)
+
+
+def _stacked_lifted_variables(problems: list[ForceProblem]) -> _StackedVariables:
+    """x = [z, t]: g = g0 + N z the cone variables, f = L g (standard_form._lifted_reduced_variables), each product
+    and factorization one LAPACK or BLAS call per problem on matrices laid out as alone. L is the structure's (the
+    liftings are a function of the contacts' parameters, which are part of the structure). Raises ValueError when
+    the problems' null spaces differ in dimension or a factorization does not converge: they are built alone."""
+    first = problems[0]
+    grasp, options = first.analysis.grasp, first.options
+    slices = grasp.contact_slices
+    n, h1 = grasp.n, first.h1
+    sizes = [s.friction.lifted_dim for s in slices]
+    L = np.zeros((n, sum(sizes)))
+    column = 0
+    for s, size in zip(slices, sizes):
+        L[s.start:s.stop, column:column + size] = s.friction.lifting
+        column += size
+    if n - h1 <= 0 or not L.shape[1]:
+        raise ValueError("an empty complement of R(B): each problem alone")
+    U = svd_stack(np.array([p.B for p in problems]))[0]  # gesdd reads a copy: the layout of B does not matter
+    Q_T = U[:, :, h1:].transpose(0, 2, 1)  # each Q.T as alone: a view of its U
+    E = np.matmul(Q_T, L)
+    U2, sigma, Vt = svd_stack(E)
+    if not np.isfinite(np.add.reduce(sigma, axis=None)):
+        raise ValueError("an SVD did not converge: each problem alone")
+    ranks = np.count_nonzero(sigma > LIFTED_RANK_RTOL * sigma[:, :1], axis=1)
+    rank = int(ranks[0])
+    if np.any(ranks != rank):
+        raise ValueError("null spaces of different dimensions: each problem alone")
+    fixed = np.array([p.fixed for p in problems])
+    projected = stacked_matvec(U2[:, :, :rank].transpose(0, 2, 1), stacked_matvec(Q_T, fixed)) / sigma[:, :rank]
+    g0 = stacked_matvec(Vt[:, :rank].transpose(0, 2, 1), projected)
+    k = Vt.shape[1] - rank
+    nx = k + (1 if options.objective is Objective.MAX_MARGIN else 0)
+    cone_map = np.zeros((len(problems), L.shape[1], nx))
+    cone_map[:, :, :k] = Vt[:, rank:].transpose(0, 2, 1)
+    F = np.matmul(L, cone_map)
+    f_offset = np.matmul(L, g0[:, :, None])[:, :, 0]
+    T = t_offset = None
+    if _wants_torques(options):
+        T, t_offset = _torque_maps(problems, F, f_offset, of_problems=False)
+    layout = grasp.friction
+    return _StackedVariables(k, nx, F, f_offset, T, t_offset, cone_map, g0, layout.g_nonneg_rows, layout.g_soc_rows,
+                             layout.g_soc_scale, layout.g_soc_starts, layout.g_soc_margin_scale, layout.g_soc_dims,
+                             True)
+
+
+def _stacked_rows(problems: list[ForceProblem], v: _StackedVariables, start: float) -> list[ConicForm]:
+    """The rows, objective and scaling of build_conic_form on stacked variables."""
+    first = problems[0]
+    grasp, options = first.analysis.grasp, first.options
+    layout = grasp.friction
+    count, m = len(problems), grasp.z
+    margin = options.objective is Objective.MAX_MARGIN
+    nf, nx = v.nf, v.nx
+    t0 = nf
+    m0 = options.min_friction_margin
+    F, fixed, T, t_offset = v.F, v.f_offset, v.T, v.t_offset
 
     # rows, in the order build_conic_form adds them: one-row cones and bounds (nonneg), then the round cones (soc)
     nonneg_A, nonneg_b = [], []
-    if layout.frictionless_rows.size:
-        A = -F[:, layout.frictionless_rows]
+    G, g_offset = v.G, v.g_offset
+    if v.nonneg_rows.size:
+        A = -G[:, v.nonneg_rows]
         if margin:
             A[:, :, t0] += 1.0
         nonneg_A.append(A)
-        nonneg_b.append(fixed[:, layout.frictionless_rows] - (0.0 if margin else m0))
+        nonneg_b.append(g_offset[:, v.nonneg_rows] - (0.0 if margin else m0))
     soc_A = soc_b = None
-    if layout.soc_rows.size:
-        soc_A = -(layout.soc_scale[None, :, None] * F[:, layout.soc_rows])
-        soc_b = layout.soc_scale * fixed[:, layout.soc_rows]
+    if v.soc_rows.size:
+        soc_A = -(v.soc_scale[None, :, None] * G[:, v.soc_rows])
+        soc_b = v.soc_scale * g_offset[:, v.soc_rows]
         if margin:
-            soc_A[:, layout.soc_starts, t0] += layout.soc_margin_scale
+            soc_A[:, v.soc_starts, t0] += v.soc_margin_scale
         elif m0 > 0.0:
-            soc_b[:, layout.soc_starts] -= layout.soc_margin_scale * m0
+            soc_b[:, v.soc_starts] -= v.soc_margin_scale * m0
     if margin:  # t >= m0
         t_row = np.zeros((count, 1, nx))
         t_row[:, 0, t0] = -1.0
@@ -137,7 +235,7 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
     if soc_A is not None:
         blocks_A.append(soc_A)
         blocks_b.append(soc_b)
-        cones.extend(("soc", d) for d in layout.soc_dims)
+        cones.extend(("soc", d) for d in v.soc_dims)
     # contiguous rows, as the single builder's (its gathers and stacks make new arrays; a gather of a stack here
     # keeps the stack's row stride, which BLAS would read in another order)
     A = np.ascontiguousarray(blocks_A[0] if len(blocks_A) == 1 else np.concatenate(blocks_A, axis=1))
@@ -161,7 +259,7 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
     P_pattern, A_pattern = _dense_pattern(nx, nx, True), _dense_pattern(A.shape[1], nx, False)
     P_data = P.transpose(0, 2, 1).reshape(count, -1)[:, P_pattern[2]]
     A_data = A.transpose(0, 2, 1).reshape(count, -1)[:, A_pattern[2]]
-    well_scaled = first.analysis.metric_is_identity  # reduced, exact cones: see _scaled_form
+    well_scaled = v.lifted or first.analysis.metric_is_identity  # reduced, exact cones: see _scaled_form
     share = (time.perf_counter() - start) / count
     return [ConicForm(P=CscArrays(shape=(nx, nx), indptr=P_pattern[0], indices=P_pattern[1], data=P_data[i]),
                       P_dense=P[i], q=q[i], A=CscArrays(shape=A.shape[1:], indptr=A_pattern[0], indices=A_pattern[1],
@@ -169,18 +267,23 @@ def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
                       b=b[i], well_scaled=well_scaled, A_dense=A[i], cones=list(cones), force_map=force_maps[i],
                       force_offset=fixed[i], formulation="reduced", build_time=share, row_labels=None,
                       relax_coef=None, variable_scale=F_refs[i], margin_index=t0 if margin else None,
-                      quadratic=not margin)
+                      quadratic=not margin, free_directions=v.lifted)
             for i in range(count)]
 
 
-def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """ForceProblem.torque_map (b, z, h1) and torque_offset (b, z), J_act^T B and J_act^T fixed: one stacked matmul
-    each on J_act laid out as alone (linalg.stack_like), so one BLAS call per problem as alone; a stack of problems
-    whose J_act differ in layout takes each problem's own."""
+def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray,
+                 of_problems: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """J_act^T B (b, z, k) and J_act^T fixed (b, z): one stacked matmul each on J_act laid out as alone
+    (linalg.stack_like), so one BLAS call per problem as alone. B and fixed are the problems' own (``of_problems``:
+    ForceProblem.torque_map and torque_offset) or a stack of contiguous matrices (the lifted form's F, as alone). A
+    stack of problems whose J_act differ in layout takes each problem's products one by one."""
     actuated = [p.analysis.grasp.J_act for p in problems]
     first = layout_key(actuated[0])
     if any(layout_key(J) != first for J in actuated):
-        return np.array([p.torque_map for p in problems]), np.array([p.torque_offset for p in problems])
+        if of_problems:
+            return np.array([p.torque_map for p in problems]), np.array([p.torque_offset for p in problems])
+        return (np.array([J.T @ Bi for J, Bi in zip(actuated, B)]),
+                np.array([J.T @ f for J, f in zip(actuated, fixed)]))
     J_T = stack_like(actuated).transpose(0, 2, 1)
     return np.matmul(J_T, B), stacked_matvec(J_T, fixed)
 

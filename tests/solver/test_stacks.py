@@ -376,13 +376,16 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
     def spy(group):
         forms = original(group)  # a failure here would send the group to the single builder unseen
         built.append(len(forms))
+        lifted.append(bool(group[0].analysis.grasp.friction.lifted))
         return forms
 
+    lifted = []
     monkeypatch.setattr(form_stack, "_stacked_forms", spy)
     together = form_stack.build_conic_forms(problems)
     keys = [form_stack._stack_key(p) for p in problems]
     expected = sum(count for key in set(keys) - {None} if (count := keys.count(key)) >= 2)
     assert sum(built) == expected >= 40  # every group of two or more was stacked
+    assert any(lifted) and not all(lifted)  # the lifted form of line contacts (Fig. 3) among them
     for problem, stacked in zip(problems, together):
         alone = build_conic_form(problem)
         for name in FORM_ARRAYS:
@@ -394,8 +397,10 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
         for name in ("data", "indices", "indptr"):
             assert _same(getattr(stacked.P, name), getattr(alone.P, name)) and _same(getattr(stacked.A, name),
                                                                                     getattr(alone.A, name)), name
-        assert (stacked.cones, stacked.well_scaled, stacked.variable_scale, stacked.margin_index, stacked.formulation) \
-            == (alone.cones, alone.well_scaled, alone.variable_scale, alone.margin_index, alone.formulation)
+        assert (stacked.cones, stacked.well_scaled, stacked.variable_scale, stacked.margin_index, stacked.formulation,
+                stacked.free_directions, stacked.quadratic) \
+            == (alone.cones, alone.well_scaled, alone.variable_scale, alone.margin_index, alone.formulation,
+                alone.free_directions, alone.quadratic)
         assert stacked.structure_key == alone.structure_key
 
 
