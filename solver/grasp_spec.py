@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from itertools import chain
 from typing import NamedTuple
 
 import numpy as np
@@ -247,20 +248,31 @@ def _assembled_structure(specs: Sequence[GraspSpec]) -> list[Grasp | Exception |
 
 
 def _chain_arrays(specs: Sequence[GraspSpec], template: ChainGeometry) -> ChainArrays:
-    """The numbers of specs of the template's structure, each array read in one conversion (the float64 values
-    that reading them spec by spec gives)."""
-    contacts = [spec.contacts for spec in specs]
-    joints = [[j for f in spec.hand.fingers for j in f.joints] for spec in specs]
-    origins = np.array([(0.0, 0.0, 0.0) if spec.origin is None else spec.origin for spec in specs], dtype=float)
+    """The numbers of specs of the template's structure, each array read in one conversion of a flat run of floats
+    (the float64 values that reading them spec by spec gives; a nested list costs numpy twice as much to read)."""
+    count = len(specs)
+    contacts = [c for spec in specs for c in spec.contacts]
+    joints = [j for spec in specs for f in spec.hand.fingers for j in f.joints]
+    k, m = len(contacts) // count, len(joints) // count
     return ChainArrays(
-        origins=origins,
-        positions=np.array([[c.position for c in cs] for cs in contacts], dtype=float),
-        normals=np.array([[c.normal for c in cs] for cs in contacts], dtype=float),
-        directions=np.array([[_NO_DIRECTION if c.direction is None else c.direction for c in cs] for cs in contacts],
-                            dtype=float),
-        joint_axes=np.array([[j.axis for j in js] for js in joints], dtype=float),
-        joint_points=np.array([[(0.0, 0.0, 0.0) if j.point is None else j.point for j in js] for js in joints],
-                              dtype=float))
+        origins=_triples([_ORIGIN if spec.origin is None else spec.origin for spec in specs], (count, 3)),
+        positions=_triples([c.position for c in contacts], (count, k, 3)),
+        normals=_triples([c.normal for c in contacts], (count, k, 3)),
+        directions=_triples([_NO_DIRECTION if c.direction is None else c.direction for c in contacts], (count, k, 3)),
+        joint_axes=_triples([j.axis for j in joints], (count, m, 3)),
+        joint_points=_triples([_ORIGIN if j.point is None else j.point for j in joints], (count, m, 3)))
+
+
+#: Where an absent origin or joint point is.
+_ORIGIN = (0.0, 0.0, 0.0)
+
+
+def _triples(vectors: list, shape: tuple[int, ...]) -> np.ndarray:
+    """3-vectors as one float64 array of ``shape``; ValueError unless each has three entries (a flat run would
+    otherwise shift a short one's neighbours into it: the stack is then left, and each grasp is built alone)."""
+    if set(map(len, vectors)) != {3}:
+        raise ValueError("a vector without three entries")
+    return np.fromiter(chain.from_iterable(vectors), dtype=float, count=3 * len(vectors)).reshape(shape)
 
 
 def _is_chain_grasp(spec: GraspSpec) -> bool:

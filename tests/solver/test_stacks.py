@@ -221,6 +221,8 @@ def _contact_changed(spec, index, **changes):
 @pytest.mark.parametrize("change", [
     lambda s: _contact_changed(s, 0, position=(0.1, 0.2)),  # a library caller's malformed vectors
     lambda s: _contact_changed(s, 1, normal=(0.0, 0.0, 1.0, 0.0)),
+    # a short vector and a long one: as many numbers in all as well-formed ones
+    lambda s: _contact_changed(_contact_changed(s, 0, position=(0.1, 0.2)), 1, position=(0.1, 0.2, 0.3, 0.4)),
     lambda s: _contact_changed(s, 0, position=("a", "b", "c")),
     lambda s: _contact_changed(s, 2, position=(float("nan"), 0.0, 0.0)),
     lambda s: _contact_changed(s, 2, normal=(float("inf"), 0.0, 1.0)),
