@@ -8,6 +8,7 @@ several times that. The analysis calls them up to a dozen times per request, so 
     svd_full(a)           a = U diag(s) V^T, U (r, r), V^T (c, c) full       numpy's own gesdd gufunc
     svd_stack(a)          the same for each matrix of a stack (b, r, c), the same bits as one by one
     q_factor(B, complete) the Q of B = Q R, (r, min(r, c)) or (r, r)       numpy's own geqrf/orgqr gufuncs
+    q_factor_stack(B)     the same for each matrix of a stack, the same bits as one by one
     solve_square(A, B)    A X = B, A (r, r) non-singular                     numpy's own gesv gufunc
     solve_squares(A, B)   the same for each matrix of a stack, NaN where singular
     least_squares(A, B)   min ||A X - B|| of least ||X||, stacks too         numpy's own gelsd gufunc
@@ -156,6 +157,18 @@ def q_factor(B: np.ndarray, complete: bool = False) -> np.ndarray:
     a = np.array(B, dtype=float)  # geqrf overwrites its input with R and the reflectors
     tau = _umath_linalg.qr_r_raw(a, signature="d->d")
     rows, cols = a.shape
+    expand = _umath_linalg.qr_complete if complete and rows > cols else _umath_linalg.qr_reduced
+    return expand(a, tau, signature="dd->d")
+
+
+def q_factor_stack(B: np.ndarray, complete: bool = False) -> np.ndarray:
+    """q_factor of each matrix of a stack ``B`` (b, r, c), c > 0: the same gufuncs, which factor each matrix of a
+    stack as they factor it alone, so each Q is q_factor's to the last bit."""
+    if not _QR_GUFUNCS:  # pragma: no cover - depends on the numpy build
+        return np.array([q_factor(matrix, complete) for matrix in B])
+    a = np.array(B, dtype=float)  # geqrf overwrites its input with R and the reflectors
+    tau = _umath_linalg.qr_r_raw(a, signature="d->d")
+    rows, cols = a.shape[1:]
     expand = _umath_linalg.qr_complete if complete and rows > cols else _umath_linalg.qr_reduced
     return expand(a, tau, signature="dd->d")
 

@@ -57,8 +57,8 @@ import numpy as np
 from .errors import InvalidOptionsError
 from .grasp import Grasp
 from .lazy import cached_property
-from .linalg import (amax, layouts, q_factor, solve_square, stack_like, stacked_dots, stacked_matvec, svd_full,
-                     svd_stack)
+from .linalg import (amax, layouts, q_factor, q_factor_stack, solve_square, stack_like, stacked_dots, stacked_matvec,
+                     svd_full, svd_stack)
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -502,8 +502,9 @@ def analyze_many(grasps: list[Grasp], rank_tolerance: float = DEFAULT_RANK_TOLER
 
     Grasps of one shape (n, m) whose J~ is decomposed with one SVD (n < BLOCK_SVD_MIN_ROWS) are scaled and
     decomposed together: numpy's LAPACK gufuncs factor each matrix of a stack exactly as they factor it alone, so a
-    stack only saves the per-call overhead of the scaling, the two SVDs and the rank decisions (the head); the null
-    spaces and complements that follow depend on each grasp's ranks and are formed grasp by grasp (the tail).
+    stack only saves the per-call overhead of the scaling, the two SVDs and the rank decisions (the head). The null
+    spaces and complements that follow (the tail) are formed together for grasps of one set of ranks and one
+    metric kind (_stacked_tails), grasp by grasp for the others.
     """
     if not (rank_tolerance > 0.0 and rank_tolerance < 1.0):
         raise InvalidOptionsError("must be a number in (0, 1)", field="options.rank_tolerance")
@@ -521,7 +522,7 @@ def analyze_many(grasps: list[Grasp], rank_tolerance: float = DEFAULT_RANK_TOLER
             chunk = members[first:first + STACK_SIZE]
             for index, head in zip(chunk, _stacked_heads([grasps[i] for i in chunk], rank_tolerance)):
                 heads[index] = head
-    return [_tail(grasp, metric or EUCLIDEAN, rank_tolerance, head) for grasp, metric, head in zip(grasps, metrics, heads)]
+    return _tails(grasps, [metric or EUCLIDEAN for metric in metrics], rank_tolerance, heads)
 
 
 @dataclass(frozen=True)
@@ -618,6 +619,115 @@ def _stacked_scalings(grasps: list[Grasp]) -> tuple[np.ndarray, np.ndarray, np.n
     for grasp, f, w, j in zip(grasps, force_scale, wrench_scale, joint_scale):
         grasp.__dict__["scalings"] = (f, w, j)  # what its cached property would have formed, bit for bit
     return force_scale, wrench_scale, joint_scale
+
+
+def _tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: float, heads: list[_Head]) -> list[Analysis]:
+    """_tail of each grasp. Grasps of one shape, one set of rank decisions and one metric kind, whose heads are laid
+    out alike, take theirs together (_stacked_tails); a group the stack cannot take (a rank that differs after the
+    SVD of W~ Z_J, a factorization that does not converge) and every other grasp take _tail."""
+    out: list[Analysis | None] = [None] * len(grasps)
+    groups: dict[tuple, list[int]] = {}
+    for index, (grasp, metric, head) in enumerate(zip(grasps, metrics, heads)):
+        key = (grasp.n, head.r_w, head.r_j, _metric_is_identity(metric, grasp), metric.is_euclidean,
+               layouts(head.W_s, head.Vt_w, head.U_w, head.null_jt))
+        groups.setdefault(key, []).append(index)
+    for members in groups.values():
+        if len(members) < 2 or not heads[members[0]].null_jt.shape[1]:
+            continue
+        try:
+            analyses = _stacked_tails([grasps[i] for i in members], [metrics[i] for i in members], rank_tolerance,
+                                      [heads[i] for i in members])
+        except _Unstackable:
+            continue
+        for index, analysis in zip(members, analyses):
+            out[index] = analysis
+    return [_tail(grasp, metric, rank_tolerance, head) if analysis is None else analysis
+            for grasp, metric, head, analysis in zip(grasps, metrics, heads, out)]
+
+
+class _Unstackable(Exception):
+    """The grasps of a stack part ways (a rank, a factorization): each takes its own tail."""
+
+
+def _stacked_tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: float,
+                   heads: list[_Head]) -> list[Analysis]:
+    """_tail of grasps whose heads share n, rank W~, rank J~ > 0 columns of Z_J, the metric's kind and layouts: each
+    product one BLAS call per grasp on matrices laid out as alone (linalg.stack_like), each SVD and QR one gufunc
+    call for the stack (each matrix factored as alone), so each analysis is _tail's to the last bit."""
+    start = time.perf_counter()
+    first, count = heads[0], len(heads)
+    n, r_w, r_j = grasps[0].n, first.r_w, first.r_j
+    W_s = stack_like([h.W_s for h in heads])
+    Z_J = stack_like([h.null_jt for h in heads])
+    V_w = stack_like([h.Vt_w for h in heads]).transpose(0, 2, 1)
+    range_right, null_w = V_w[:, :, :r_w], V_w[:, :, r_w:]
+    # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
+    s_g, Vt_g = _converged_svds(np.matmul(W_s, Z_J))[1:]
+    thresholds = np.array([h.threshold for h in heads])
+    p2s = np.count_nonzero(s_g > thresholds[:, None], axis=1)
+    p2 = min(max(int(p2s[0]), r_w - r_j, 0), r_w, n - r_j)
+    if any(min(max(int(p), r_w - r_j, 0), r_w, n - r_j) != p2 for p in p2s.tolist()):
+        raise _Unstackable()
+    B_p2 = np.matmul(Z_J, Vt_g[:, :p2].transpose(0, 2, 1))
+    B_h2 = np.matmul(Z_J, Vt_g[:, p2:].transpose(0, 2, 1))
+    r_a = r_j + p2
+    p1 = r_w + r_j - r_a
+    R = [metric.sqrt(n) for metric in metrics]
+    T = [r / grasp.scalings[0] for r, grasp in zip(R, grasps)]  # f' = T f~
+    if _metric_is_identity(metrics[0], grasps[0]):
+        bases = _complements_stack(null_w, B_p2, B_h2, range_right, p1, p2)
+    else:
+        T_stack = np.array(T)[:, :, None]
+        Q_h2 = _orthonormal_stack(T_stack * B_h2)
+        Q_p2 = _complement_within_stack(_orthonormal_stack(T_stack * Z_J), Q_h2) if p2 else None
+        bases = _complements_stack(_orthonormal_stack(T_stack * null_w), Q_p2, Q_h2,
+                                   _orthonormal_stack(range_right / T_stack) if p1 else None, p1, p2)
+    share = (time.perf_counter() - start) / count
+    return [Analysis(grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, rank_tolerance=rank_tolerance,
+                     threshold=head.threshold, analysis_time=head.seconds + share,
+                     metric_bases={name: basis[b] for name, basis in bases.items()}, metric_sqrt=R[b], to_metric=T[b],
+                     W_scaled=head.W_s, range_W_left=head.U_w[:, :r_w], range_W_right=range_right[b],
+                     singular_W=head.s_w[:r_w])
+            for b, (grasp, metric, head) in enumerate(zip(grasps, metrics, heads))]
+
+
+def _converged_svds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """svd_stack of ``a`` (b, r, c), r, c > 0; _Unstackable where gesdd did not converge (svd_full decides)."""
+    U, s, Vt = svd_stack(a)
+    if not np.all(s[:, 0] == s[:, 0]):
+        raise _Unstackable()
+    return U, s, Vt
+
+
+def _orthonormal_stack(B: np.ndarray) -> np.ndarray:
+    """_orthonormal of each matrix of a stack (b, r, c)."""
+    return B if B.shape[2] == 0 else q_factor_stack(B)
+
+
+def _complement_within_stack(Q_big: np.ndarray, Q_small: np.ndarray) -> np.ndarray:
+    """_complement_within of each pair of a stack."""
+    s = Q_small.shape[2]
+    if s == 0:
+        return Q_big
+    coords = np.matmul(Q_big.transpose(0, 2, 1), Q_small)
+    return np.matmul(Q_big, q_factor_stack(coords, complete=True)[:, :, s:])
+
+
+def _complements_stack(null_w: np.ndarray, B_p2: np.ndarray | None, B_h2: np.ndarray, range_right: np.ndarray | None,
+                       p1: int, p2: int) -> dict[str, np.ndarray]:
+    """_complements of each grasp of a stack, as (b, n, dim) stacks."""
+    count, n = null_w.shape[:2]
+    B_h1 = _complement_within_stack(null_w, B_h2)
+    if p2 == 0 or B_p2 is None:
+        B_p2 = np.zeros((count, n, 0))
+    if p1 == 0:
+        B_p1 = np.zeros((count, n, 0))
+    elif p2 > 0:
+        U_m = _converged_svds(np.matmul(range_right.transpose(0, 2, 1), B_p2))[0]
+        B_p1 = np.matmul(range_right, U_m[:, :, p2:])
+    else:
+        B_p1 = range_right
+    return {"active": B_p1, "passive": B_p2, "controllable_internal": B_h1, "uncontrollable_internal": B_h2}
 
 
 def _tail(grasp: Grasp, metric: Metric, rank_tolerance: float, head: _Head) -> Analysis:

@@ -19,6 +19,7 @@ from graspforce.schemas.to_solver import grasp_spec
 from graspforce.solver import subspaces
 from graspforce.solver.errors import InvalidGraspError
 from graspforce.solver.grasp_spec import build_grasp, build_grasps, metric_of
+from graspforce.solver.linalg import layout_key
 from graspforce.solver.subspaces import SUBSPACE_NAMES, analyze, analyze_many
 from tests.helpers import random_rotation, transform_document
 
@@ -35,6 +36,10 @@ def _grasps(seed: int):
     # one shape (n = 7), two structures: the moment component sits in another column
     makers += [lambda: fingertip_grasp(2, models=["soft_finger", "point_friction"]),
                lambda: fingertip_grasp(2, models=["point_friction", "soft_finger"])]
+    # point contacts on the palm (no moments: f' = f): passive forces, and between two palm contacts an
+    # uncontrollable internal one
+    makers += [lambda: _on_the_palm(fig2_dexterous(), 1)] * 3 + [lambda: _on_the_palm(fig2_dexterous(), 1, 2)] * 3
+    makers += [lambda: _on_the_palm(fig2_compliant(), 1, 2)] * 2  # and under a compliant metric
     out = []
     for make in makers:
         doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
@@ -42,6 +47,14 @@ def _grasps(seed: int):
         out.append((build_grasp(spec), metric_of(spec)))
     order = rng.permutation(len(out))
     return [out[i] for i in order]
+
+
+def _on_the_palm(doc: dict, *indices: int) -> dict:
+    """The grasp with contacts ``indices`` on the palm (touching no finger)."""
+    for index in indices:
+        doc["contacts"][index].pop("finger", None)
+        doc["contacts"][index].pop("link", None)
+    return doc
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -62,11 +75,15 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
             assert _same(got, want)
         assert (stacked.rank_W, stacked.rank_J, stacked.rank_A) == (alone.rank_W, alone.rank_J, alone.rank_A)
         assert stacked.threshold == alone.threshold and stacked.metric.kind == alone.metric.kind
+        # the same values, laid out alike (what a later stacked product multiplies depends on the layout)
         for name in ("W_scaled", "range_W_left", "range_W_right", "singular_W", "metric_sqrt", "to_metric"):
             assert _same(getattr(stacked, name), getattr(alone, name)), name
+            assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
         for name in SUBSPACE_NAMES:
             assert _same(stacked.metric_bases[name], alone.metric_bases[name]), name
             assert _same(stacked.bases[name], alone.bases[name]), name
+            assert layout_key(stacked.metric_bases[name]) == layout_key(alone.metric_bases[name]), name
+            assert layout_key(stacked.bases[name]) == layout_key(alone.bases[name]), name
 
 
 def test_stacks_are_used_and_cut_to_their_size(monkeypatch):
@@ -82,6 +99,25 @@ def test_stacks_are_used_and_cut_to_their_size(monkeypatch):
     monkeypatch.setattr(subspaces, "STACK_SIZE", 4)
     analyze_many([g for g, _ in pairs], 1e-9, [m for _, m in pairs])
     assert len(pairs) >= 6 and calls == [4] * (len(pairs) // 4) + ([len(pairs) % 4] if len(pairs) % 4 else [])
+
+
+def test_tails_are_stacked_for_euclidean_and_scaled_decompositions(monkeypatch):
+    """The stacks of test_a_stack_analyzes_each_grasp_as_alone do take the stacked tail: Fig. 2's decomposition,
+    where f' = f, and the scaled ones of moment components (Fig. 3) and of a compliant metric."""
+    kinds = []
+    original = subspaces._stacked_tails
+
+    def spy(grasps, metrics, rank_tolerance, heads):
+        kinds.append(subspaces._metric_is_identity(metrics[0], grasps[0]))
+        return original(grasps, metrics, rank_tolerance, heads)
+
+    monkeypatch.setattr(subspaces, "_stacked_tails", spy)
+    pairs = _grasps(1)
+    together = analyze_many([g for g, _ in pairs], 1e-9, [m for _, m in pairs])
+    assert True in kinds and False in kinds
+    # and both kinds of stack with an uncontrollable internal subspace (two contacts on the palm)
+    assert any(a.dims["uncontrollable_internal"] and a.metric_is_identity for a in together)
+    assert any(a.dims["uncontrollable_internal"] and not a.metric_is_identity for a in together)
 
 
 def test_a_grasp_whose_stacked_svd_fails_is_decomposed_alone(monkeypatch):
@@ -366,7 +402,6 @@ def _option_variants(problems):
 
 
 def test_stacked_forms_are_each_problems_own(monkeypatch):
-    from graspforce.solver.linalg import layout_key
     from graspforce.solver.optimize import form_stack
     from graspforce.solver.optimize.standard_form import build_conic_form
 
