@@ -57,8 +57,8 @@ import numpy as np
 from .errors import InvalidOptionsError
 from .grasp import Grasp
 from .lazy import cached_property
-from .linalg import (amax, layouts, q_factor, q_factor_stack, solve_square, stack_like, stacked_dots, stacked_matvec,
-                     svd_full, svd_stack)
+from .linalg import (amax, layouts, q_factor, q_factor_stack, solve_square, solve_squares, stack_like, stacked_dots,
+                     stacked_matvec, svd_full, svd_stack)
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -682,13 +682,37 @@ def _stacked_tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: f
         Q_p2 = _complement_within_stack(_orthonormal_stack(T_stack * Z_J), Q_h2) if p2 else None
         bases = _complements_stack(_orthonormal_stack(T_stack * null_w), Q_p2, Q_h2,
                                    _orthonormal_stack(range_right / T_stack) if p1 else None, p1, p2)
+    maps = _stacked_particular_maps(heads, bases, T, range_right, metrics[0], grasps[0]) if r_w and p2 else None
     share = (time.perf_counter() - start) / count
-    return [Analysis(grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, rank_tolerance=rank_tolerance,
-                     threshold=head.threshold, analysis_time=head.seconds + share,
-                     metric_bases={name: basis[b] for name, basis in bases.items()}, metric_sqrt=R[b], to_metric=T[b],
-                     W_scaled=head.W_s, range_W_left=head.U_w[:, :r_w], range_W_right=range_right[b],
-                     singular_W=head.s_w[:r_w])
-            for b, (grasp, metric, head) in enumerate(zip(grasps, metrics, heads))]
+    analyses = [Analysis(grasp=grasp, metric=metric, rank_W=r_w, rank_J=r_j, rank_A=r_a, rank_tolerance=rank_tolerance,
+                         threshold=head.threshold, analysis_time=head.seconds + share, metric_bases={
+                             name: basis[b] for name, basis in bases.items()}, metric_sqrt=R[b], to_metric=T[b],
+                         W_scaled=head.W_s, range_W_left=head.U_w[:, :r_w], range_W_right=range_right[b],
+                         singular_W=head.s_w[:r_w])
+                for b, (grasp, metric, head) in enumerate(zip(grasps, metrics, heads))]
+    if maps is not None:
+        for analysis, formed in zip(analyses, maps):
+            if formed is not None:  # what the cached properties would have formed, bit for bit
+                analysis.__dict__["_basis_p"], analysis.__dict__["_particular_map"] = formed
+    return analyses
+
+
+def _stacked_particular_maps(heads: list[_Head], bases: dict[str, np.ndarray], T: list[np.ndarray],
+                             range_right: np.ndarray, metric: Metric, grasp: Grasp) -> list[tuple | None]:
+    """(Analysis._basis_p, Analysis._particular_map) of each grasp of a stacked tail with passive forces (where the
+    map takes a solve): the solves one gesv gufunc call (each matrix solved as alone), the rest the properties' own
+    expressions; None where the coupling is singular (the analysis then forms both itself)."""
+    r_w = heads[0].r_w
+    basis_p = np.concatenate((bases["active"], bases["passive"]), axis=2)  # np.hstack's contiguous rows, each
+    identity = _metric_is_identity(metric, grasp)
+    couplings, rhss = [], []
+    for b, head in enumerate(heads):
+        rhss.append(head.U_w[:, :r_w].T / head.s_w[:r_w][:, None])
+        basis = basis_p[b] if identity else basis_p[b] / T[b][:, None]
+        couplings.append(range_right[b].T @ basis)
+    solutions = solve_squares(np.array(couplings), np.array(rhss))
+    finite = np.isfinite(np.add.reduce(solutions, axis=(1, 2))).tolist()
+    return [(basis_p[b], solutions[b]) if ok else None for b, ok in enumerate(finite)]
 
 
 def _converged_svds(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

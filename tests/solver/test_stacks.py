@@ -84,6 +84,9 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
             assert _same(stacked.bases[name], alone.bases[name]), name
             assert layout_key(stacked.metric_bases[name]) == layout_key(alone.metric_bases[name]), name
             assert layout_key(stacked.bases[name]) == layout_key(alone.bases[name]), name
+        for name in ("_basis_p", "_particular_map"):  # formed by a stacked tail, or on first use as alone
+            assert _same(getattr(stacked, name), getattr(alone, name)), name
+            assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
 
 
 def test_stacks_are_used_and_cut_to_their_size(monkeypatch):
