@@ -19,12 +19,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from graspforce.schemas.documents import analysis_document, quality_document, solution_document
+from graspforce.schemas.documents import analysis_document, contact_worlds_many, quality_document, solution_document
 from graspforce.schemas.request_reader import GraspRead, read_request
 from graspforce.schemas.to_solver import grasp_spec, to_options, to_quality_options
 from graspforce.solver.grasp import Grasp
 from graspforce.solver.subspaces import Analysis, analyze_many
-from graspforce.solver.checks import analysis_warnings, solution_warnings
+from graspforce.solver.checks import analysis_warnings, analysis_warnings_many, solution_warnings, solution_warnings_many
 from graspforce.solver.compliance import ComplianceSolution, solve_compliance
 from graspforce.solver.contacts import ContactModel
 from graspforce.solver.errors import GraspError, InvalidGraspError
@@ -152,12 +152,13 @@ def compliance_of(request: GraspRequest, spec: GraspSpec, analysis) -> Complianc
     return solve_compliance(analysis, wrench_of(request, analysis), joint_compliance(spec, analysis.grasp))
 
 
-def _analysis_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+def _analysis_answer(item: Prepared, analysis, limits: RequestLimits, parts: dict | None = None) -> dict[str, Any]:
     request, spec = item.request, item.spec
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
-    return analysis_document(analysis, include_bases=item.include_bases, warnings=grasp_warnings(analysis),
+    warnings = grasp_warnings(analysis) if parts is None else parts["grasp_warnings"]
+    return analysis_document(analysis, include_bases=item.include_bases, warnings=warnings,
                              components=components, compliance=compliance_of(request, spec, analysis))
 
 
@@ -166,40 +167,85 @@ def optimization_of(item: Prepared, analysis, limits: RequestLimits) -> tuple:
     return analysis, wrench_of(item.request, analysis), to_options(item.request, limits.solver_time_limit)
 
 
-def _optimization_answer(item: Prepared, analysis, limits: RequestLimits, solved=None) -> dict[str, Any]:
-    """``solved``: (the solution, the seconds it took) when the batch optimized it already."""
+def _optimization_answer(item: Prepared, analysis, limits: RequestLimits, solved=None,
+                         parts: dict | None = None) -> dict[str, Any]:
+    """``solved``: (the solution, the seconds it took) when the batch optimized it already; ``parts``: what
+    _answer_parts formed for it with the batch's other answers."""
     request, spec = item.request, item.spec
     t_opt = time.perf_counter()
     if solved is None:
         solution, seconds = optimize(*optimization_of(item, analysis, limits)), 0.0
     else:
         solution, seconds = solved
-    warnings = grasp_warnings(analysis) + solution_warnings(solution)
+    if parts is not None and "solution_warnings" in parts:
+        warnings = parts["grasp_warnings"] + parts["solution_warnings"]
+    else:
+        warnings = grasp_warnings(analysis) + solution_warnings(solution)
     doc = solution_document(analysis, solution, include_bases=item.include_bases, warnings=warnings,
-                            compliance=compliance_of(request, spec, analysis))
+                            compliance=compliance_of(request, spec, analysis),
+                            world=None if parts is None else parts.get("world"))
     doc["timing"]["optimization_ms"] = (seconds + time.perf_counter() - t_opt) * 1e3
     return doc
 
 
-def _quality_answer(item: Prepared, analysis, limits: RequestLimits) -> dict[str, Any]:
+def _quality_answer(item: Prepared, analysis, limits: RequestLimits, parts: dict | None = None) -> dict[str, Any]:
     report = evaluate_quality(analysis, to_quality_options(item.request, limits.solver_time_limit))
-    return quality_document(analysis, report, warnings=grasp_warnings(analysis))
+    return quality_document(analysis, report,
+                            warnings=grasp_warnings(analysis) if parts is None else parts["grasp_warnings"])
 
 
 #: operation -> the answer of a prepared and analyzed request
 ANSWERS = {"analyze": _analysis_answer, "optimize": _optimization_answer, "quality": _quality_answer}
 
 
-def finish(operation: str, item: Prepared, analysis, limits: RequestLimits, solved=None) -> dict[str, Any]:
+def finish(operation: str, item: Prepared, analysis, limits: RequestLimits, solved=None,
+           parts: dict | None = None) -> dict[str, Any]:
     """The operation's document for a prepared request and its analysis (``solved``: its optimization, done with
-    the batch's); total_ms is the request's own time (its preparation, its analysis, its answer: in a batch, not the
-    others', its share of what was done together)."""
+    the batch's; ``parts``: what _answer_parts formed for it); total_ms is the request's own time (its preparation,
+    its analysis, its answer: in a batch, not the others', its share of what was done together)."""
     start = time.perf_counter()
-    doc = ANSWERS[operation](item, analysis, limits) if solved is None else \
-        ANSWERS[operation](item, analysis, limits, solved)
+    answer = ANSWERS[operation]
+    if solved is not None:
+        doc = answer(item, analysis, limits, solved, parts)
+    elif parts is not None:
+        doc = answer(item, analysis, limits, parts=parts)
+    else:
+        doc = answer(item, analysis, limits)
     doc["timing"]["total_ms"] = (item.seconds + analysis.analysis_time + (0.0 if solved is None else solved[1]) +
                                  time.perf_counter() - start) * 1e3
     return doc
+
+
+def _answer_parts(operation: str, analyses: list, solved: list) -> list[dict | None]:
+    """What a batch's answers form together, per analyzed item (None for the others): the grasps' warnings
+    (checks.analysis_warnings_many) and, for optimize, the solutions' warnings (checks.solution_warnings_many) and
+    the contacts' world forces and moments (documents.contact_worlds_many), each stacked for grasps of one
+    structure and the single answer's to the last bit. When a stacked pass fails (an extreme item), every answer
+    forms its own."""
+    good = [i for i, analysis in enumerate(analyses) if not isinstance(analysis, Exception)]
+    out: list[dict | None] = [None] * len(analyses)
+    try:
+        for i, warnings in zip(good, analysis_warnings_many([analyses[i] for i in good])):
+            out[i] = {"grasp_warnings": list(analyses[i].grasp.warnings) + warnings}
+        if operation != "optimize":
+            return out
+        answered = [i for i in good if solved[i] is not None and not isinstance(solved[i], Exception)]
+        solutions = [solved[i][0] for i in answered]
+        for i, warnings in zip(answered, solution_warnings_many(solutions)):
+            out[i]["solution_warnings"] = warnings
+        groups: dict[tuple, list[int]] = {}
+        for i, solution in zip(answered, solutions):
+            if solution.f is not None:
+                grasp = analyses[i].grasp
+                groups.setdefault((id(grasp.structure), grasp.frames is None), []).append(i)
+        for members in groups.values():
+            worlds = contact_worlds_many([analyses[i].grasp for i in members],
+                                         np.array([solved[i][0].f for i in members]))
+            for i, world in zip(members, worlds):
+                out[i]["world"] = world
+    except Exception:  # noqa: BLE001 - each answer forms its own parts
+        return [None] * len(analyses)
+    return out
 
 
 #: Numerical exceptions that only extreme (valid but absurd) input can cause: answered as 422, not 500.
@@ -309,13 +355,14 @@ def run_items(operation: str, items: list, limits: RequestLimits, *, start: int 
             ready.append((offset, prepared))
     analyses = _analyses_or_errors([prepared for _, prepared in ready])
     solved = _optimized(ready, analyses, limits) if operation == "optimize" else [None] * len(ready)
-    for (offset, prepared), analysis, solution in zip(ready, analyses, solved):
+    parts = _answer_parts(operation, analyses, solved) if len(ready) > 1 else [None] * len(ready)
+    for (offset, prepared), analysis, solution, part in zip(ready, analyses, solved, parts):
         try:
             if isinstance(analysis, Exception):
                 raise analysis
             if isinstance(solution, Exception):
                 raise solution
-            result = finish(operation, prepared, analysis, limits, solution)
+            result = finish(operation, prepared, analysis, limits, solution, part)
             out[offset] = {"index": start + offset, "ok": True, "result": result, "error": None}
         except Exception as exc:
             out[offset] = _error_item(start + offset, exc, name(start + offset))

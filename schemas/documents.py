@@ -70,8 +70,10 @@ def analysis_document(analysis, *, include_bases: bool, warnings: list[dict], co
     }
 
 
-def solution_document(analysis, solution, *, include_bases: bool, warnings: list[dict], compliance=None) -> dict:
-    """JSON-ready dict of an optimization result (the analysis fields plus the forces)."""
+def solution_document(analysis, solution, *, include_bases: bool, warnings: list[dict], compliance=None,
+                      world: list | None = None) -> dict:
+    """JSON-ready dict of an optimization result (the analysis fields plus the forces); ``world``: the contacts'
+    world forces and moments, when formed with the batch's (contact_worlds_many)."""
     grasp = analysis.grasp
     frames = frame_documents(grasp)
     doc = analysis_document(analysis, include_bases=include_bases, warnings=warnings, components=solution.components,
@@ -83,7 +85,7 @@ def solution_document(analysis, solution, *, include_bases: bool, warnings: list
         "objective": solution.problem.options.objective.value,
         "objective_value": solution.objective_value,
         "contact_forces": solution.f if optimal else None,
-        "contacts": contact_force_documents(grasp, solution.f, solution.margins, frames) if optimal else None,
+        "contacts": contact_force_documents(grasp, solution.f, solution.margins, frames, world) if optimal else None,
         "joint_torques": solution.joint_torques if optimal else None,
         "actuator_forces": solution.tau if optimal else None,
         "solver": {"name": info.name, "iterations": info.iterations, "solve_time_ms": info.solve_time * 1e3,
@@ -104,28 +106,42 @@ def frame_documents(grasp: Grasp) -> list[dict | None]:
     return [{"n": n, "t1": t1, "t2": t2} for n, t1, t2 in grasp.frames.tolist()]
 
 
-def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, frames: list) -> list[dict]:
-    """Each contact's force in its frame, and (geometric contacts) the same force and moment in the world frame.
+def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, frames: list,
+                            world: list | None = None) -> list[dict]:
+    """Each contact's force in its frame, and (geometric contacts) the same force and moment in the world frame
+    (``world``: those pairs, when contact_worlds_many formed them with the other grasps of a batch).
 
     The world force of contact i is the sum of its force components along their axes, W[:3, i] f_i (moment columns
     have no force rows); its moment about the contact point is the sum of its moment components about their axes,
     W[3:, moments of i] f_i (a moment column of W is [0; e])."""
     forces = f.tolist()
     rows = grasp.structure.contact_rows
-    world = [(None, None)] * len(rows)
-    if grasp.frames is not None:
-        structure = grasp.structure
-        force_world = np.add.reduceat(grasp.W[:3] * f, structure.starts, axis=1).T.tolist()
-        if structure.has_moments:
-            moment_parts = np.zeros((3, f.size))
-            moment_parts[:, structure.moment_columns] = grasp.W[3:, structure.moment_columns] * f[structure.moment_columns]
-            moment_world = np.add.reduceat(moment_parts, structure.starts, axis=1).T.tolist()
-        else:
-            moment_world = [[0.0, 0.0, 0.0]] * len(rows)
-        world = list(zip(force_world, moment_world))
+    if world is None:
+        world = contact_worlds_many([grasp], f[None, :])[0]
     return [{"name": name, "model": model, "force": forces[start:stop], "friction_margin": margin, "frame": frame,
              "force_world": fw, "moment_world": mw}
             for (name, model, start, stop, _), margin, frame, (fw, mw) in zip(rows, margins.tolist(), frames, world)]
+
+
+def contact_worlds_many(grasps: list[Grasp], forces: np.ndarray) -> list[list[tuple]]:
+    """(force_world, moment_world) of each contact of each grasp, for grasps of one structure and their forces
+    (b, n): the products elementwise and each contact's sum one np.add.reduceat segment along the components, as for
+    one grasp; (None, None) each for raw matrices."""
+    first = grasps[0]
+    rows = first.structure.contact_rows
+    if first.frames is None:
+        return [[(None, None)] * len(rows) for _ in grasps]
+    structure = first.structure
+    W = np.array([grasp.W for grasp in grasps]) if len(grasps) > 1 else first.W[None]
+    force_world = np.add.reduceat(W[:, :3] * forces[:, None, :], structure.starts, axis=2).transpose(0, 2, 1).tolist()
+    if structure.has_moments:
+        columns = structure.moment_columns
+        moment_parts = np.zeros((len(grasps), 3, forces.shape[1]))
+        moment_parts[:, :, columns] = W[:, 3:, columns] * forces[:, None, columns]
+        moment_world = np.add.reduceat(moment_parts, structure.starts, axis=2).transpose(0, 2, 1).tolist()
+    else:
+        moment_world = [[[0.0, 0.0, 0.0]] * len(rows)] * len(grasps)
+    return [list(zip(fw, mw)) for fw, mw in zip(force_world, moment_world)]
 
 
 def quality_document(analysis, report, *, warnings: list[dict]) -> dict:

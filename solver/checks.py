@@ -34,24 +34,60 @@ NORMAL_AWAY_TOL = 1e-6
 
 def analysis_warnings(analysis) -> list[dict]:
     """Warnings about the grasp itself (every answer)."""
-    out = []
     grasp = analysis.grasp
-    if analysis.rank_W < 6:
-        out.append({"code": "indeterminate_grasp",
-                    "message": f"rank W = {analysis.rank_W} < 6: {6 - analysis.rank_W} object motion(s) are not "
-                               "restrained by the contacts (indeterminacy Ni > 0). The classification and the "
-                               "subspaces assume the object is held; loads along those motions cannot be balanced."})
+    away = None
     if grasp.positions is not None and len(grasp.positions) > 1:
         centroid = np.add.reduce(grasp.positions, axis=0) / len(grasp.positions)
         away = [i for i, (d, a) in enumerate(_distances_and_inward(centroid, grasp.positions, grasp.frames))
                 if d > 0 and a < -NORMAL_AWAY_TOL * d]
-        if away:
-            listed = ", ".join(f"contacts[{i}]" for i in away[:8])
-            out.append({"code": "normal_points_away", "contacts": away,
-                        "message": f"the normal of {listed} points away from the centroid of the contacts, out of any "
-                                   "convex object through them: normals point INTO the object (the direction in which "
-                                   "the hand pushes). Check for a flipped normal, unless this is an internal grasp "
-                                   "(fingers pushing outward inside a ring or a cup)"})
+    return _grasp_warnings(analysis.rank_W, away)
+
+
+def analysis_warnings_many(analyses: list) -> list[list[dict]]:
+    """analysis_warnings of each analysis. The normal check of grasps of one structure is one stacked pass: the
+    centroid a sum over the contacts (np.add.reduce along them, as alone), (c - p) and its squares and dots the same
+    elementwise operations and sums of three, from 0.0 left to right (numpy's reduction of a row of three, the
+    single loop's order), so every distance and cosine is the single one and so is every warning."""
+    out: list[list[dict] | None] = [None] * len(analyses)
+    groups: dict[tuple, list[int]] = {}
+    for index, analysis in enumerate(analyses):
+        grasp = analysis.grasp
+        if grasp.positions is not None and len(grasp.positions) > 1 and grasp.frames is not None:
+            groups.setdefault((id(grasp.structure), len(grasp.positions)), []).append(index)
+        else:
+            out[index] = analysis_warnings(analysis)
+    for members in groups.values():
+        if len(members) == 1:
+            out[members[0]] = analysis_warnings(analyses[members[0]])
+            continue
+        positions = np.array([analyses[i].grasp.positions for i in members])  # (b, k, 3)
+        normals = np.array([analyses[i].grasp.frames[:, 0] for i in members])
+        centroids = np.add.reduce(positions, axis=1) / positions.shape[1]
+        towards = centroids[:, None, :] - positions
+        distances = np.sqrt(np.add.reduce(towards * towards, axis=2))
+        inward = np.add.reduce(towards * normals, axis=2)
+        flagged = ((distances > 0) & (inward < -NORMAL_AWAY_TOL * distances)).tolist()
+        for i, row in zip(members, flagged):
+            out[i] = _grasp_warnings(analyses[i].rank_W, [k for k, away in enumerate(row) if away])
+    return out
+
+
+def _grasp_warnings(rank_W: int, away: list[int] | None) -> list[dict]:
+    """The indeterminate_grasp and normal_points_away warnings of a grasp of rank W ``rank_W`` whose contacts
+    ``away`` (None: not checked) have normals pointing away from their centroid."""
+    out = []
+    if rank_W < 6:
+        out.append({"code": "indeterminate_grasp",
+                    "message": f"rank W = {rank_W} < 6: {6 - rank_W} object motion(s) are not "
+                               "restrained by the contacts (indeterminacy Ni > 0). The classification and the "
+                               "subspaces assume the object is held; loads along those motions cannot be balanced."})
+    if away:
+        listed = ", ".join(f"contacts[{i}]" for i in away[:8])
+        out.append({"code": "normal_points_away", "contacts": away,
+                    "message": f"the normal of {listed} points away from the centroid of the contacts, out of any "
+                               "convex object through them: normals point INTO the object (the direction in which "
+                               "the hand pushes). Check for a flipped normal, unless this is an internal grasp "
+                               "(fingers pushing outward inside a ring or a cup)"})
     return out
 
 
@@ -83,8 +119,37 @@ def solution_warnings(solution) -> list[dict]:
     normals = solution.f[grasp.friction.normal_rows]
     scale = max(abs_max(normals), 1e-300)
     threshold = FRICTION_LIMIT_RTOL * scale
-    tight = [i for i, (margin, fn) in enumerate(zip(solution.margins.tolist(), normals.tolist()))
-             if margin < threshold and fn > threshold]
+    return _friction_warnings([i for i, (margin, fn) in enumerate(zip(solution.margins.tolist(), normals.tolist()))
+                               if margin < threshold and fn > threshold])
+
+
+def solution_warnings_many(solutions: list) -> list[list[dict]]:
+    """solution_warnings of each solution; optimal ones of grasps of one structure in one stacked pass (the largest
+    normal force is exact in any order, the comparisons elementwise), each the single one."""
+    out: list[list[dict] | None] = [None] * len(solutions)
+    groups: dict[int, list[int]] = {}
+    for index, solution in enumerate(solutions):
+        if solution.f is None or solution.margins is None or solution.margins.size == 0:
+            out[index] = []
+        else:
+            groups.setdefault(id(solution.problem.analysis.grasp.structure), []).append(index)
+    for members in groups.values():
+        if len(members) == 1:
+            out[members[0]] = solution_warnings(solutions[members[0]])
+            continue
+        rows = solutions[members[0]].problem.analysis.grasp.friction.normal_rows
+        normals = np.array([solutions[i].f for i in members])[:, rows]
+        margins = np.array([solutions[i].margins for i in members])
+        with np.errstate(invalid="ignore"):  # a NaN force: the comparisons below are False, as alone
+            thresholds = FRICTION_LIMIT_RTOL * np.maximum(np.abs(normals).max(axis=1), 1e-300)
+        tight = ((margins < thresholds[:, None]) & (normals > thresholds[:, None])).tolist()
+        for i, row in zip(members, tight):
+            out[i] = _friction_warnings([k for k, flagged in enumerate(row) if flagged])
+    return out
+
+
+def _friction_warnings(tight: list[int]) -> list[dict]:
+    """The at_friction_limit warning of contacts ``tight`` (none when empty)."""
     if not tight:
         return []
     listed = ", ".join(f"contacts[{i}]" for i in tight[:8])

@@ -475,3 +475,70 @@ def test_problems_built_together_are_each_built_alone():
         for name in ("fp", "fixed", "fh2_nominal", "unbalanced_wrench", "B", "wrench"):
             assert _same(getattr(stacked, name), getattr(alone, name)), name
         assert stacked.unbalanced_relative == alone.unbalanced_relative
+
+
+# --- answer parts formed together (solver.checks *_many, schemas.documents.contact_worlds_many) -------------------
+def test_stacked_warnings_and_world_forces_are_each_answers_own():
+    """Warnings and the contacts' world forces of a batch's answers, formed in stacks of one structure, are the
+    single answer's: grasps with flipped normals and indeterminate ones among them, and friction-limited optima."""
+    from graspforce.schemas.documents import contact_worlds_many
+    from graspforce.solver.checks import (analysis_warnings, analysis_warnings_many, solution_warnings,
+                                          solution_warnings_many)
+    from graspforce.solver.optimize import OptimizeOptions, batch
+
+    rng = np.random.default_rng(11)
+    pairs = _grasps(2)
+    for k in range(6):  # Fig. 2 with one or two normals flipped, and three contacts in a line (rank W < 6)
+        doc = fig2_dexterous()
+        for index in range(1 + k % 2):
+            doc["contacts"][index]["normal"] = [-x for x in doc["contacts"][index]["normal"]]
+        if k >= 4:
+            for contact in doc["contacts"]:
+                contact["position"] = [contact["position"][0], 0.0, 0.0]
+        doc = transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
+        spec = grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc)))
+        pairs.append((build_grasp(spec), metric_of(spec)))
+    analyses = analyze_many([g for g, _ in pairs], 1e-9, [m for _, m in pairs])
+    together = analysis_warnings_many(analyses)
+    codes = set()
+    for analysis, stacked in zip(analyses, together):
+        assert stacked == analysis_warnings(analysis)
+        codes.update(w["code"] for w in stacked)
+    assert {"normal_points_away", "indeterminate_grasp"} <= codes
+
+    solutions = [s for s in batch.optimize_many([(a, rng.normal(0, 2, 6) * [1, 1, 1, 0.01, 0.01, 0.01],
+                                                  OptimizeOptions()) for a in analyses if a.rank_W == 6])
+                 if not isinstance(s, Exception)]
+    # and margins about the limit (0 to 3 times FRICTION_LIMIT_RTOL x the largest normal force), so that which
+    # contacts are flagged depends on the threshold itself
+    for k, s in enumerate(solutions[:12]):
+        if s.f is not None:
+            peak = np.abs(s.f[s.problem.analysis.grasp.friction.normal_rows]).max()
+            solutions[k] = replace(s, margins=1e-3 * peak * rng.uniform(0, 3, s.margins.size))
+    together = solution_warnings_many(solutions)
+    assert any(together) and sum(s.f is not None for s in solutions) > 10
+    for solution, stacked in zip(solutions, together):
+        assert stacked == solution_warnings(solution)
+    optimal = [s for s in solutions if s.f is not None]
+    by_structure: dict[int, list] = {}
+    for s in optimal:
+        by_structure.setdefault(id(s.problem.analysis.grasp.structure), []).append(s)
+    stacked_groups = [group for group in by_structure.values() if len(group) > 1]
+    assert stacked_groups
+    moments_checked = []
+    for group in stacked_groups:
+        worlds = contact_worlds_many([s.problem.analysis.grasp for s in group], np.array([s.f for s in group]))
+        for s, world in zip(group, worlds):
+            grasp = s.problem.analysis.grasp
+            alone = contact_worlds_many([grasp], s.f[None, :])[0]
+            assert _same_value(world, alone)
+            if grasp.frames is not None:  # and they are the contact's force and moment turned into the world frame
+                moments = np.zeros(grasp.n, dtype=bool)
+                moments[grasp.structure.moment_columns] = True
+                for (_, _, start, stop, _), (force, moment) in zip(grasp.structure.contact_rows, world):
+                    columns = np.arange(start, stop)
+                    assert np.allclose(force, grasp.W[:3, columns] @ s.f[columns], rtol=1e-12, atol=1e-12)
+                    torsion = columns[moments[columns]]
+                    assert np.allclose(moment, grasp.W[3:, torsion] @ s.f[torsion], rtol=1e-12, atol=1e-12)
+                    moments_checked.append(torsion.size)
+    assert max(moments_checked) > 0  # contacts with moment components (soft fingers, lines) among them
