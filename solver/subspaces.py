@@ -632,7 +632,7 @@ def _tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: float, he
                layouts(head.W_s, head.Vt_w, head.U_w, head.null_jt))
         groups.setdefault(key, []).append(index)
     for members in groups.values():
-        if len(members) < 2 or not heads[members[0]].null_jt.shape[1]:
+        if len(members) < 2:
             continue
         try:
             analyses = _stacked_tails([grasps[i] for i in members], [metrics[i] for i in members], rank_tolerance,
@@ -651,7 +651,7 @@ class _Unstackable(Exception):
 
 def _stacked_tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: float,
                    heads: list[_Head]) -> list[Analysis]:
-    """_tail of grasps whose heads share n, rank W~, rank J~ > 0 columns of Z_J, the metric's kind and layouts: each
+    """_tail of grasps whose heads share n, rank W~, rank J~, the metric's kind and layouts: each
     product one BLAS call per grasp on matrices laid out as alone (linalg.stack_like), each SVD and QR one gufunc
     call for the stack (each matrix factored as alone), so each analysis is _tail's to the last bit."""
     start = time.perf_counter()
@@ -661,15 +661,18 @@ def _stacked_tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: f
     Z_J = stack_like([h.null_jt for h in heads])
     V_w = stack_like([h.Vt_w for h in heads]).transpose(0, 2, 1)
     range_right, null_w = V_w[:, :, :r_w], V_w[:, :, r_w:]
-    # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
-    s_g, Vt_g = _converged_svds(np.matmul(W_s, Z_J))[1:]
-    thresholds = np.array([h.threshold for h in heads])
-    p2s = np.count_nonzero(s_g > thresholds[:, None], axis=1)
-    p2 = min(max(int(p2s[0]), r_w - r_j, 0), r_w, n - r_j)
-    if any(min(max(int(p), r_w - r_j, 0), r_w, n - r_j) != p2 for p in p2s.tolist()):
-        raise _Unstackable()
-    B_p2 = np.matmul(Z_J, Vt_g[:, :p2].transpose(0, 2, 1))
-    B_h2 = np.matmul(Z_J, Vt_g[:, p2:].transpose(0, 2, 1))
+    if Z_J.shape[2]:  # Gamma_p2 / Gamma_h2 inside N(J^T): right singular vectors of W~ Z_J
+        s_g, Vt_g = _converged_svds(np.matmul(W_s, Z_J))[1:]
+        thresholds = np.array([h.threshold for h in heads])
+        p2s = np.count_nonzero(s_g > thresholds[:, None], axis=1)
+        p2 = min(max(int(p2s[0]), r_w - r_j, 0), r_w, n - r_j)
+        if any(min(max(int(p), r_w - r_j, 0), r_w, n - r_j) != p2 for p in p2s.tolist()):
+            raise _Unstackable()
+        B_p2 = np.matmul(Z_J, Vt_g[:, :p2].transpose(0, 2, 1))
+        B_h2 = np.matmul(Z_J, Vt_g[:, p2:].transpose(0, 2, 1))
+    else:  # J~^T one-to-one (a fingertip grasp): no passive and no uncontrollable internal force
+        p2 = 0
+        B_p2 = B_h2 = np.zeros((count, n, 0))
     r_a = r_j + p2
     p1 = r_w + r_j - r_a
     R = [metric.sqrt(n) for metric in metrics]
