@@ -289,8 +289,8 @@ def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray,
 
 
 def _objective_scales(problems: list[ForceProblem], F_refs: np.ndarray) -> np.ndarray:
-    """objective_scale(problem, F_ref) of each problem (b,): the same operations elementwise, the mean of the squared
-    levers a 1-D segment sum per problem (np.add.reduce's order on each segment)."""
+    """objective_scale(problem, F_ref) of each problem (b,): the same operations elementwise, the sum of the squared
+    levers each problem's own np.add.reduce."""
     first = problems[0]
     if first.options.objective is not Objective.MIN_TORQUE:
         return np.array([objective_scale(p, F_ref) for p, F_ref in zip(problems, F_refs.tolist())])
@@ -301,6 +301,7 @@ def _objective_scales(problems: list[ForceProblem], F_refs: np.ndarray) -> np.nd
     lengths = np.array([g.length_scale for g in grasps])
     levers = np.where(np.array([g.actuated_prismatic for g in grasps]), 1.0, lengths[:, None])
     squares = levers * levers
-    means = np.add.reduceat(squares.ravel(), np.arange(0, squares.size, z)) / z
+    # each row's own np.add.reduce, as alone: it sums eight entries or more pairwise, which a segment sum does not
+    means = np.array([float(np.add.reduce(row, axis=None)) for row in squares]) / z
     low, high = OBJECTIVE_SCALE_RANGE
     return np.minimum(np.maximum(F_refs * F_refs * means, low), high)

@@ -316,6 +316,8 @@ def _problems(seed: int):
     rng = np.random.default_rng(seed)
     makers = [fig2_dexterous] * 4 + [fig3_intermediate] * 3 + [fig4_power] * 2 + [fig2_compliant] * 2
     makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3 + [lambda: fingertip_grasp(20)] * 2
+    # Fig. 4 under every objective, two of each: eight joints, whose mean squared lever numpy sums pairwise
+    makers += [fig4_power] * 6
     docs = []
     for k, make in enumerate(makers):
         doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
