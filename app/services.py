@@ -29,7 +29,7 @@ from graspforce.solver.compliance import ComplianceSolution, solve_compliance
 from graspforce.solver.contacts import ContactModel
 from graspforce.solver.errors import GraspError, InvalidGraspError
 from graspforce.solver.grasp_spec import GraspSpec, build_grasps, joint_compliance, metric_of
-from graspforce.solver.hand_models.scene import SceneLimits
+from graspforce.solver.scene_limits import SceneLimits
 from graspforce.solver.optimize import optimize
 from graspforce.solver.optimize.batch import optimize_many
 from graspforce.solver.quality import evaluate_quality

@@ -30,8 +30,7 @@ from .couplings import from_matrix as couplings_from_matrix
 from .errors import InvalidGraspError
 from .grasp import Grasp
 from .grasp_stack import ASSEMBLY_STACK_SIZE, ChainArrays, ChainGeometry, assemble_stack
-from .hand_models import link_distance_warnings, load_hand_model, lock_joints
-from .hand_models.scene import SceneLimits
+from .scene_limits import SceneLimits
 from .metric import Metric
 
 Vector = Sequence[float]
@@ -425,6 +424,9 @@ def _quaternion_matrix(q: list[float]) -> np.ndarray:
 
 
 def _grasp_from_model(spec: GraspSpec, names: list[str]) -> Grasp:
+    # the hand-model machinery loads with the first model hand (joint chains, most of a dataset, never need it)
+    from .hand_models import link_distance_warnings, load_hand_model, lock_joints
+
     kind = "urdf" if spec.hand.urdf is not None else "mjcf"
     links = []
     for i, c in enumerate(spec.contacts):

@@ -36,6 +36,7 @@ import numpy as np
 from ..contacts import ContactModel
 from ..couplings import Couplings, from_constraints
 from ..errors import InvalidGraspError
+from ..scene_limits import SceneLimits
 from . import ContentCache, joint_limit_warnings
 from .compile import CompileLimits, compile_mjcf
 from .mjcf import (
@@ -50,16 +51,6 @@ CONDIM_MODELS = {1: ContactModel.POINT_FRICTIONLESS, 3: ContactModel.POINT_FRICT
 DIRECTORY_ATTRIBUTES = ("meshdir", "texturedir", "assetdir")
 #: Compiled scenes kept in memory, by content hash.
 SCENE_CACHE_SIZE = 8
-
-
-@dataclass(frozen=True)
-class SceneLimits:
-    """The largest scene a request may send: bodies, geoms, contacts (of the object), asset bytes (decoded, all)."""
-
-    max_bodies: int = 500
-    max_geoms: int = 2000
-    max_contacts: int = 200
-    max_asset_bytes: int = 8 * 1024 * 1024
 
 
 @dataclass(frozen=True)

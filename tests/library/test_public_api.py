@@ -122,6 +122,14 @@ def test_import_graspforce_loads_no_web_framework():
     assert _modules_loaded_by(code, ("fastapi", "starlette", "uvicorn", "pydantic_settings", "httpx")) == []
 
 
+def test_joint_chain_answers_load_no_hand_model_machinery():
+    # the forkserver of `graspforce run` preloads the services; model hands and scenes load with the first of them
+    code = ("import graspforce.app.services\nimport graspforce\nfrom graspforce.schemas.examples import fig2_dexterous\n"
+            "graspforce.optimize(fig2_dexterous())")
+    assert _modules_loaded_by(code, ("graspforce.solver.hand_models", "graspforce.solver.hand_models.scene",
+                                     "mujoco", "pinocchio")) == []
+
+
 def test_public_names_load_on_first_use_and_the_run_writer_never_loads_the_solver():
     # a bare import, and the command line's own process (it reads, orders and writes lines; its workers answer)
     code = "import graspforce, graspforce.app.cli, graspforce.app.engines"
