@@ -115,8 +115,8 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
             if result["status"] != base["status"]:
                 problems.append(f"{seed} pyramid {solver}: {result['status']} against auto's {base['status']} "
                                 f"({(result['message'] or base['message'] or '')[:120]})")
-            elif result["status"] == "optimal" and not _close(result["objective_value"],
-                                                                                 base["objective_value"], 1e-5):
+            elif result["status"] == "optimal" and not _close(result["objective_value"], base["objective_value"],
+                                                                1e-5, _value_atol(doc)):
                 problems.append(f"{seed} pyramid {solver}: {result['objective_value']!r} against auto's "
                                 f"{base['objective_value']!r}")
         return "compared (pyramid, every QP backend)", problems
@@ -132,10 +132,7 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     if result["status"] != status:
         return "compared", [f"{seed}: {result['status']} against the reference's {status} "
                            f"({(result['message'] or '')[:160]})"]
-    # margins are compared to 1e-9 of the force bound they grow to, squared objectives to 1e-9 absolute
-    atol = VALUE_ATOL
-    if doc["options"]["objective"] == "max_margin":
-        atol *= doc["options"].get("max_normal_force", 1.0)
+    atol = _value_atol(doc)
     if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL, atol):
         if _reference_stopped_short(grasp, doc, reference, result["objective_value"], value, atol) or \
                 _loose_cap_misled_reference(grasp, doc, reference, result["objective_value"], value, atol):
@@ -173,6 +170,14 @@ def _loose_cap_misled_reference(grasp, doc: dict, reference: dict, ours: float, 
         return False
     inside = all(f[s.start] <= cap for s in grasp.contact_slices)
     return inside and _close(ours, value, VALUE_RTOL, atol)
+
+
+def _value_atol(doc: dict) -> float:
+    """The absolute part of an objective's tolerance: margins 1e-9 of the force bound they grow to (max_normal_force),
+    squared objectives 1e-9 (exact cones and pyramids alike)."""
+    if doc["options"]["objective"] == "max_margin":
+        return VALUE_ATOL * doc["options"].get("max_normal_force", 1.0)
+    return VALUE_ATOL
 
 
 def _close(value: float, reference: float, rtol: float, atol: float = VALUE_ATOL) -> bool:

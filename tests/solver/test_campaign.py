@@ -46,3 +46,23 @@ def test_a_loose_cap_that_misleads_the_reference_is_told_apart(monkeypatch):
     monkeypatch.setattr(campaign, "run_item", claiming_more)
     kind, problems = check(173413, Settings())
     assert kind == "compared" and problems
+
+
+def test_pyramid_margins_are_compared_to_the_force_bound_they_grow_to(monkeypatch):
+    """Seed 180707: a max_margin pyramid request capped at 8.16 N whose best margin is zero; qpsolvers' Clarabel stops
+    6.0e-9 N below it (7e-10 of the cap), within 1e-9 of the cap as the exact cones' margins are judged. A claim
+    1e-8 of the cap higher still disagrees."""
+    import tests.campaign as campaign
+
+    assert check(180707, Settings()) == ("compared (pyramid, every QP backend)", [])
+    answer = campaign.run_item
+
+    def claiming_more(*args, **kwargs):
+        item = answer(*args, **kwargs)
+        if item["ok"] and args[1]["options"].get("solver") == "auto":
+            item["result"]["objective_value"] += 1e-8 * args[1]["options"]["max_normal_force"]
+        return item
+
+    monkeypatch.setattr(campaign, "run_item", claiming_more)
+    kind, problems = check(180707, Settings())
+    assert kind == "compared (pyramid, every QP backend)" and problems
