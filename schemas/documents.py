@@ -117,10 +117,28 @@ def contact_force_documents(grasp: Grasp, f: np.ndarray, margins: np.ndarray, fr
     forces = f.tolist()
     rows = grasp.structure.contact_rows
     if world is None:
-        world = contact_worlds_many([grasp], f[None, :])[0]
+        world = _contact_worlds(grasp, f)
     return [{"name": name, "model": model, "force": forces[start:stop], "friction_margin": margin, "frame": frame,
              "force_world": fw, "moment_world": mw}
             for (name, model, start, stop, _), margin, frame, (fw, mw) in zip(rows, margins.tolist(), frames, world)]
+
+
+def _contact_worlds(grasp: Grasp, f: np.ndarray) -> list[tuple]:
+    """contact_worlds_many of one grasp, as its 2-D statement (a single answer's few calls; the same sums: each
+    contact's one np.add.reduceat segment)."""
+    rows = grasp.structure.contact_rows
+    if grasp.frames is None:
+        return [(None, None)] * len(rows)
+    structure = grasp.structure
+    force_world = np.add.reduceat(grasp.W[:3] * f, structure.starts, axis=1).T.tolist()
+    if structure.has_moments:
+        columns = structure.moment_columns
+        moment_parts = np.zeros((3, f.size))
+        moment_parts[:, columns] = grasp.W[3:, columns] * f[columns]
+        moment_world = np.add.reduceat(moment_parts, structure.starts, axis=1).T.tolist()
+    else:
+        moment_world = [[0.0, 0.0, 0.0]] * len(rows)
+    return list(zip(force_world, moment_world))
 
 
 def contact_worlds_many(grasps: list[Grasp], forces: np.ndarray) -> list[list[tuple]]:

@@ -625,6 +625,8 @@ def _tails(grasps: list[Grasp], metrics: list[Metric], rank_tolerance: float, he
     """_tail of each grasp. Grasps of one shape, one set of rank decisions and one metric kind, whose heads are laid
     out alike, take theirs together (_stacked_tails); a group the stack cannot take (a rank that differs after the
     SVD of W~ Z_J, a factorization that does not converge) and every other grasp take _tail."""
+    if len(grasps) == 1:  # one grasp (a single request): its tail, without a stack's bookkeeping
+        return [_tail(grasps[0], metrics[0], rank_tolerance, heads[0])]
     out: list[Analysis | None] = [None] * len(grasps)
     groups: dict[tuple, list[int]] = {}
     for index, (grasp, metric, head) in enumerate(zip(grasps, metrics, heads)):

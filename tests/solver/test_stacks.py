@@ -483,7 +483,7 @@ def test_problems_built_together_are_each_built_alone():
 def test_stacked_warnings_and_world_forces_are_each_answers_own():
     """Warnings and the contacts' world forces of a batch's answers, formed in stacks of one structure, are the
     single answer's: grasps with flipped normals and indeterminate ones among them, and friction-limited optima."""
-    from graspforce.schemas.documents import contact_worlds_many
+    from graspforce.schemas.documents import contact_force_documents, contact_worlds_many, frame_documents
     from graspforce.solver.checks import (analysis_warnings, analysis_warnings_many, solution_warnings,
                                           solution_warnings_many)
     from graspforce.solver.optimize import OptimizeOptions, batch
@@ -532,8 +532,8 @@ def test_stacked_warnings_and_world_forces_are_each_answers_own():
         worlds = contact_worlds_many([s.problem.analysis.grasp for s in group], np.array([s.f for s in group]))
         for s, world in zip(group, worlds):
             grasp = s.problem.analysis.grasp
-            alone = contact_worlds_many([grasp], s.f[None, :])[0]
-            assert _same_value(world, alone)
+            alone = contact_force_documents(grasp, s.f, s.margins, frame_documents(grasp))  # the single answer's
+            assert _same_value(world, [(c["force_world"], c["moment_world"]) for c in alone])
             if grasp.frames is not None:  # and they are the contact's force and moment turned into the world frame
                 moments = np.zeros(grasp.n, dtype=bool)
                 moments[grasp.structure.moment_columns] = True
