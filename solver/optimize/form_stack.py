@@ -95,9 +95,7 @@ class _StackedVariables:
 
 def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
     start = time.perf_counter()
-    first = problems[0]
-    grasp, options = first.analysis.grasp, first.options
-    if grasp.friction.lifted:
+    if problems[0].analysis.grasp.friction.lifted:
         variables = _stacked_lifted_variables(problems)
     else:
         variables = _stacked_point_variables(problems)
