@@ -19,6 +19,7 @@ from functools import lru_cache
 import numpy as np
 
 from .contacts import ConeKind, ContactModel, FrictionSet, friction_set
+from .lazy import cached_property
 
 #: Structures kept (an entry is a few kB for a 50-contact hand).
 STRUCTURE_CACHE_SIZE = 1024
@@ -120,6 +121,19 @@ class ContactStructure:
     @property
     def has_moments(self) -> bool:
         return bool(self.moment_columns.size)
+
+    @cached_property
+    def lifting(self) -> np.ndarray:
+        """L (n, sum of the contacts' cone dims), f = L g: every contact's lifting on its rows and its cone variables'
+        columns, contact after contact (read-only, formed once per structure)."""
+        sizes = [s.friction.lifted_dim for s in self.slices]
+        L = np.zeros((self.n, sum(sizes)))
+        column = 0
+        for s, size in zip(self.slices, sizes):
+            L[s.start:s.stop, column:column + size] = s.friction.lifting
+            column += size
+        L.setflags(write=False)
+        return L
 
 
 @lru_cache(maxsize=STRUCTURE_CACHE_SIZE)

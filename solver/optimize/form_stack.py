@@ -134,19 +134,13 @@ def _stacked_point_variables(problems: list[ForceProblem]) -> _StackedVariables:
 
 def _stacked_lifted_variables(problems: list[ForceProblem]) -> _StackedVariables:
     """x = [z, t]: g = g0 + N z the cone variables, f = L g (standard_form._lifted_reduced_variables), each product
-    and factorization one LAPACK or BLAS call per problem on matrices laid out as alone. L is the structure's (the
-    liftings are a function of the contacts' parameters, which are part of the structure). Raises ValueError when
+    and factorization one LAPACK or BLAS call per problem on matrices laid out as alone. L is the structure's
+    (ContactStructure.lifting: the liftings are a function of the contacts' parameters, part of the structure). Raises ValueError when
     the problems' null spaces differ in dimension or a factorization does not converge: they are built alone."""
     first = problems[0]
     grasp, options = first.analysis.grasp, first.options
-    slices = grasp.contact_slices
     n, h1 = grasp.n, first.h1
-    sizes = [s.friction.lifted_dim for s in slices]
-    L = np.zeros((n, sum(sizes)))
-    column = 0
-    for s, size in zip(slices, sizes):
-        L[s.start:s.stop, column:column + size] = s.friction.lifting
-        column += size
+    L = grasp.structure.lifting
     if n - h1 <= 0 or not L.shape[1]:
         raise ValueError("an empty complement of R(B): each problem alone")
     U = svd_stack(np.array([p.B for p in problems]))[0]  # gesdd reads a copy: the layout of B does not matter

@@ -199,14 +199,7 @@ LIFTED_RANK_RTOL = 1e-12
 def _lifted_reduced_variables(problem: ForceProblem) -> VariableLayout:
     """x = [z, t]: g = g0 + N z the cone variables of every contact, f = L g in fixed + R(B) (module docstring)."""
     grasp = problem.analysis.grasp
-    slices = grasp.contact_slices
-    n, m = grasp.n, grasp.z
-    sizes = [s.friction.lifted_dim for s in slices]
-    L = np.zeros((n, sum(sizes)))
-    column = 0
-    for s, size in zip(slices, sizes):
-        L[s.start:s.stop, column:column + size] = s.friction.lifting
-        column += size
+    L = grasp.structure.lifting
     B = problem.B
     U, _, _ = svd_full(B)
     Q = U[:, B.shape[1]:]  # R(B)'s orthogonal complement (B has full column rank h1)
