@@ -2,8 +2,8 @@
 
 Both run app.datasets.encoded_chunk, the same function, on the same chunks (answered, joined and, for a gzip
 output, compressed in the worker), and hand the results back in input order with a bounded number of chunks in
-flight, so they write the same bytes. The run logic (ordering, resume, error
-lines) is in app.datasets; an engine only maps chunks.
+flight, so they write the same bytes. The run logic (ordering, resume, error lines) is in app.datasets; an engine
+only maps chunks.
 """
 
 from __future__ import annotations

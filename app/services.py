@@ -140,8 +140,11 @@ def wrench_of(request: GraspRequest, analysis) -> np.ndarray:
     return np.asarray(request.wrench, dtype=float)
 
 
-def grasp_warnings(analysis) -> list[dict]:
-    """The warnings every answer carries: the grasp's own (model hands, palm contacts) and the analysis's."""
+def grasp_warnings(analysis, parts: dict | None = None) -> list[dict]:
+    """The warnings every answer carries: the grasp's own (model hands, palm contacts) and the analysis's (``parts``:
+    as _answer_parts formed them with the batch's)."""
+    if parts is not None:
+        return parts["grasp_warnings"]
     return list(analysis.grasp.warnings) + analysis_warnings(analysis)
 
 
@@ -157,8 +160,7 @@ def _analysis_answer(item: Prepared, analysis, limits: RequestLimits, parts: dic
     components = None
     if request.contact_forces is not None:
         components = analysis.split(np.asarray(request.contact_forces, dtype=float))
-    warnings = grasp_warnings(analysis) if parts is None else parts["grasp_warnings"]
-    return analysis_document(analysis, include_bases=item.include_bases, warnings=warnings,
+    return analysis_document(analysis, include_bases=item.include_bases, warnings=grasp_warnings(analysis, parts),
                              components=components, compliance=compliance_of(request, spec, analysis))
 
 
@@ -178,7 +180,7 @@ def _optimization_answer(item: Prepared, analysis, limits: RequestLimits, solved
     else:
         solution, seconds = solved
     if parts is not None and "solution_warnings" in parts:
-        warnings = parts["grasp_warnings"] + parts["solution_warnings"]
+        warnings = grasp_warnings(analysis, parts) + parts["solution_warnings"]
     else:
         warnings = grasp_warnings(analysis) + solution_warnings(solution)
     doc = solution_document(analysis, solution, include_bases=item.include_bases, warnings=warnings,
@@ -190,8 +192,7 @@ def _optimization_answer(item: Prepared, analysis, limits: RequestLimits, solved
 
 def _quality_answer(item: Prepared, analysis, limits: RequestLimits, parts: dict | None = None) -> dict[str, Any]:
     report = evaluate_quality(analysis, to_quality_options(item.request, limits.solver_time_limit))
-    return quality_document(analysis, report,
-                            warnings=grasp_warnings(analysis) if parts is None else parts["grasp_warnings"])
+    return quality_document(analysis, report, warnings=grasp_warnings(analysis, parts))
 
 
 #: operation -> the answer of a prepared and analyzed request

@@ -150,7 +150,7 @@ def contact_worlds_many(grasps: list[Grasp], forces: np.ndarray) -> list[list[tu
     if first.frames is None:
         return [[(None, None)] * len(rows) for _ in grasps]
     structure = first.structure
-    W = np.array([grasp.W for grasp in grasps]) if len(grasps) > 1 else first.W[None]
+    W = np.array([grasp.W for grasp in grasps])
     force_world = np.add.reduceat(W[:, :3] * forces[:, None, :], structure.starts, axis=2).transpose(0, 2, 1).tolist()
     if structure.has_moments:
         columns = structure.moment_columns
@@ -158,7 +158,7 @@ def contact_worlds_many(grasps: list[Grasp], forces: np.ndarray) -> list[list[tu
         moment_parts[:, :, columns] = W[:, 3:, columns] * forces[:, None, columns]
         moment_world = np.add.reduceat(moment_parts, structure.starts, axis=2).transpose(0, 2, 1).tolist()
     else:
-        moment_world = [[[0.0, 0.0, 0.0]] * len(rows)] * len(grasps)
+        moment_world = [[[0.0, 0.0, 0.0]] * len(rows) for _ in grasps]  # one list per answer, as alone
     return [list(zip(fw, mw)) for fw, mw in zip(force_world, moment_world)]
 
 

@@ -63,9 +63,7 @@ def analysis_warnings_many(analyses: list) -> list[list[dict]]:
         positions = np.array([analyses[i].grasp.positions for i in members])  # (b, k, 3)
         normals = np.array([analyses[i].grasp.frames[:, 0] for i in members])
         centroids = np.add.reduce(positions, axis=1) / positions.shape[1]
-        towards = centroids[:, None, :] - positions
-        distances = np.sqrt(np.add.reduce(towards * towards, axis=2))
-        inward = np.add.reduce(towards * normals, axis=2)
+        distances, inward = _distances_and_inward_stack(centroids, positions, normals)
         flagged = ((distances > 0) & (inward < -NORMAL_AWAY_TOL * distances)).tolist()
         for i, row in zip(members, flagged):
             out[i] = _grasp_warnings(analyses[i].rank_W, [k for k, away in enumerate(row) if away])
@@ -105,10 +103,16 @@ def _distances_and_inward(origin: np.ndarray, positions: np.ndarray, frames: np.
             t0, t1, t2 = o0 - p0, o1 - p1, o2 - p2
             out.append((math.sqrt(0.0 + t0 * t0 + t1 * t1 + t2 * t2), 0.0 + t0 * n0 + t1 * n1 + t2 * n2))
         return out
-    towards = origin[None, :] - positions
-    distance = np.sqrt(np.add.reduce(towards * towards, axis=1))
-    inward = np.add.reduce(towards * frames[:, 0], axis=1)
-    return list(zip(distance.tolist(), inward.tolist()))
+    distance, inward = _distances_and_inward_stack(origin[None, :], positions[None], frames[None, :, 0])
+    return list(zip(distance[0].tolist(), inward[0].tolist()))
+
+
+def _distances_and_inward_stack(origins: np.ndarray, positions: np.ndarray,
+                                normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(|o - p|, (o - p) . n) of each contact of each grasp of a stack [m], (b, k) each, for origins (b, 3) and
+    positions and normals (b, k, 3): the elementwise products and numpy's sums of three, as for one grasp."""
+    towards = origins[:, None, :] - positions
+    return np.sqrt(np.add.reduce(towards * towards, axis=2)), np.add.reduce(towards * normals, axis=2)
 
 
 def solution_warnings(solution) -> list[dict]:
