@@ -152,23 +152,17 @@ def q_factor(B: np.ndarray, complete: bool = False) -> np.ndarray:
     Equal to ``np.linalg.qr(B, mode="reduced" | "complete")[0]``. Householder QR has no failure mode on finite
     input (LAPACK's info flags only illegal arguments), so numpy's error-state context is not needed here.
     """
+    return q_factor_stack(B, complete)
+
+
+def q_factor_stack(B: np.ndarray, complete: bool = False) -> np.ndarray:
+    """q_factor of each matrix of a stack ``B`` (b, r, c), or of one matrix (r, c): the same gufuncs, which factor
+    each matrix of a stack as they factor it alone, so each Q is the single one to the last bit."""
     if not _QR_GUFUNCS:  # pragma: no cover - depends on the numpy build
         return np.linalg.qr(B, mode="complete" if complete else "reduced")[0]
     a = np.array(B, dtype=float)  # geqrf overwrites its input with R and the reflectors
     tau = _umath_linalg.qr_r_raw(a, signature="d->d")
-    rows, cols = a.shape
-    expand = _umath_linalg.qr_complete if complete and rows > cols else _umath_linalg.qr_reduced
-    return expand(a, tau, signature="dd->d")
-
-
-def q_factor_stack(B: np.ndarray, complete: bool = False) -> np.ndarray:
-    """q_factor of each matrix of a stack ``B`` (b, r, c), c > 0: the same gufuncs, which factor each matrix of a
-    stack as they factor it alone, so each Q is q_factor's to the last bit."""
-    if not _QR_GUFUNCS:  # pragma: no cover - depends on the numpy build
-        return np.array([q_factor(matrix, complete) for matrix in B])
-    a = np.array(B, dtype=float)  # geqrf overwrites its input with R and the reflectors
-    tau = _umath_linalg.qr_r_raw(a, signature="d->d")
-    rows, cols = a.shape[1:]
+    rows, cols = a.shape[-2:]
     expand = _umath_linalg.qr_complete if complete and rows > cols else _umath_linalg.qr_reduced
     return expand(a, tau, signature="dd->d")
 

@@ -164,7 +164,7 @@ def _stacked_lifted_variables(problems: list[ForceProblem]) -> _StackedVariables
     f_offset = np.matmul(L, g0[:, :, None])[:, :, 0]
     T = t_offset = None
     if _wants_torques(options):
-        T, t_offset = _torque_maps(problems, F, f_offset, of_problems=False)
+        T, t_offset = _torque_maps(problems, F, f_offset)
     layout = grasp.friction
     return _StackedVariables(k, nx, F, f_offset, T, t_offset, cone_map, g0, layout.g_nonneg_rows, layout.g_soc_rows,
                              layout.g_soc_scale, layout.g_soc_starts, layout.g_soc_margin_scale, layout.g_soc_dims,
@@ -263,17 +263,14 @@ def _stacked_rows(problems: list[ForceProblem], v: _StackedVariables, start: flo
             for i in range(count)]
 
 
-def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray,
-                 of_problems: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """J_act^T B (b, z, k) and J_act^T fixed (b, z): one stacked matmul each on J_act laid out as alone
-    (linalg.stack_like), so one BLAS call per problem as alone. B and fixed are the problems' own (``of_problems``:
-    ForceProblem.torque_map and torque_offset) or a stack of contiguous matrices (the lifted form's F, as alone). A
-    stack of problems whose J_act differ in layout takes each problem's products one by one."""
+def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """J_act^T B (b, z, k) and J_act^T fixed (b, z), for a stack B of matrices laid out as alone (the problems' own B,
+    _stack_key groups them by layout; the lifted form's contiguous F): one stacked matmul each on J_act laid out as
+    alone (linalg.stack_like), so one BLAS call per problem as alone. A stack of problems whose J_act differ in
+    layout takes the products one by one."""
     actuated = [p.analysis.grasp.J_act for p in problems]
     first = layout_key(actuated[0])
     if any(layout_key(J) != first for J in actuated):
-        if of_problems:
-            return np.array([p.torque_map for p in problems]), np.array([p.torque_offset for p in problems])
         return (np.array([J.T @ Bi for J, Bi in zip(actuated, B)]),
                 np.array([J.T @ f for J, f in zip(actuated, fixed)]))
     J_T = stack_like(actuated).transpose(0, 2, 1)
