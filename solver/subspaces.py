@@ -401,14 +401,10 @@ def _jacobian_blocks(J: np.ndarray) -> BlockLayout:
 
 @lru_cache(maxsize=BLOCK_CACHE_SIZE)
 def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
-    from scipy import sparse  # large grasps only (BLOCK_SVD_MIN_ROWS), once per pattern
-    from scipy.sparse.csgraph import connected_components
-
     n, m = shape
     bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8), count=n * m).reshape(n, m)
     rows, cols = np.nonzero(bits)
-    graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
-    _, labels = connected_components(graph, directed=False)
+    labels = _component_labels(n + m, rows, n + cols)
     row_labels, col_labels = labels[:n], labels[n:]
     used = np.zeros(n, dtype=bool)
     used[rows] = True
@@ -434,6 +430,27 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     free_rows = np.flatnonzero(~used)
     free_rows.flags.writeable = False
     return BlockLayout(groups=tuple(groups), free_rows=free_rows)
+
+
+def _component_labels(count: int, heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
+    """The connected components of the undirected graph on nodes 0..count-1 with edges (heads[k], tails[k]): each
+    node's component number (count,), components numbered in the order of their lowest node (the numbering of
+    scipy.sparse.csgraph.connected_components, whose import would cost a worker 0.2 s for a search it does once per
+    pattern). A union-find over the edges, each root the lowest node of its set."""
+    parent = list(range(count))
+
+    def root(node: int) -> int:
+        while parent[node] != node:
+            parent[node] = parent[parent[node]]
+            node = parent[node]
+        return node
+
+    for a, b in zip(heads.tolist(), tails.tolist()):
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    numbers: dict[int, int] = {}
+    return np.array([numbers.setdefault(root(node), len(numbers)) for node in range(count)], dtype=np.intp)
 
 
 def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, np.ndarray]]:
@@ -513,14 +530,17 @@ def analyze_many(grasps: list[Grasp], rank_tolerance: float = DEFAULT_RANK_TOLER
     groups: dict[tuple[int, int], list[int]] = {}
     for index, grasp in enumerate(grasps):
         n, m = grasp.n, grasp.z
-        if n < BLOCK_SVD_MIN_ROWS and m > 0:
-            groups.setdefault((n, m), []).append(index)
-        else:
+        if m == 0:
             heads[index] = _head(grasp, rank_tolerance)
-    for members in groups.values():
+        elif n < BLOCK_SVD_MIN_ROWS:
+            groups.setdefault((n, m), []).append(index)
+        else:  # one stack per pattern of J (a hand's topology): its blocks' SVDs in one call
+            groups.setdefault((n, m, np.packbits(grasp.J_act != 0, axis=None).tobytes()), []).append(index)
+    for key, members in groups.items():
         for first in range(0, len(members), STACK_SIZE):
             chunk = members[first:first + STACK_SIZE]
-            for index, head in zip(chunk, _stacked_heads([grasps[i] for i in chunk], rank_tolerance)):
+            stacked = (_stacked_heads if len(key) == 2 else _stacked_block_heads)
+            for index, head in zip(chunk, stacked([grasps[i] for i in chunk], rank_tolerance)):
                 heads[index] = head
     return _tails(grasps, [metric or EUCLIDEAN for metric in metrics], rank_tolerance, heads)
 
@@ -602,6 +622,68 @@ def _stacked_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
             heads.append(_head(grasp, rank_tolerance))
             continue
         heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, r_w, r_j, U_j[b][:, r_j:], share))
+    return heads
+
+
+def _stacked_block_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
+    """_head of grasps of one shape (n, m), n >= BLOCK_SVD_MIN_ROWS, m > 0, whose J has one non-zero pattern (one
+    BlockLayout): the SVDs of W~ in one call, and those of every finger block of every grasp in one call per block
+    shape, each matrix factored as alone. The threshold and the ranks are the single grasp's exact maxima and counts
+    on (b, ...) arrays; Z_J is formed per grasp (_block_null_space), or at once where no block loses rank (then Z_J is
+    the free rows' unit columns). A grasp with an SVD that did not converge takes _head (which decides)."""
+    start = time.perf_counter()
+    if len(grasps) == 1:
+        return [_head(grasps[0], rank_tolerance)]
+    count, n = len(grasps), grasps[0].n
+    force_scale, wrench_scale, joint_scale = _stacked_scalings(grasps)
+    W_stack = np.array([grasp.W for grasp in grasps]) * (wrench_scale[:, :, None] / force_scale[:, None, :])
+    J_stack = np.array([grasp.J_act for grasp in grasps]) * ((1.0 / force_scale)[:, :, None] * joint_scale[:, None, :])
+    pattern = J_stack != 0
+    if not (pattern == pattern[0]).all():  # scaled to another pattern (an underflow): each grasp alone
+        return [_head(grasp, rank_tolerance) for grasp in grasps]
+    layout = _jacobian_blocks(J_stack[0])
+    U_w, s_w, Vt_w = svd_stack(W_stack)
+    converged = s_w[:, 0] == s_w[:, 0]
+    sigma_j = np.zeros(count)
+    groups = []  # per block shape: (block numbers, rows (g, r), U (b, g, r, r), s (b, g, k))
+    for (r, c), indices, group_rows, group_cols in layout.groups:
+        if r == 0:  # columns of no row (a finger without contacts): no singular value, nothing to lose
+            groups.append((indices, group_rows, np.zeros((count, len(indices), 0, 0)), np.zeros((count, len(indices), 0))))
+            continue
+        if c == 0:  # (a block's rows have an entry each, so it has columns: never taken)
+            return [_head(grasp, rank_tolerance) for grasp in grasps]
+        blocks = J_stack[:, group_rows[:, :, None], group_cols[:, None, :]]  # (b, g, r, c)
+        U, sv, _ = svd_stack(blocks.reshape(-1, r, c))
+        U, sv = U.reshape(count, len(indices), r, r), sv.reshape(count, len(indices), -1)
+        with np.errstate(invalid="ignore"):  # NaN rows: not converged, decomposed alone below
+            converged &= np.isfinite(np.add.reduce(sv, axis=(1, 2)))
+            sigma_j = np.maximum(sigma_j, sv.max(axis=(1, 2)))  # exact maxima: amax of the concatenated values
+        groups.append((indices, group_rows, U, sv))
+    with np.errstate(invalid="ignore"):
+        scale = np.maximum(s_w[:, 0], sigma_j)  # _threshold's max(sigma_max(W~), sigma_max(J~))
+        thresholds = np.where(scale > 0, rank_tolerance * scale, rank_tolerance)
+        ranks_w = np.count_nonzero(s_w > thresholds[:, None], axis=1).tolist()
+        block_ranks = [np.count_nonzero(sv > thresholds[:, None, None], axis=2) for _, _, _, sv in groups]
+        full = np.ones(count, dtype=bool)
+        for (indices, group_rows, _, _), k in zip(groups, block_ranks):
+            full &= (k == group_rows.shape[1]).all(axis=1)
+    free_rows = layout.free_rows
+    full_rank = sum(group_rows.size for _, group_rows, _, _ in groups)  # every block's rank its row count
+    share = (time.perf_counter() - start) / count
+    heads = []
+    for b, (grasp, ok, threshold, r_w, is_full) in enumerate(zip(grasps, converged.tolist(), thresholds.tolist(),
+                                                                 ranks_w, full.tolist())):
+        if not ok:  # gesdd did not converge: _head (svd_full, np.linalg.svd) decides
+            heads.append(_head(grasp, rank_tolerance))
+            continue
+        if is_full:  # no block has a null direction: Z_J is the free rows' unit columns (_block_null_space's)
+            null_jt = np.zeros((n, n - full_rank))
+            null_jt[free_rows, np.arange(free_rows.size)] = 1.0
+            r_j = full_rank
+        else:
+            null_jt, r_j = _block_null_space(n, [(indices, rows, U[b], sv[b]) for indices, rows, U, sv in groups],
+                                             free_rows, threshold)
+        heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, r_w, r_j, null_jt, share))
     return heads
 
 

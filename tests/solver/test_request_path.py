@@ -9,6 +9,8 @@ finger block.
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -234,6 +236,35 @@ def _components_by_search(J: np.ndarray) -> set[tuple[tuple[int, ...], tuple[int
         unseen_cols -= cols
         out.add((tuple(sorted(rows)), tuple(sorted(cols))))
     return out
+
+
+def test_component_labels_number_components_as_scipy_does():
+    """The union-find that finds J's blocks numbers components as scipy.sparse.csgraph does (in the order of their
+    lowest node), so the blocks, and with them Z_J's columns, come in the order they did with scipy's search."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    import graspforce.solver.subspaces as sub
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        n, m = int(rng.integers(1, 40)), int(rng.integers(1, 40))
+        rows, cols = np.nonzero(rng.random((n, m)) < rng.uniform(0.0, 0.3))
+        graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
+        count, expected = connected_components(graph, directed=False)
+        got = sub._component_labels(n + m, rows, n + cols)
+        assert got.tolist() == expected.tolist() and int(got.max()) + 1 == count
+
+
+def test_the_request_path_does_not_import_scipy_for_large_grasps():
+    """Blocks of a 20-fingertip grasp are found without scipy (its import costs a worker 0.2 s)."""
+    code = ("import sys, orjson; from graspforce.schemas.examples import fingertip_grasp; "
+            "from graspforce.app.datasets import AnswerShape, run_chunk; "
+            "lines = [orjson.dumps(fingertip_grasp(20))] * 3; "
+            "out = run_chunk('optimize', 0, lines, False, AnswerShape(include_bases=False)); "
+            "print('scipy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
 
 
 def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
