@@ -139,7 +139,10 @@ def _stacked(first: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
     # _sums_finite's verdict without its sums where no order of summation can overflow: every entry finite and
     # their count times the largest below the overflow threshold (the others are summed as alone)
     with np.errstate(over="ignore", invalid="ignore"):  # overflowing grasps take the single checks below
-        peaks = np.maximum(np.abs(W).max(axis=(1, 2)) * W[0].size, np.abs(J).max(axis=(1, 2)) * max(J[0].size, 1))
+        # J's entries bounded by its factors' (each a sum of six products, 1% for rounding) instead of a pass over J
+        W_peaks = np.abs(W.reshape(B, -1)).max(axis=1) if W[0].size else np.zeros(B)
+        J_peaks = 6.06 * W_peaks * (np.abs(twists.reshape(B, -1)).max(axis=1) if m else 0.0)
+        peaks = np.maximum(W_peaks * W[0].size, J_peaks * max(J[0].size, 1))
         surely_finite = (peaks < SURELY_FINITE_SUM).tolist()
         # the RMS distance to the origin, the length's fallback when W's lever arms vanish: a stacked estimate
         # decides whether it is needed, and a grasp that needs it computes it as alone

@@ -98,6 +98,26 @@ def certificate_many(forms: list[ConicForm], xs: list[np.ndarray], ss: list[np.n
     return out
 
 
+def _sparse_matvecs(forms: list[ConicForm], X: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A x, A^T z) of each sparse form (b, rows) and (b, cols), each CscArrays.matvecs' own: for forms of one pattern
+    one np.bincount over the stack, each output bin summing its own products in the order matvecs sums them (its
+    products in index order, which offsetting each form's bins keeps); form by form otherwise."""
+    A = forms[0].A
+    if not all(f.A.indptr is A.indptr and f.A.indices is A.indices
+               or np.array_equal(f.A.indptr, A.indptr) and np.array_equal(f.A.indices, A.indices) for f in forms):
+        products = [f.A.matvecs(x, z) for f, x, z in zip(forms, X, Z)]
+        return np.array([p[0] for p in products]), np.array([p[1] for p in products])
+    count, (rows, cols) = len(forms), A.shape
+    columns = np.repeat(np.arange(cols), np.diff(A.indptr))
+    data = np.array([f.A.data for f in forms])
+    offsets = np.arange(count)[:, None]
+    Ax = np.bincount((A.indices + rows * offsets).ravel(), weights=(data * X[:, columns]).ravel(),
+                     minlength=count * rows).reshape(count, rows)
+    ATz = np.bincount((columns + cols * offsets).ravel(), weights=(data * Z[:, A.indices]).ravel(),
+                      minlength=count * cols).reshape(count, cols)
+    return Ax, ATz
+
+
 def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
     """certificate_many of forms of one structure."""
     first = forms[0]
@@ -112,8 +132,7 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
             A = stack_like([f.A_dense for f in forms])
             Ax, ATz = stacked_matvec(A, X), np.matmul(Z[:, None, :], A)[:, 0, :]
         else:
-            products = [f.A.matvecs(x, z) for f, x, z in zip(forms, xs, zs)]
-            Ax, ATz = np.array([p[0] for p in products]), np.array([p[1] for p in products])
+            Ax, ATz = _sparse_matvecs(forms, X, Z)
         primal_rows, dual_rows = Ax + S - b, Px + q + ATz
         peaks = [row_abs_max(v) for v in (primal_rows, b, Ax, dual_rows, q, Px, ATz)]
         xPx = stacked_dots(X, Px)

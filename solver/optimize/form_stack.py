@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..conic import ConicForm
-from ..conic.csc import CscArrays, _dense_pattern
+from ..conic import ConeRows, ConicForm, add_friction_rows
+from ..conic.csc import CscArrays, _dense_pattern, _upper_mask
 from ..linalg import layout_key, layouts, stack_like, stacked_matvec, svd_stack
 from .problem import ForceProblem, FrictionCone, Objective
-from .standard_form import (LIFTED_RANK_RTOL, OBJECTIVE_SCALE_RANGE, build_conic_form, choose_formulation,
-                            force_reference, objective_scale)
+from .standard_form import (LIFTED_RANK_RTOL, OBJECTIVE_SCALE_RANGE, _add_bounds, _add_equalities, _variables,
+                            build_conic_form, choose_formulation, force_reference, objective_scale)
 
 
 def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm | Exception]:
@@ -59,14 +59,19 @@ def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm | Exceptio
 
 def _stack_key(problem: ForceProblem) -> tuple | None:
     """What the problems of one stack share (shapes, which rows there are, the layouts products depend on); None
-    when the problem is built alone (full formulation, lifted contacts, pyramids)."""
+    when the problem is built alone (pyramids, the full formulation with line or plane contacts)."""
     grasp = problem.analysis.grasp
     options = problem.options
-    if options.friction_cone is not FrictionCone.EXACT or choose_formulation(problem) != "reduced":
+    if options.friction_cone is not FrictionCone.EXACT:
         return None
-    return (id(grasp.structure), grasp.z, problem.h1, options.objective, options.min_normal_force > 0.0,
-            options.max_normal_force is not None, options.torque_limits is not None, options.min_friction_margin,
-            problem.analysis.metric_is_identity, layouts(problem.B))
+    rows = (id(grasp.structure), grasp.z, options.objective, options.min_normal_force > 0.0,
+            options.max_normal_force is not None, options.torque_limits is not None, options.min_friction_margin)
+    if choose_formulation(problem) == "full":
+        if grasp.friction.lifted:
+            return None
+        analysis = problem.analysis
+        return ("full", *rows, analysis.rank_W, analysis.metric_bases["uncontrollable_internal"].shape[1])
+    return ("reduced", *rows, problem.h1, problem.analysis.metric_is_identity, layouts(problem.B))
 
 
 @dataclass
@@ -95,6 +100,8 @@ class _StackedVariables:
 
 def _stacked_forms(problems: list[ForceProblem]) -> list[ConicForm]:
     start = time.perf_counter()
+    if choose_formulation(problems[0]) == "full":
+        return _stacked_full_forms(problems, start)
     if problems[0].analysis.grasp.friction.lifted:
         variables = _stacked_lifted_variables(problems)
     else:
@@ -261,6 +268,117 @@ def _stacked_rows(problems: list[ForceProblem], v: _StackedVariables, start: flo
                       relax_coef=None, variable_scale=F_refs[i], margin_index=t0 if margin else None,
                       quadratic=not margin, free_directions=v.lifted)
             for i in range(count)]
+
+
+def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[ConicForm]:
+    """build_conic_form's full formulation (x = [f, t], no line or plane contacts) of problems of one stack key.
+
+    Most of its rows are the structure's alone: the friction cones and the normal-force bounds act on f itself (F = [I
+    0], f_offset = 0) and the margin's row on t. So the first problem's rows, stated by the single builder's own
+    steps, are every problem's, and each problem's own entries are written over them: the equilibrium rows E (and
+    Gamma_h2's rows) with their right-hand sides, the bounds' right-hand sides and the torque-limit rows, each formed by
+    the single builder's operations. The objective's J J^T is taken per problem (numpy's syrk, as alone); the CSC
+    arrays of every problem's A and P come from one walk of the stack, the same non-zeros in the same order."""
+    first = problems[0]
+    grasp, options = first.analysis.grasp, first.options
+    count, n, m = len(problems), grasp.n, grasp.z
+    margin = options.objective is Objective.MAX_MARGIN
+    layout = _variables(first, "full")
+    nx, t0 = layout.nx, layout.t0
+    rows = ConeRows(nx)
+    _add_equalities(rows, first)
+    add_friction_rows(rows, grasp, layout.F, layout.f_offset, layout.g0, margin_column=t0 if margin else None,
+                      min_margin=options.min_friction_margin)
+    _add_bounds(rows, first, layout)
+    A0, b0, cones, _, _ = rows.assemble()
+    if not A0.shape[0]:
+        raise ValueError("a form without rows: each problem alone")
+    A = np.repeat(A0[None], count, axis=0)
+    b = np.repeat(b0[None], count, axis=0)
+
+    # the zero cones: E f = -U_r^T D_w w, then Q_h2^T R f = Q_h2^T R fh2_nom (standard_form._add_equalities)
+    analyses = [p.analysis for p in problems]
+    r_w = analyses[0].rank_W
+    A[:, :r_w, :n] = np.array([a.equilibrium_rows for a in analyses])
+    b[:, :r_w] = np.array([-(a.range_W_left.T @ (a.wrench_scale * p.wrench)) for a, p in zip(analyses, problems)])
+    h2 = analyses[0].metric_bases["uncontrollable_internal"].shape[1]
+    if h2:
+        M = [a.metric_bases["uncontrollable_internal"].T * a.metric_sqrt[None, :] for a in analyses]
+        A[:, r_w:r_w + h2, :n] = np.array(M)
+        b[:, r_w:r_w + h2] = np.array([Mi @ p.fh2_nominal for Mi, p in zip(M, problems)])
+
+    # the nonneg rows after the frictionless cones, in _add_bounds' order: t >= m0, min and max normal force, torques
+    row = r_w + h2 + grasp.friction.frictionless_rows.size + (1 if margin else 0)
+    k = grasp.friction.normal_rows.size
+    if options.min_normal_force > 0.0:  # f_offset[normal_rows] - min_normal_force, f_offset = 0
+        b[:, row:row + k] = 0.0 - np.array([p.options.min_normal_force for p in problems])[:, None]
+        row += k
+    if options.max_normal_force is not None:
+        b[:, row:row + k] = np.array([p.options.max_normal_force for p in problems])[:, None] - 0.0
+        row += k
+    if options.torque_limits is not None and m:
+        levers = np.array([np.where(a.grasp.actuated_prismatic, 1.0, a.grasp.length_scale) for a in analyses])
+        limits = np.array([np.asarray(p.options.torque_limits, dtype=float) for p in problems])
+        T = np.zeros((count, m, nx))
+        T[:, :, :n] = np.array([a.grasp.J_act.T for a in analyses])
+        T_rows = T / levers[:, :, None]
+        A[:, row:row + m] = T_rows
+        A[:, row + m:row + 2 * m] = -T_rows
+        b[:, row:row + m] = (limits - 0.0) / levers  # (limits - t_offset) / lever, t_offset = 0
+        b[:, row + m:row + 2 * m] = (limits + 0.0) / levers
+
+    F_refs = [force_reference(p) for p in problems]
+    scales = np.array(F_refs)
+    b = b / scales[:, None]
+    P = np.zeros((count, nx, nx))
+    q = np.zeros((count, nx))
+    if margin:
+        q[:, t0] = -1.0
+    else:
+        two_over = 2.0 / _objective_scales(problems, scales)
+        if options.objective is Objective.MIN_TORQUE:
+            quadratic = np.array([J @ J.T for J in (a.grasp.J_act for a in analyses)])  # alone: numpy's syrk
+        else:
+            quadratic = np.eye(n)
+        P[:, :n, :n] = two_over[:, None, None] * quadratic
+        P = P * (scales * scales)[:, None, None]
+        q = q * scales[:, None]
+    force_maps = layout.F * scales[:, None, None]
+    A_csc, P_csc = _stacked_csc(A, upper_triangle=False), _stacked_csc(P, upper_triangle=True)
+    share = (time.perf_counter() - start) / count
+    return [ConicForm(P=P_csc[i], P_dense=P[i], q=q[i], A=A_csc[i], b=b[i], well_scaled=False, A_dense=None,
+                      cones=list(cones), force_map=force_maps[i], force_offset=np.zeros(n), formulation="full",
+                      build_time=share, row_labels=None, relax_coef=None, variable_scale=F_refs[i],
+                      margin_index=t0 if margin else None, quadratic=not margin, free_directions=False)
+            for i in range(count)]
+
+
+def _stacked_csc(M: np.ndarray, upper_triangle: bool) -> list[CscArrays]:
+    """conic.csc.dense_to_csc of each matrix of a stack M (b, rows, cols), rows > 0, M C-contiguous. Matrices of one
+    pattern share its walk; otherwise one column-major walk of the whole stack (np.nonzero visits matrix by matrix,
+    column by column, row by row: each matrix's own walk)."""
+    count, rows, cols = M.shape
+    mask = M != 0.0
+    if upper_triangle:
+        mask &= _upper_mask(cols, rows).T
+    pattern = mask[0]
+    if (mask == pattern).all():  # one pattern (the common case): one walk of it, and each matrix's entries gathered
+        column_of, row_of = np.nonzero(pattern.T)  # column by column, row by row
+        indptr = np.zeros(cols + 1, dtype=np.int64)
+        np.cumsum(np.count_nonzero(pattern, axis=0), out=indptr[1:])
+        data = M.reshape(count, -1)[:, row_of * cols + column_of]
+        indptr.flags.writeable = row_of.flags.writeable = False  # shared by the stack's forms
+        return [CscArrays(shape=(rows, cols), indptr=indptr, indices=row_of, data=data[i]) for i in range(count)]
+    walk = M.transpose(0, 2, 1)  # (b, cols, rows)
+    mask = mask.transpose(0, 2, 1)
+    indptr = np.zeros((count, cols + 1), dtype=np.int64)
+    np.cumsum(np.count_nonzero(mask, axis=2), axis=1, out=indptr[:, 1:])
+    _, _, indices = np.nonzero(mask)
+    data = walk[mask]
+    bounds = np.zeros(count + 1, dtype=np.int64)
+    np.cumsum(indptr[:, -1], out=bounds[1:])
+    return [CscArrays(shape=(rows, cols), indptr=indptr[i], indices=indices[bounds[i]:bounds[i + 1]],
+                      data=data[bounds[i]:bounds[i + 1]]) for i in range(count)]
 
 
 def _torque_maps(problems: list[ForceProblem], B: np.ndarray, fixed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -29,10 +29,21 @@ MODELS = ["point_frictionless", "point_friction", "soft_finger", "soft_rolling",
 def _grasps(seed: int):
     """Grasps of a few shapes, each under rigid motions and loads: stacks of Fig. 2, Fig. 3 (J rank-deficient: a
     passive and an uncontrollable part), Fig. 4, a compliant metric, five fingertips of mixed models, and 20
-    fingertips (n = 60: decomposed finger by finger, never stacked)."""
+    fingertips (n = 60: decomposed finger by finger, grasps of one pattern of J in one stack): hard fingers; mixed
+    models (blocks of two shapes, soft fingers' with a null direction each); a finger whose last two joints coincide
+    (a block that loses rank); and contacts on the palm and on a finger's first link (free rows, a 3x1 block)."""
     rng = np.random.default_rng(seed)
     makers = [fig2_dexterous] * 6 + [fig3_intermediate] * 3 + [fig4_power] * 2 + [fig2_compliant] * 2
-    makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3 + [lambda: fingertip_grasp(20)] * 2
+    makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3 + [lambda: fingertip_grasp(20)] * 3
+    mixed = ["point_friction", "soft_finger", "point_frictionless", "soft_rolling"] * 5
+    makers += [lambda: fingertip_grasp(20, models=mixed)] * 3
+    makers += [lambda: _coinciding_joints(fingertip_grasp(20), 4)] * 3
+    makers += [lambda: _on_the_palm(_on_link(fingertip_grasp(20), 7, 1), 2, 11)] * 3
+    makers += [lambda: _on_the_palm(fingertip_grasp(20), 2, 11)] * 2  # every block keeps its rank: free rows only
+    # 50 frictionless contacts on a sphere, every normal through its centre: W~ of rank 3; and fingers ten times as long,
+    # whose J~ outgrows W~ (the largest singular value, which sizes the rank threshold, is J~'s)
+    makers += [lambda: fingertip_grasp(50, models=["point_frictionless"] * 50)] * 2
+    makers += [lambda: _long_fingers(fingertip_grasp(20), 10.0)] * 2
     # one shape (n = 7), two structures: the moment component sits in another column
     makers += [lambda: fingertip_grasp(2, models=["soft_finger", "point_friction"]),
                lambda: fingertip_grasp(2, models=["point_friction", "soft_finger"])]
@@ -54,6 +65,27 @@ def _on_the_palm(doc: dict, *indices: int) -> dict:
     for index in indices:
         doc["contacts"][index].pop("finger", None)
         doc["contacts"][index].pop("link", None)
+    return doc
+
+
+def _coinciding_joints(doc: dict, finger: int) -> dict:
+    """The grasp with finger ``finger``'s last joint moved onto its second (one axis, one point: J loses a rank)."""
+    joints = doc["hand"]["fingers"][finger]["joints"]
+    joints[2]["axis"], joints[2]["point"] = list(joints[1]["axis"]), list(joints[1]["point"])
+    return doc
+
+
+def _long_fingers(doc: dict, factor: float) -> dict:
+    """The grasp with every joint ``factor`` times as far from its finger's contact (the same axes)."""
+    for finger, contact in zip(doc["hand"]["fingers"], doc["contacts"]):
+        for joint in finger["joints"]:
+            joint["point"] = [c + factor * (p - c) for p, c in zip(joint["point"], contact["position"])]
+    return doc
+
+
+def _on_link(doc: dict, index: int, link: int) -> dict:
+    """The grasp with contact ``index`` on link ``link`` of its finger (moved by the joints before it only)."""
+    doc["contacts"][index]["link"] = link
     return doc
 
 
@@ -139,6 +171,59 @@ def test_a_grasp_whose_stacked_svd_fails_is_decomposed_alone(monkeypatch):
         assert _same(stacked.metric_bases["controllable_internal"], analyze(grasp).metric_bases["controllable_internal"])
 
 
+def test_grasps_of_one_pattern_of_j_take_their_finger_blocks_in_one_stack(monkeypatch):
+    """The 20-fingertip grasps of _grasps: one stack per pattern of J, each with its blocks' SVDs in one call; Z_J
+    at once where no block loses rank, from the blocks' null directions where one does (soft fingers, coinciding
+    joints); and a grasp whose stacked block SVD fails decomposed alone, as analyze decomposes it."""
+    stacks, null_spaces = [], []
+    original_heads, original_null = subspaces._stacked_block_heads, subspaces._block_null_space
+
+    def heads_spy(grasps, rank_tolerance):
+        stacks.append(len(grasps))
+        return original_heads(grasps, rank_tolerance)
+
+    def null_spy(n, groups, free_rows, threshold):
+        null_spaces.append(n)
+        return original_null(n, groups, free_rows, threshold)
+
+    monkeypatch.setattr(subspaces, "_stacked_block_heads", heads_spy)
+    monkeypatch.setattr(subspaces, "_block_null_space", null_spy)
+    pairs = [p for p in _grasps(6) if p[0].n >= subspaces.BLOCK_SVD_MIN_ROWS]
+    together = analyze_many([g for g, _ in pairs], 1e-9, [m for _, m in pairs])
+    assert sorted(stacks) == [2, 2, 3, 3, 8]  # the coinciding joints change no entry of J to zero: the hard fingers' stack
+    # nine lose rank in a block (soft fingers, coinciding joints, the 3x1 block of a first-link contact) and form Z_J
+    # from their blocks; the hard fingers' and the palm's (free rows) at once
+    assert len(null_spaces) == 9
+    assert any(a.rank_J < a.n for a in together) and any(a.rank_J == a.n for a in together)
+    assert any(a.rank_W == 3 for a in together)
+    assert any(a.threshold > 1e-9 * a.singular_W[0] * 1.5 for a in together)  # sized by J~'s largest singular value
+
+    original_svd = subspaces.svd_stack
+
+    def failing(a):  # the block SVDs (the second call of a stack) fail on their second matrix
+        U, s, Vt = (x.copy() for x in original_svd(a))
+        if a.shape[-2:] != (6, a.shape[-1]):
+            U[1], s[1], Vt[1] = np.nan, np.nan, np.nan
+        return U, s, Vt
+
+    monkeypatch.setattr(subspaces, "svd_stack", failing)
+    grasps = [g for g, _ in pairs if g.structure is pairs[0][0].structure]
+    for grasp, stacked in zip(grasps, analyze_many(grasps, 1e-9)):
+        alone = analyze(replace(grasp), 1e-9)
+        assert stacked.rank_J == alone.rank_J
+        assert _same(stacked.metric_bases["controllable_internal"], alone.metric_bases["controllable_internal"])
+
+
+def test_a_block_stack_of_grasps_whose_patterns_differ_takes_each_alone():
+    """_stacked_block_heads is handed grasps of one J pattern; grasps whose scaled J~ differ in pattern anyway (an
+    entry scaled to zero) take _head each, not the first grasp's blocks."""
+    plain = build_grasp(grasp_spec(OptimizeRequest.model_validate(fingertip_grasp(20))))
+    on_link = build_grasp(grasp_spec(OptimizeRequest.model_validate(_on_link(fingertip_grasp(20), 7, 1))))
+    for stacked, grasp in zip(subspaces._stacked_block_heads([plain, on_link], 1e-9), (plain, on_link)):
+        alone = subspaces._head(replace(grasp), 1e-9)
+        assert stacked.r_j == alone.r_j and _same(stacked.null_jt, alone.null_jt)
+
+
 # --- assembly: grasps of one joint-chain structure built together (solver.grasp_stack) ---------------------------
 GRASP_ARRAYS = ("W", "J", "frames", "positions", "origin", "prismatic", "J_act")
 
@@ -206,17 +291,24 @@ def _with_contact(doc, index, **changes):
     lambda d: _with_contact(d, 2, direction=d["contacts"][2]["normal"]),
     lambda d: d["hand"]["fingers"][1]["joints"][2].update(axis=[1e-200, 0.0, 0.0]) or d,
     "overflow",
+    "joint overflow",
 ])
 def test_a_bad_grasp_in_a_stack_gets_its_own_error_and_the_others_their_grasps(bad):
     rng = np.random.default_rng(7)
     docs = [transform_document(fingertip_grasp(3), random_rotation(rng), rng.normal(0, 0.1, 3)) for _ in range(5)]
-    if bad != "overflow":
+    if not isinstance(bad, str):
         docs[2] = bad(docs[2])
     specs = [grasp_spec(OptimizeRequest.model_validate_json(json.dumps(doc))) for doc in docs]
     if bad == "overflow":  # beyond what a request may hold (the request model bounds positions): W overflows
         contacts = specs[2].contacts
         specs[2] = replace(specs[2], contacts=(contacts[0]._replace(position=(1.5e308, -1.5e308, 1.5e308)),
                                                *contacts[1:]))
+    if bad == "joint overflow":  # W finite, the joint's twist and with it J not (J's bound is taken from its factors)
+        fingers = specs[2].hand.fingers
+        joints = fingers[0].joints
+        far = joints[0]._replace(point=(1.5e308, -1.5e308, 1.5e308))
+        specs[2] = replace(specs[2], hand=replace(specs[2].hand, fingers=(fingers[0]._replace(joints=(far, *joints[1:])),
+                                                                        *fingers[1:])))
     with np.errstate(over="ignore", invalid="ignore"):  # the overflow is refused by the finite check, not a warning
         together = build_grasps(specs)
         with pytest.raises(InvalidGraspError) as alone:
@@ -315,9 +407,14 @@ def _problems(seed: int):
 
     rng = np.random.default_rng(seed)
     makers = [fig2_dexterous] * 4 + [fig3_intermediate] * 3 + [fig4_power] * 2 + [fig2_compliant] * 2
-    makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3 + [lambda: fingertip_grasp(20)] * 2
+    makers += [lambda: fingertip_grasp(5, models=list(rng.choice(MODELS, 5)))] * 3
     # Fig. 4 under every objective, two of each: eight joints, whose mean squared lever numpy sums pairwise
     makers += [fig4_power] * 6
+    # the full formulation under every objective, two of each: 20 fingertips, with soft fingers and frictionless
+    # contacts among them, and with two contacts on the palm (an uncontrollable internal force: Gamma_h2's rows)
+    mixed = ["point_friction", "soft_finger", "point_frictionless", "soft_rolling"] * 5
+    makers += [lambda: fingertip_grasp(20)] * 6 + [lambda: fingertip_grasp(20, models=mixed)] * 6
+    makers += [lambda: _on_the_palm(fingertip_grasp(20), 2, 11)] * 6
     docs = []
     for k, make in enumerate(makers):
         doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
@@ -419,15 +516,17 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
         forms = original(group)  # a failure here would send the group to the single builder unseen
         built.append(len(forms))
         lifted.append(bool(group[0].analysis.grasp.friction.lifted))
+        full.append((forms[0].formulation == "full", group[0].analysis.dims["uncontrollable_internal"] > 0))
         return forms
 
-    lifted = []
+    lifted, full = [], []
     monkeypatch.setattr(form_stack, "_stacked_forms", spy)
     together = form_stack.build_conic_forms(problems)
     keys = [form_stack._stack_key(p) for p in problems]
     expected = sum(count for key in set(keys) - {None} if (count := keys.count(key)) >= 2)
     assert sum(built) == expected >= 40  # every group of two or more was stacked
     assert any(lifted) and not all(lifted)  # the lifted form of line contacts (Fig. 3) among them
+    assert (True, False) in full and (True, True) in full  # full forms, with Gamma_h2's rows and without
     for problem, stacked in zip(problems, together):
         alone = build_conic_form(problem)
         for name in FORM_ARRAYS:
@@ -444,6 +543,28 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
             == (alone.cones, alone.well_scaled, alone.variable_scale, alone.margin_index, alone.formulation,
                 alone.free_directions, alone.quadratic)
         assert stacked.structure_key == alone.structure_key
+
+
+@pytest.mark.parametrize("upper_triangle", [False, True])
+def test_stacked_csc_arrays_are_each_matrixs_own(upper_triangle):
+    """form_stack._stacked_csc against conic.csc.dense_to_csc matrix by matrix: stacks of one pattern (a walk shared)
+    and of several (signed zeros among the entries: -0.0 is a zero too)."""
+    from graspforce.solver.conic.csc import dense_to_csc
+    from graspforce.solver.optimize.form_stack import _stacked_csc
+
+    rng = np.random.default_rng(8)
+    for trial in range(40):
+        count, rows, cols = int(rng.integers(1, 6)), int(rng.integers(1, 9)), int(rng.integers(1, 9))
+        pattern = rng.random((rows, cols)) < 0.5
+        M = rng.normal(size=(count, rows, cols)) * pattern
+        if trial % 2:  # other patterns: entries dropped and signed zeros
+            M[rng.random(M.shape) < 0.2] = 0.0
+            M[rng.random(M.shape) < 0.1] = -0.0
+        for got, matrix in zip(_stacked_csc(np.ascontiguousarray(M), upper_triangle), M, strict=True):
+            want = dense_to_csc(matrix, upper_triangle=upper_triangle)
+            assert got.shape == want.shape
+            for name in ("indptr", "indices", "data"):
+                assert _same(getattr(got, name), getattr(want, name)), name
 
 
 def test_problems_built_together_are_each_built_alone():
