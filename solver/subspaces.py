@@ -50,7 +50,6 @@ import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
-from functools import lru_cache
 
 import numpy as np
 
@@ -59,6 +58,7 @@ from .grasp import Grasp
 from .lazy import cached_property
 from .linalg import (amax, layouts, q_factor, q_factor_stack, solve_square, solve_squares, stack_like, stacked_dots,
                      stacked_matvec, svd_full, svd_stack)
+from .finger_blocks import BlockLayout, jacobian_blocks
 from .metric import Metric
 
 EUCLIDEAN = Metric.euclidean()
@@ -365,94 +365,6 @@ def _rank(s: np.ndarray, threshold: float) -> int:
 BLOCK_SVD_MIN_ROWS = 48
 
 
-#: Block layouts kept, keyed by J's non-zero pattern (a hand's topology: requests of one hand share it).
-BLOCK_CACHE_SIZE = 256
-
-
-@dataclass(frozen=True)
-class BlockLayout:
-    """The diagonal blocks of J~ (a function of its non-zero pattern, shared read-only by the grasps of a hand).
-
-    groups: blocks of one shape (identical fingers), as (shape, block numbers, rows (b, r), cols (b, c)) so that one
-    gather and one batched SVD serve them all; free_rows: rows in no block (palm contacts: all-zero rows of J).
-    """
-
-    groups: tuple[tuple[tuple[int, int], tuple[int, ...], np.ndarray, np.ndarray], ...]
-    free_rows: np.ndarray
-
-    @property
-    def blocks(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(rows, cols) index arrays of each block, in block order (read-only rows of the groups' arrays)."""
-        out: list = [None] * sum(len(indices) for _, indices, _, _ in self.groups)
-        for _, indices, group_rows, group_cols in self.groups:
-            for k, i in enumerate(indices):
-                out[i] = (group_rows[k], group_cols[k])
-        return out
-
-
-def _jacobian_blocks(J: np.ndarray) -> BlockLayout:
-    """The diagonal blocks of J: connected components of its non-zero pattern (rows and columns as the two sides
-    of a bipartite graph). All-zero rows (palm contacts) belong to no block.
-
-    A function of the pattern alone, so it is computed once per pattern (the graph search costs about 1 ms for
-    50 contacts); the index arrays are shared and read-only."""
-    return _blocks_of_pattern(J.shape, np.packbits(J != 0, axis=None).tobytes())
-
-
-@lru_cache(maxsize=BLOCK_CACHE_SIZE)
-def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
-    n, m = shape
-    bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8), count=n * m).reshape(n, m)
-    rows, cols = np.nonzero(bits)
-    labels = _component_labels(n + m, rows, n + cols)
-    row_labels, col_labels = labels[:n], labels[n:]
-    used = np.zeros(n, dtype=bool)
-    used[rows] = True
-    col_order = np.argsort(col_labels, kind="stable")
-    col_bounds = np.flatnonzero(np.diff(col_labels[col_order])) + 1
-    block_cols = np.split(col_order, col_bounds)
-    labels_of_blocks = col_labels[col_order[np.concatenate(([0], col_bounds))]] if m else np.zeros(0, dtype=int)
-    used_rows = np.flatnonzero(used)
-    row_order = used_rows[np.argsort(row_labels[used_rows], kind="stable")]
-    sorted_row_labels = row_labels[row_order]
-    starts = np.searchsorted(sorted_row_labels, labels_of_blocks, side="left")
-    stops = np.searchsorted(sorted_row_labels, labels_of_blocks, side="right")
-    found = [(row_order[a:b], c) for a, b, c in zip(starts, stops, block_cols)]
-    by_shape: dict[tuple[int, int], list[int]] = {}
-    for index, (block_rows, block_columns) in enumerate(found):
-        by_shape.setdefault((block_rows.size, block_columns.size), []).append(index)
-    groups = []
-    for (r, c), indices in by_shape.items():
-        group_rows = np.array([found[i][0] for i in indices], dtype=np.intp).reshape(len(indices), r)
-        group_cols = np.array([found[i][1] for i in indices], dtype=np.intp).reshape(len(indices), c)
-        group_rows.flags.writeable = group_cols.flags.writeable = False
-        groups.append(((r, c), tuple(indices), group_rows, group_cols))
-    free_rows = np.flatnonzero(~used)
-    free_rows.flags.writeable = False
-    return BlockLayout(groups=tuple(groups), free_rows=free_rows)
-
-
-def _component_labels(count: int, heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
-    """The connected components of the undirected graph on nodes 0..count-1 with edges (heads[k], tails[k]): each
-    node's component number (count,), components numbered in the order of their lowest node (the numbering of
-    scipy.sparse.csgraph.connected_components, whose import would cost a worker 0.2 s for a search it does once per
-    pattern). A union-find over the edges, each root the lowest node of its set."""
-    parent = list(range(count))
-
-    def root(node: int) -> int:
-        while parent[node] != node:
-            parent[node] = parent[parent[node]]
-            node = parent[node]
-        return node
-
-    for a, b in zip(heads.tolist(), tails.tolist()):
-        ra, rb = root(a), root(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    numbers: dict[int, int] = {}
-    return np.array([numbers.setdefault(root(node), len(numbers)) for node in range(count)], dtype=np.intp)
-
-
 def _block_svds(J_s: np.ndarray, layout: BlockLayout) -> list[tuple[tuple[int, ...], np.ndarray, np.ndarray, np.ndarray]]:
     """Per group of blocks of one shape (identical fingers): (block numbers, rows (b, r), U (b, r, r), s (b, min(r, c)));
     one gather and one batched SVD serve the whole group."""
@@ -582,7 +494,7 @@ def _head(grasp: Grasp, rank_tolerance: float) -> _Head:
         U_j, s_j, _ = svd_full(J_s)
         blocks = None
     else:
-        layout = _jacobian_blocks(J_s)
+        layout = jacobian_blocks(J_s)
         blocks = _block_svds(J_s, layout)
         s_j = np.concatenate([sv.ravel() for *_, sv in blocks]) if blocks else np.zeros(0)
     threshold = _threshold(rank_tolerance, s_w, amax(s_j) if s_j.size else 0.0)
@@ -641,7 +553,7 @@ def _stacked_block_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_He
     pattern = J_stack != 0
     if not (pattern == pattern[0]).all():  # scaled to another pattern (an underflow): each grasp alone
         return [_head(grasp, rank_tolerance) for grasp in grasps]
-    layout = _jacobian_blocks(J_stack[0])
+    layout = jacobian_blocks(J_stack[0])
     U_w, s_w, Vt_w = svd_stack(W_stack)
     converged = s_w[:, 0] == s_w[:, 0]
     sigma_j = np.zeros(count)

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..conic import ConeRows, ConicForm, add_friction_rows
 from ..conic.csc import CscArrays, _dense_pattern, _upper_mask
+from ..finger_blocks import gram, gram_stack, jacobian_blocks
 from ..linalg import layout_key, layouts, stack_like, stacked_matvec, svd_stack
 from .problem import ForceProblem, FrictionCone, Objective
 from .standard_form import (LIFTED_RANK_RTOL, OBJECTIVE_SCALE_RANGE, _add_bounds, _add_equalities, _variables,
@@ -277,7 +278,7 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
     0], f_offset = 0) and the margin's row on t. So the first problem's rows, stated by the single builder's own
     steps, are every problem's, and each problem's own entries are written over them: the equilibrium rows E (and
     Gamma_h2's rows) with their right-hand sides, the bounds' right-hand sides and the torque-limit rows, each formed by
-    the single builder's operations. The objective's J J^T is taken per problem (numpy's syrk, as alone); the CSC
+    the single builder's operations. The objective's J J^T is finger_blocks.gram's, block by block; the CSC
     arrays of every problem's A and P come from one walk of the stack, the same non-zeros in the same order."""
     first = problems[0]
     grasp, options = first.analysis.grasp, first.options
@@ -337,7 +338,7 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
     else:
         two_over = 2.0 / _objective_scales(problems, scales)
         if options.objective is Objective.MIN_TORQUE:
-            quadratic = np.array([J @ J.T for J in (a.grasp.J_act for a in analyses)])  # alone: numpy's syrk
+            quadratic = _grams([a.grasp.J_act for a in analyses])
         else:
             quadratic = np.eye(n)
         P[:, :n, :n] = two_over[:, None, None] * quadratic
@@ -351,6 +352,16 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
                       build_time=share, row_labels=None, relax_coef=None, variable_scale=F_refs[i],
                       margin_index=t0 if margin else None, quadratic=not margin, free_directions=False)
             for i in range(count)]
+
+
+def _grams(actuated: list[np.ndarray]) -> np.ndarray:
+    """finger_blocks.gram of each J_act (b, n, n): one pass over the stack's blocks when the J's share a non-zero
+    pattern, else each its own."""
+    J = np.array(actuated)
+    pattern = J != 0
+    if (pattern == pattern[0]).all():
+        return gram_stack(J, jacobian_blocks(J[0]))
+    return np.array([gram(Ji, jacobian_blocks(Ji)) for Ji in actuated])
 
 
 def _stacked_csc(M: np.ndarray, upper_triangle: bool) -> list[CscArrays]:

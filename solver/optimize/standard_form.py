@@ -36,6 +36,7 @@ import numpy as np
 
 from ..conic import ConeRows, ConicForm, add_cone_rows, add_friction_rows
 from ..conic.csc import dense_pattern_csc, dense_to_csc
+from ..finger_blocks import gram, jacobian_blocks
 from ..linalg import svd_full
 from .problem import ForceProblem, Objective
 
@@ -276,9 +277,10 @@ def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str,
         q[layout.t0] = -1.0
         return P, q
     scale = objective_scale(problem, F_ref)
-    if formulation == "full":  # ||tau||^2 = f^T J J^T f (block-sparse) or ||f||^2, on the f variables
+    if formulation == "full":  # ||tau||^2 = f^T J J^T f (block-sparse: taken block by block) or ||f||^2, on f
         J = problem.analysis.grasp.J_act
-        P[:n, :n] = (2.0 / scale) * (J @ J.T if options.objective is Objective.MIN_TORQUE else np.eye(n))
+        P[:n, :n] = (2.0 / scale) * (gram(J, jacobian_blocks(J)) if options.objective is Objective.MIN_TORQUE
+                                     else np.eye(n))
     else:
         M, offset = ((layout.T, layout.t_offset) if options.objective is Objective.MIN_TORQUE
                      else (layout.F, layout.f_offset))

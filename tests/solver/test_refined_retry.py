@@ -2,9 +2,9 @@
 certificate get the reduced form once more with equilibration and iterative refinement, and then once more with a
 finer static regularization of the KKT system.
 
-tests/data/refined_retry.jsonl holds ten requests where both stop short: four fingertips with soft_rolling,
-point_friction and two plane contacts (lifted reduced forms), under random rigid motions, loads and options
-(`make batch-check SEED=12` finds them). Each answer is either optimal and equal to the independent cvxpy statement
+tests/data/refined_retry.jsonl holds ten requests where both stop short: four fingertips with line or plane contacts
+among soft and point ones (lifted reduced forms), under random rigid motions, loads and options (`make batch-check`
+finds them among seeds 12 to 16's lines). Each answer is either optimal and equal to the independent cvxpy statement
 of the same problem, or solver_error: never an uncertified optimum.
 """
 

@@ -19,6 +19,7 @@ import pytest
 from graspforce.schemas.documents import solution_document
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.solver import analyze
+from graspforce.solver import finger_blocks as blocks_module
 from graspforce.solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
 from graspforce.solver.errors import InvalidGraspError
 from graspforce.solver.optimize import optimize
@@ -244,15 +245,13 @@ def test_component_labels_number_components_as_scipy_does():
     from scipy import sparse
     from scipy.sparse.csgraph import connected_components
 
-    import graspforce.solver.subspaces as sub
-
     rng = np.random.default_rng(11)
     for trial in range(300):
         n, m = int(rng.integers(1, 40)), int(rng.integers(1, 40))
         rows, cols = np.nonzero(rng.random((n, m)) < rng.uniform(0.0, 0.3))
         graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
         count, expected = connected_components(graph, directed=False)
-        got = sub._component_labels(n + m, rows, n + cols)
+        got = blocks_module._component_labels(n + m, rows, n + cols)
         assert got.tolist() == expected.tolist() and int(got.max()) + 1 == count
 
 
@@ -267,15 +266,29 @@ def test_the_request_path_does_not_import_scipy_for_large_grasps():
     assert out.strip() == "False"
 
 
-def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
-    import graspforce.solver.subspaces as sub
+def test_the_gram_of_j_block_by_block_is_j_j_transposed_and_a_stacks_is_each_matrixs_own():
+    """finger_blocks.gram against numpy's product J @ J.T on random block patterns (free rows, fingers without
+    contacts, blocks of many joints: sums of more than eight terms), and gram_stack matrix by matrix, bit for bit."""
+    rng = np.random.default_rng(12)
+    for trial in range(60):
+        n, m = int(rng.integers(1, 40)), int(rng.integers(1, 40))
+        pattern = rng.random((n, m)) < rng.uniform(0.02, 0.4)
+        stack = rng.normal(size=(3, n, m)) * pattern
+        layout = blocks_module.jacobian_blocks(stack[0])
+        for J, stacked in zip(stack, blocks_module.gram_stack(stack, layout), strict=True):
+            G = blocks_module.gram(J, layout)
+            assert np.allclose(G, J @ J.T, rtol=1e-14, atol=1e-14 * max(np.abs(J).max(), 1.0) ** 2)
+            assert np.array_equal(G, G.T) and np.array_equal(stacked, G)
+            assert not np.any(G[~(pattern.astype(int) @ pattern.T.astype(int) > 0)])  # rows sharing no joint: 0
 
+
+def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
     rng = np.random.default_rng(4)
     for trial in range(20):
         n, m = int(rng.integers(1, 30)), int(rng.integers(1, 30))
         J = rng.normal(size=(n, m)) * (rng.random((n, m)) < rng.uniform(0.02, 0.3))
-        sub._blocks_of_pattern.cache_clear()
-        layout = sub._jacobian_blocks(J)
+        blocks_module._blocks_of_pattern.cache_clear()
+        layout = blocks_module.jacobian_blocks(J)
         blocks = layout.blocks
         assert {(tuple(r.tolist()), tuple(c.tolist())) for r, c in blocks} == _components_by_search(J)
         assert all(not r.flags.writeable and not c.flags.writeable for r, c in blocks)
@@ -286,11 +299,11 @@ def test_jacobian_blocks_are_the_patterns_components_and_cached_per_pattern():
                 assert np.array_equal(rows[k], blocks[i][0]) and np.array_equal(cols[k], blocks[i][1])
         assert sorted(i for group in layout.groups for i in group[1]) == list(range(len(blocks)))
         scaled = J * rng.uniform(0.5, 2.0, size=(n, m))  # same pattern, other values: the cached layout
-        assert sub._jacobian_blocks(scaled) is layout
+        assert blocks_module.jacobian_blocks(scaled) is layout
         if J.any():  # another pattern of the same shape: its own layout
             other = J.copy()
             other[np.argwhere(J != 0)[0][0], :] = 0.0
-            assert sub._jacobian_blocks(other) is not layout
+            assert blocks_module.jacobian_blocks(other) is not layout
 
 
 def _per_cone_corner_rows(grasp):
@@ -494,7 +507,7 @@ def test_block_null_space_is_the_per_block_definition(seed):
             block[:, -1] = block[:, 0] * 2.0
         J[np.ix_(row_order[r0:r0 + r], col_order[c0:c0 + c])] = block
         r0, c0 = r0 + r, c0 + c
-    layout = sub._jacobian_blocks(J)
+    layout = blocks_module.jacobian_blocks(J)
     threshold = 1e-9 * float(np.abs(J).max())
     got, rank = sub._block_null_space(n, sub._block_svds(J, layout), layout.free_rows, threshold)
     expected = _block_null_space_reference(J, layout, threshold)
