@@ -18,6 +18,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from concurrent.futures import TimeoutError as FutureTimeout
 
+from .allocator import settle_allocator
 from .collector import settle_collector
 from .datasets import STOP_POLL, DatasetError, EncodedChunk, encoded_chunk, raise_if_stopped
 
@@ -35,17 +36,20 @@ FORKSERVER_PRELOAD = ["graspforce.app.forkserver_exit"]
 
 def _start_worker() -> None:
     """Workers leave Ctrl-C to the parent, which writes what is done and stops; the solver they were forked with is
-    out of the collector's sight (app.collector)."""
+    out of the collector's sight (app.collector), and their chunks' stacks come from the heap (app.allocator)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
     settle_collector()
+    settle_allocator()
 
 
 def encoded_chunk_in_worker(operation: str, start: int, lines: list[bytes], timings: bool = False, shape=None,
                             gzip_level: int | None = None) -> EncodedChunk:
-    """encoded_chunk in an engine's worker process (a Ray task: its first chunk settles the collector)."""
+    """encoded_chunk in an engine's worker process (a Ray task: its first chunk settles the collector and the
+    allocator)."""
     settle_collector()
+    settle_allocator()
     return encoded_chunk(operation, start, lines, timings, shape, gzip_level)
 
 

@@ -408,6 +408,40 @@ def test_dataset_workers_collect_between_slices_not_inside_them():
     assert after >= 4
 
 
+def _page_faults_over_chunks() -> int:
+    """Minor page faults of twenty rounds of ten 4 MB arrays alive together, as a chunk's stacks (after two rounds
+    that warm the heap up)."""
+    import resource
+
+    def rounds(count):
+        for _ in range(count):
+            arrays = [np.ones(512 * 1024) for _ in range(10)]
+            del arrays
+
+    rounds(2)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    rounds(20)
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+
+def test_dataset_workers_reuse_the_heap_for_their_stacks():
+    """A run's worker serves its chunks' large arrays from the heap (app.allocator): they fault no pages in once the
+    heap holds them, where a process with glibc's defaults gives them back and faults every page in again."""
+    from graspforce.app.engines import LocalEngine
+
+    engine = LocalEngine(workers=1)
+    pool = engine._new_pool("optimize")
+    try:
+        in_worker = pool.submit(_page_faults_over_chunks).result(timeout=120)
+    finally:
+        pool.shutdown()
+    code = "from tests.cli.test_cli import _page_faults_over_chunks; print(_page_faults_over_chunks())"
+    by_default = int(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                                    cwd=Path(__file__).resolve().parents[2]).stdout)
+    assert by_default > 10_000  # 20 rounds x 40 MB: glibc's defaults trim the heap and fault its pages in again
+    assert in_worker < by_default / 100
+
+
 def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
     """Cyclic garbage made inside the block lives until the block ends, not longer; outside graspforce's own
     processes the block leaves the owner's collector alone."""
