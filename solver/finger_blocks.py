@@ -108,20 +108,11 @@ def _component_labels(count: int, heads: np.ndarray, tails: np.ndarray) -> np.nd
 def gram(J: np.ndarray, layout: BlockLayout) -> np.ndarray:
     """G = J J^T (n, n) of J (n, m) whose non-zero pattern ``layout`` describes: G[R_b, R_b] = J_b J_b^T on each block's
     rows R_b, zero elsewhere (rows of two blocks share no column). Each block's entries are gram_blocks', so a
-    stack of matrices of one pattern (gram_stack) gives each the same bits."""
+    stack of matrices of one pattern, its blocks taken together, gives each the same bits."""
     G = np.zeros((J.shape[0], J.shape[0]))
     for (r, _), _, rows, cols in layout.groups:
         if r:
             G[rows[:, :, None], rows[:, None, :]] = gram_blocks(J[rows[:, :, None], cols[:, None, :]])
-    return G
-
-
-def gram_stack(J: np.ndarray, layout: BlockLayout) -> np.ndarray:
-    """gram of each matrix of a stack J (b, n, m) of one non-zero pattern ``layout``: (b, n, n)."""
-    G = np.zeros((J.shape[0], J.shape[1], J.shape[1]))
-    for (r, _), _, rows, cols in layout.groups:
-        if r:
-            G[:, rows[:, :, None], rows[:, None, :]] = gram_blocks(J[:, rows[:, :, None], cols[:, None, :]])
     return G
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..conic import ConeRows, ConicForm, add_friction_rows
 from ..conic.csc import CscArrays, _dense_pattern, _upper_mask
-from ..finger_blocks import gram, gram_stack, jacobian_blocks
+from ..finger_blocks import gram, gram_blocks, jacobian_blocks
 from ..linalg import layout_key, layouts, stack_like, stacked_matvec, svd_stack
 from .problem import ForceProblem, FrictionCone, Objective
 from .standard_form import (LIFTED_RANK_RTOL, OBJECTIVE_SCALE_RANGE, _add_bounds, _add_equalities, _variables,
@@ -338,11 +338,10 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
     else:
         two_over = 2.0 / _objective_scales(problems, scales)
         if options.objective is Objective.MIN_TORQUE:
-            quadratic = _grams([a.grasp.J_act for a in analyses])
+            _place_torque_grams(P, [a.grasp.J_act for a in analyses], two_over, scales * scales)
         else:
-            quadratic = np.eye(n)
-        P[:, :n, :n] = two_over[:, None, None] * quadratic
-        P = P * (scales * scales)[:, None, None]
+            P[:, :n, :n] = two_over[:, None, None] * np.eye(n)
+            P = P * (scales * scales)[:, None, None]
         q = q * scales[:, None]
     force_maps = layout.F * scales[:, None, None]
     A_csc, P_csc = _stacked_csc(A, upper_triangle=False), _stacked_csc(P, upper_triangle=True)
@@ -354,14 +353,25 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
             for i in range(count)]
 
 
-def _grams(actuated: list[np.ndarray]) -> np.ndarray:
-    """finger_blocks.gram of each J_act (b, n, n): one pass over the stack's blocks when the J's share a non-zero
-    pattern, else each its own."""
+def _place_torque_grams(P: np.ndarray, actuated: list[np.ndarray], two_over: np.ndarray, squares: np.ndarray) -> None:
+    """min_torque's P[:n, :n] = ((2 / scale) J J^T) F_ref^2 of each problem, written into the zeros of P (b, nx, nx),
+    C-contiguous:
+    J J^T is finger_blocks.gram's, and the two products are standard_form's, in its order (off the blocks they are
+    zeros either way). J's of one non-zero pattern are taken block group by block group over the stack."""
     J = np.array(actuated)
+    n = J.shape[1]
     pattern = J != 0
-    if (pattern == pattern[0]).all():
-        return gram_stack(J, jacobian_blocks(J[0]))
-    return np.array([gram(Ji, jacobian_blocks(Ji)) for Ji in actuated])
+    if not (pattern == pattern[0]).all():
+        for Pi, Ji, c, f2 in zip(P, actuated, two_over.tolist(), squares.tolist()):
+            Pi[:n, :n] = (c * gram(Ji, jacobian_blocks(Ji))) * f2
+        return
+    count, nx = P.shape[0], P.shape[1]
+    flat = P.reshape(count, -1)  # a view: entry (i, j) at i nx + j (one gather axis is cheaper than two)
+    for (r, _), _, rows, cols in jacobian_blocks(J[0]).groups:
+        if r:
+            blocks = gram_blocks(J[:, rows[:, :, None], cols[:, None, :]])  # (b, g, r, r)
+            flat[:, (rows[:, :, None] * nx + rows[:, None, :]).ravel()] = (
+                (two_over[:, None, None, None] * blocks) * squares[:, None, None, None]).reshape(count, -1)
 
 
 def _stacked_csc(M: np.ndarray, upper_triangle: bool) -> list[CscArrays]:

@@ -268,17 +268,23 @@ def test_the_request_path_does_not_import_scipy_for_large_grasps():
 
 def test_the_gram_of_j_block_by_block_is_j_j_transposed_and_a_stacks_is_each_matrixs_own():
     """finger_blocks.gram against numpy's product J @ J.T on random block patterns (free rows, fingers without
-    contacts, blocks of many joints: sums of more than eight terms), and gram_stack matrix by matrix, bit for bit."""
+    contacts, blocks of many joints: sums of more than eight terms), and a stack's blocks taken together matrix by
+    matrix, bit for bit."""
     rng = np.random.default_rng(12)
     for trial in range(60):
         n, m = int(rng.integers(1, 40)), int(rng.integers(1, 40))
         pattern = rng.random((n, m)) < rng.uniform(0.02, 0.4)
         stack = rng.normal(size=(3, n, m)) * pattern
         layout = blocks_module.jacobian_blocks(stack[0])
-        for J, stacked in zip(stack, blocks_module.gram_stack(stack, layout), strict=True):
+        stacked = np.zeros((3, n, n))
+        for (r, _), _, rows, cols in layout.groups:  # the blocks of the whole stack at once, as form_stack takes them
+            if r:
+                stacked[:, rows[:, :, None], rows[:, None, :]] = blocks_module.gram_blocks(
+                    stack[:, rows[:, :, None], cols[:, None, :]])
+        for J, together in zip(stack, stacked, strict=True):
             G = blocks_module.gram(J, layout)
             assert np.allclose(G, J @ J.T, rtol=1e-14, atol=1e-14 * max(np.abs(J).max(), 1.0) ** 2)
-            assert np.array_equal(G, G.T) and np.array_equal(stacked, G)
+            assert np.array_equal(G, G.T) and np.array_equal(together, G)
             assert not np.any(G[~(pattern.astype(int) @ pattern.T.astype(int) > 0)])  # rows sharing no joint: 0
 
 

@@ -545,6 +545,28 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
         assert stacked.structure_key == alone.structure_key
 
 
+@pytest.mark.parametrize("one_pattern", [True, False])
+def test_stacked_torque_grams_are_each_forms_own(one_pattern):
+    """form_stack._place_torque_grams against standard_form's statement, P[:n, :n] = (2 / scale) gram(J), then times
+    F_ref^2, for J's of one non-zero pattern (taken block group by block group) and of several (each alone)."""
+    from graspforce.solver.finger_blocks import gram, jacobian_blocks
+    from graspforce.solver.optimize.form_stack import _place_torque_grams
+
+    rng = np.random.default_rng(9)
+    n, m = 30, 24
+    pattern = rng.random((n, m)) < 0.15
+    J = [rng.normal(size=(n, m)) * pattern for _ in range(4)]
+    if not one_pattern:
+        J[2] = J[2] * (rng.random((n, m)) < 0.7)
+    two_over, F_refs = rng.uniform(0.5, 3.0, 4), rng.uniform(0.1, 10.0, 4)
+    P = np.zeros((4, n, n))
+    _place_torque_grams(P, J, two_over, F_refs * F_refs)
+    for Pi, Ji, c, F_ref in zip(P, J, two_over.tolist(), F_refs.tolist()):
+        alone = np.zeros((n, n))
+        alone[:n, :n] = c * gram(Ji, jacobian_blocks(Ji))
+        assert _same(Pi, alone * (F_ref * F_ref))
+
+
 @pytest.mark.parametrize("upper_triangle", [False, True])
 def test_stacked_csc_arrays_are_each_matrixs_own(upper_triangle):
     """form_stack._stacked_csc against conic.csc.dense_to_csc matrix by matrix: stacks of one pattern (a walk shared)
