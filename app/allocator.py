@@ -1,5 +1,5 @@
-"""The C allocator in graspforce's own long-lived worker processes (the workers of `graspforce run`, never a library
-caller's process, whose allocator is its owner's).
+"""The C allocator in graspforce's own long-lived worker processes (the server's workers and those of `graspforce
+run`, never a library caller's process, whose allocator is its owner's).
 
 A chunk's stacks are numpy arrays of one to a few megabytes (a 64-grasp stack of 20-fingertip forms: 2 MB each).
 glibc's malloc serves blocks above its mmap threshold (128 kB at first) with a fresh mmap and returns them with

@@ -10,6 +10,7 @@ from fastapi.staticfiles import StaticFiles
 
 from graspforce import __version__
 from graspforce.app import errors
+from graspforce.app.allocator import settle_allocator
 from graspforce.app.collector import settle_collector
 from graspforce.app.config import get_settings
 from graspforce.app.direct import DirectGraspRoutes
@@ -42,8 +43,10 @@ async def lifespan(_app):
     # The handlers are CPU-bound: a few threads per worker process are enough, and each keeps its own small
     # cache of Clarabel solvers, so anyio's default of 40 would only cost memory.
     anyio.to_thread.current_default_thread_limiter().total_tokens = get_settings().threads
-    # everything imported so far lives as long as the worker: out of the collector's sight (app.collector)
+    # everything imported so far lives as long as the worker: out of the collector's sight (app.collector); a
+    # batch's stacks reuse the heap (app.allocator)
     settle_collector()
+    settle_allocator()
     yield
 
 

@@ -252,9 +252,11 @@ def naive_cvxpy(make) -> float:
 
 
 def main() -> None:
+    from graspforce.app.allocator import settle_allocator
     from graspforce.app.collector import settle_collector
 
-    settle_collector()  # the baselines run in this process under the collector the service's workers have
+    settle_collector()  # the baselines run in this process under the collector and allocator the workers have
+    settle_allocator()
     parser = argparse.ArgumentParser()
     parser.add_argument("--count", type=int, default=10_000)
     parser.add_argument("--http-seconds", type=int, default=5)
