@@ -112,6 +112,8 @@ def _start_run(path: Path, out: Path, workers: int) -> subprocess.Popen:
 
 
 def _wait_for_lines(path: Path, count: int, process, limit: float = 120.0) -> None:
+    """Until ``path`` has ``count`` lines. The interrupting tests wait for a tenth of the 1,000 lines: a run answers
+    them in about a second, so most of it is left to interrupt."""
     deadline = time.time() + limit
     while time.time() < deadline:
         if path.exists() and path.read_bytes().count(b"\n") >= count:
@@ -126,13 +128,13 @@ def test_interrupt_then_resume_equals_an_uninterrupted_run(dataset, reference_ou
     folder, path, _, _ = dataset
     out = folder / "interrupted.jsonl"
     process = _start_run(path, out, workers=1)
-    _wait_for_lines(out, 400, process)
+    _wait_for_lines(out, 100, process)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130, stderr.decode()[-1000:]
     assert b"interrupted" in stderr
     partial = out.read_bytes()
-    assert 400 <= partial.count(b"\n") < 1000 and partial.endswith(b"\n")
+    assert 100 <= partial.count(b"\n") < 1000 and partial.endswith(b"\n")
     assert reference_output.startswith(partial)
     result = _run("run", "optimize", str(path), "-o", str(out), "--workers", "2", "--resume")
     assert b"resumed after" in result.stderr
@@ -161,7 +163,7 @@ def test_a_killed_worker_loses_nothing(dataset, reference_output):
     folder, path, _, _ = dataset
     out = folder / "killed.jsonl"
     process = _start_run(path, out, workers=2)
-    _wait_for_lines(out, 200, process)
+    _wait_for_lines(out, 100, process)
     workers = [p for p in _descendants(process.pid) if b"forkserver" not in Path(f"/proc/{p}/cmdline").read_bytes()]
     assert workers
     os.kill(workers[-1], signal.SIGKILL)
@@ -288,7 +290,7 @@ def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(d
     process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "2",
                                       "--chunk-size", "16", "--progress"],
                                env={**ENV, name: value}, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _wait_for_lines(out, 200, process)
+    _wait_for_lines(out, 100, process)
     assert len(_processes_with(marker)) >= 3  # the run, its forkserver and workers
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=60)  # returns: nothing of the run holds the pipes
