@@ -107,8 +107,11 @@ def test_ray_engine_gives_the_same_bytes(dataset, reference_output):
 
 
 def _start_run(path: Path, out: Path, workers: int) -> subprocess.Popen:
+    # Ctrl-C as a terminal delivers it: a test process started in the background of a shell without job control
+    # inherits SIGINT ignored, and so would the run (Python then installs no handler for it)
     return subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", str(workers),
-                                   "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE)
+                                   "--chunk-size", "16"], env=ENV, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _wait_for_lines(path: Path, count: int, process, limit: float = 120.0) -> None:
