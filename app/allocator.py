@@ -14,7 +14,6 @@ largest chunk plus those. Elsewhere than glibc it does nothing.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 
 #: Blocks below this come from the heap (glibc's default starts at 128 kB and adapts up to 32 MB).
 MMAP_THRESHOLD = 8 * 1024 * 1024
@@ -35,9 +34,9 @@ def settle_allocator() -> bool:
     if _settled:
         return True
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):  # not glibc: its own allocator's defaults
+        # the process's own symbols, the C library's among them (find_library would run ldconfig in a subprocess)
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # no mallopt: the allocator's own defaults
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
     _settled = all(mallopt(parameter, value) == 1 for parameter, value in (

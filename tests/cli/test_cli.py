@@ -445,6 +445,10 @@ def test_dataset_workers_reuse_the_heap_for_their_stacks():
                                     cwd=Path(__file__).resolve().parents[2]).stdout)
     assert by_default > 10_000  # 20 rounds x 40 MB: glibc's defaults trim the heap and fault its pages in again
     assert in_worker < by_default / 100
+    # and settling it starts no process (ctypes.util.find_library runs ldconfig: a fork and exec in every worker)
+    code = ("import sys; sys.modules['subprocess'] = None; from graspforce.app.allocator import settle_allocator; "
+            "print(settle_allocator())")
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "True"
 
 
 def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
