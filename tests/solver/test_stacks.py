@@ -68,6 +68,13 @@ def _on_the_palm(doc: dict, *indices: int) -> dict:
     return doc
 
 
+def _stiff(doc: dict) -> dict:
+    """The grasp with contact stiffness of four magnitudes (a compliance metric far from the Euclidean one)."""
+    for i, contact in enumerate(doc["contacts"]):
+        contact["stiffness"] = [2000.0 * 10.0 ** (i % 4), 1000.0, 1000.0]
+    return doc
+
+
 def _coinciding_joints(doc: dict, finger: int) -> dict:
     """The grasp with finger ``finger``'s last joint moved onto its second (one axis, one point: J loses a rank)."""
     joints = doc["hand"]["fingers"][finger]["joints"]
@@ -415,6 +422,7 @@ def _problems(seed: int):
     mixed = ["point_friction", "soft_finger", "point_frictionless", "soft_rolling"] * 5
     makers += [lambda: fingertip_grasp(20)] * 6 + [lambda: fingertip_grasp(20, models=mixed)] * 6
     makers += [lambda: _on_the_palm(fingertip_grasp(20), 2, 11)] * 6
+    makers += [lambda: _on_the_palm(_stiff(fingertip_grasp(20)), 2, 11)] * 6  # Gamma_h2's rows in a compliant metric
     docs = []
     for k, make in enumerate(makers):
         doc = transform_document(make(), random_rotation(rng), rng.normal(0, 0.1, 3))
@@ -527,6 +535,8 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
     assert sum(built) == expected >= 40  # every group of two or more was stacked
     assert any(lifted) and not all(lifted)  # the lifted form of line contacts (Fig. 3) among them
     assert (True, False) in full and (True, True) in full  # full forms, with Gamma_h2's rows and without
+    assert any(p.analysis.grasp.n >= 60 and not p.analysis.metric_is_identity and p.analysis.dims["uncontrollable_internal"]
+               for p in problems)  # and with them in a compliant metric
     for problem, stacked in zip(problems, together):
         alone = build_conic_form(problem)
         for name in FORM_ARRAYS:
