@@ -23,7 +23,8 @@ BLOCK_CACHE_SIZE = 256
 
 @dataclass(frozen=True)
 class BlockLayout:
-    """The diagonal blocks of J~ (a function of its non-zero pattern, shared read-only by the grasps of a hand).
+    """The diagonal blocks of J (a function of its non-zero pattern, which the scaled J~ shares; read-only, shared by
+    the grasps of a hand).
 
     groups: blocks of one shape (identical fingers), as (shape, block numbers, rows (b, r), cols (b, c)) so that one
     gather and one batched SVD serve them all; free_rows: rows in no block (palm contacts: all-zero rows of J).

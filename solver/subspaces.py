@@ -515,16 +515,12 @@ def _stacked_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_Head]:
     start = time.perf_counter()
     if len(grasps) == 1:
         return [_head(grasps[0], rank_tolerance)]
-    force_scale, wrench_scale, joint_scale = _stacked_scalings(grasps)
-    W_stack = np.array([grasp.W for grasp in grasps]) * (wrench_scale[:, :, None] / force_scale[:, None, :])
-    J_stack = np.array([grasp.J_act for grasp in grasps]) * ((1.0 / force_scale)[:, :, None] * joint_scale[:, None, :])
+    W_stack, J_stack = _scaled_stacks(grasps)
     U_w, s_w, Vt_w = svd_stack(W_stack)
     U_j, s_j, _ = svd_stack(J_stack)
     converged = (s_w[:, 0] == s_w[:, 0]) & (s_j[:, 0] == s_j[:, 0])
     with np.errstate(invalid="ignore"):  # the NaN rows are decomposed alone below
-        scale = np.maximum(s_w[:, 0], s_j.max(axis=1))  # _threshold's max(sigma_max(W~), sigma_max(J~))
-        thresholds = np.where(scale > 0, rank_tolerance * scale, rank_tolerance)
-        ranks_w = np.count_nonzero(s_w > thresholds[:, None], axis=1).tolist()
+        thresholds, ranks_w = _stacked_thresholds(rank_tolerance, s_w, s_j.max(axis=1))
         ranks_j = np.count_nonzero(s_j > thresholds[:, None], axis=1).tolist()
     share = (time.perf_counter() - start) / len(grasps)
     heads = []
@@ -547,9 +543,7 @@ def _stacked_block_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_He
     if len(grasps) == 1:
         return [_head(grasps[0], rank_tolerance)]
     count, n = len(grasps), grasps[0].n
-    force_scale, wrench_scale, joint_scale = _stacked_scalings(grasps)
-    W_stack = np.array([grasp.W for grasp in grasps]) * (wrench_scale[:, :, None] / force_scale[:, None, :])
-    J_stack = np.array([grasp.J_act for grasp in grasps]) * ((1.0 / force_scale)[:, :, None] * joint_scale[:, None, :])
+    W_stack, J_stack = _scaled_stacks(grasps)
     pattern = J_stack != 0
     if not (pattern == pattern[0]).all():  # scaled to another pattern (an underflow): each grasp alone
         return [_head(grasp, rank_tolerance) for grasp in grasps]
@@ -572,9 +566,7 @@ def _stacked_block_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_He
             sigma_j = np.maximum(sigma_j, sv.max(axis=(1, 2)))  # exact maxima: amax of the concatenated values
         groups.append((indices, group_rows, U, sv))
     with np.errstate(invalid="ignore"):
-        scale = np.maximum(s_w[:, 0], sigma_j)  # _threshold's max(sigma_max(W~), sigma_max(J~))
-        thresholds = np.where(scale > 0, rank_tolerance * scale, rank_tolerance)
-        ranks_w = np.count_nonzero(s_w > thresholds[:, None], axis=1).tolist()
+        thresholds, ranks_w = _stacked_thresholds(rank_tolerance, s_w, sigma_j)
         block_ranks = [np.count_nonzero(sv > thresholds[:, None, None], axis=2) for _, _, _, sv in groups]
         full = np.ones(count, dtype=bool)
         for (indices, group_rows, _, _), k in zip(groups, block_ranks):
@@ -597,6 +589,21 @@ def _stacked_block_heads(grasps: list[Grasp], rank_tolerance: float) -> list[_He
                                              free_rows, threshold)
         heads.append(_Head(W_stack[b], U_w[b], s_w[b], Vt_w[b], threshold, r_w, r_j, null_jt, share))
     return heads
+
+
+def _scaled_stacks(grasps: list[Grasp]) -> tuple[np.ndarray, np.ndarray]:
+    """_scaled of each grasp of one shape: the stacks W~ (b, 6, n) and J~ (b, n, m), the same elementwise operations."""
+    force_scale, wrench_scale, joint_scale = _stacked_scalings(grasps)
+    W_stack = np.array([grasp.W for grasp in grasps]) * (wrench_scale[:, :, None] / force_scale[:, None, :])
+    J_stack = np.array([grasp.J_act for grasp in grasps]) * ((1.0 / force_scale)[:, :, None] * joint_scale[:, None, :])
+    return W_stack, J_stack
+
+
+def _stacked_thresholds(rank_tolerance: float, s_w: np.ndarray, sigma_j: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """_threshold of each grasp of a stack from W~'s singular values (b, k) and J~'s largest (b,), and rank W~ by it."""
+    scale = np.maximum(s_w[:, 0], sigma_j)  # _threshold's max(sigma_max(W~), sigma_max(J~))
+    thresholds = np.where(scale > 0, rank_tolerance * scale, rank_tolerance)
+    return thresholds, np.count_nonzero(s_w > thresholds[:, None], axis=1).tolist()
 
 
 def _stacked_scalings(grasps: list[Grasp]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
