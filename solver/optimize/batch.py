@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conic import ConicForm, ConicResult
-from ..conic.certificate import certificate, certificate_many
+from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optima
 from ..subspaces import Analysis
 from .clarabel_ import ClarabelBackend, has_candidate
@@ -114,14 +114,16 @@ def _unconstrained(entering: list[tuple[int, ForceProblem, float]], forms: list)
 
 
 def _certify(lane: list[_Pending]) -> None:
-    """Each lane problem's backend result, its candidate's certificate checked with the others of its structure."""
+    """Each lane problem's backend result: its candidate polished and certified with the others of its structure
+    (conic.polish)."""
     candidates = [p for p in lane if has_candidate(p.answer)]
     try:
-        certified = certificate_many([p.form for p in candidates], [p.answer.x for p in candidates],
-                                     [p.answer.s for p in candidates], [p.answer.z for p in candidates])
+        certified = certified_answers([p.form for p in candidates], [p.answer for p in candidates])
     except Exception:  # noqa: BLE001 - an extreme item: each form on its own
-        certified = [certificate(p.form, p.answer.x, p.answer.s, p.answer.z) for p in candidates]
-    by_index = {p.index: c for p, c in zip(candidates, certified)}
+        certified = [certified_answers([p.form], [p.answer])[0] for p in candidates]
+    by_index = {}
+    for p, (answer, certificate) in zip(candidates, certified):
+        p.answer, by_index[p.index] = answer, certificate
     for p in lane:
         p.result = ClarabelBackend.result(p.form, p.answer, p.info, by_index.get(p.index))
 

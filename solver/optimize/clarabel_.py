@@ -6,7 +6,8 @@ import time
 
 import numpy as np
 
-from ..conic import ConicForm, ConicResult, certificate, solve_conic
+from ..conic import ConicForm, ConicResult, solve_conic
+from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optimum
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
 from .standard_form import build_conic_form
@@ -27,8 +28,10 @@ class ClarabelBackend:
     def solve(self, problem: ForceProblem, formulation: str | None = None,
               pyramid_edges: int | None = None, careful: bool = False, fine: bool = False) -> BackendResult:
         form, answer, info = self.run(problem, formulation, pyramid_edges, careful=careful, fine=fine)
-        return self.result(form, answer, info, certificate(form, answer.x, answer.s, answer.z)
-                           if has_candidate(answer) else None)
+        if not has_candidate(answer):
+            return self.result(form, answer, info, None)
+        answer, certified = certified_answers([form], [answer])[0]
+        return self.result(form, answer, info, certified)
 
     def run(self, problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
             form: ConicForm | None = None, careful: bool = False, fine: bool = False,

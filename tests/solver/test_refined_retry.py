@@ -2,10 +2,12 @@
 certificate get the reduced form once more with equilibration and iterative refinement, and then once more with a
 finer static regularization of the KKT system.
 
-tests/data/refined_retry.jsonl holds ten requests where both stop short: four fingertips with line or plane contacts
-among soft and point ones (lifted reduced forms), under random rigid motions, loads and options (`make batch-check`
-finds them among seeds 12 to 16's lines). Each answer is either optimal and equal to the independent cvxpy statement
-of the same problem, or solver_error: never an uncertified optimum.
+tests/data/refined_retry.jsonl holds ten requests where both stop short, polish included (conic.polish): four
+fingertips with line or plane contacts among soft and point ones (lifted reduced forms), under random rigid motions,
+loads and options (`make batch-check` finds them among seeds 17 to 199's lines: 82 lines reach the careful attempts
+there, where the polish certifies most quick attempts that used to stop short). Each answer is either optimal and
+equal to the independent cvxpy statement of the same problem, or solver_error: never an uncertified optimum. Since
+the polish, none of those 82 is certified by the fine regularization alone: the six that reach it stay solver_error.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ OBJECTIVE_RTOL = 1e-7
 def test_the_careful_attempts_certify_what_the_quick_ones_did_not():
     answers = [graspforce.optimize(line) for line in LINES]
     refined = [a for a in answers if a["status"] == "optimal"]
-    # without the careful attempts every one of them is solver_error; with the refined one alone, 6 are optimal
+    # without the careful attempts every one of them is solver_error; the refined one certifies 8
     assert len(refined) >= 8
     fine = 0
     for answer in answers:
@@ -37,11 +39,11 @@ def test_the_careful_attempts_certify_what_the_quick_ones_did_not():
         assert attempts[2].startswith("clarabel/reduced (refined): ")
         if len(attempts) == 4:  # the refined attempt stopped short too: the fine regularization's
             assert attempts[3].startswith("clarabel/reduced (refined, fine regularization): ")
-            fine += answer["status"] == "optimal"
+            fine += 1
         else:
             assert len(attempts) == 3 and answer["status"] == "optimal"
         assert answer["status"] in ("optimal", "solver_error")
-    assert fine >= 2
+    assert fine >= 1  # the last attempt is made where the refined one stops short
 
 
 @pytest.mark.parametrize("index", range(len(LINES)))

@@ -16,7 +16,7 @@ from tests.helpers import random_rotation, transform_document
 #: The forces of equivalent requests agree to this, relative to the largest force (Fig. 4 at min torque too, whose
 #: optimum of zero torques is found in closed form: an interior-point answer there was only as precise as the
 #: solver's absolute tolerance, about 1e-5).
-FORCE_RTOL = 1e-6
+FORCE_RTOL = 1e-9
 
 GRASPS = {**PAPER_GRASPS, "mixed_fingertips": lambda: fingertip_grasp(
     5, models=["soft_finger", "point_friction", "line", "soft_finger", "point_friction"],

@@ -1,0 +1,176 @@
+"""The optimum an interior-point answer approximates, reached by Newton's method on the KKT equations, and the
+certificate of whichever answer stands.
+
+Clarabel stops inside the cones, a distance mu from the boundary. Along the surface of the active constraints the
+objective is flat to first order, so an objective within 1e-10 of the optimum leaves the variables only within about
+sqrt(1e-10) of it: two statements of one grasp (its contacts in another order, the grasp moved by a rigid motion)
+stop at points up to 2e-6 apart in their forces, although the optimum of a strictly convex program is unique.
+
+The polish takes POLISH_STEPS Newton steps from the interior-point answer (x, z) on the KKT equations of
+min 1/2 x'Px + q'x s.t. Ax + s = b, s in K, with s = b - Ax:
+
+    P x + q + A'z = 0,    s o z = 0 (each cone's Jordan product; s_r = 0 on zero cones),
+
+where for a second-order cone (s0, s1) o (z0, z1) = (s'z, s0 z1 + z0 s1) and for an orthant row s_i z_i. Each step
+solves the linearization
+
+    [[P, A'], [-Arw(z) A, Arw(s) + d I]] (dx, dz) = -(P x + q + A'z, s o z),
+
+Arw(v) = [[v0, v1'], [v1, v0 I]] the arrow matrix of each cone (an orthant row: v_i; a zero cone row: the identity
+against A and nothing against z), d = DUAL_DAMPING. At a strictly complementary optimum this matrix is
+non-singular, and the interior-point answer lies in the region where Newton's method converges quadratically: one
+step takes a 1e-6 error in x to about 1e-12, the second to rounding. No active set is guessed: inactive cones keep
+z -> 0, cones at their apex s -> 0, cones on their boundary both. The dampings change the step, not the equations,
+so a converged point is the same KKT point. A solve that stopped short of its tolerances (NumericalError,
+InsufficientProgress) is polished from its last iterate: the certificate, not the status, decides.
+
+The polished (x, s, z) is kept when its KKT certificate passes to POLISHED_RTOL, at rounding level: then it is an
+optimum to rounding (a KKT point of a convex program is optimal), else the interior-point answer stands with its own
+certificate. Only strictly convex force programs on dense forms are polished (:func:`polishable`): their optimum is
+unique, so the polished answer is the same to rounding however the grasp is stated.
+
+Every array operation is stacked over forms of one structure, and a form alone is a stack of one: the batch path and
+a single request run the same operations and get the same bits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from ..linalg import solve_squares, stacked_matvec
+from .certificate import certificate_many
+from .form import ConicForm, ConicResult
+
+#: A polished answer is kept when every KKT residual of its certificate is below this (rounding, not convergence).
+POLISHED_RTOL = 1e-11
+#: Newton steps from the interior-point answer (see the module).
+POLISH_STEPS = 2
+#: Added to P's diagonal in the step of a form with free directions (lifted cone variables, which f does not see):
+#: along them only inactive cones, whose duals tend to zero, constrain x, and an undamped step would move x there by
+#: the ratio of two vanishing quantities. In the directions P sees (of order one by the forms' scaling) the damped
+#: step differs from Newton's by this relative amount, which keeps its convergence quadratic to rounding in two steps.
+FREE_DIRECTION_DAMPING = 1e-9
+#: Added to Arw(s)'s diagonal in every step: where more constraints are active than the variables they hold (a
+#: pyramid's apex, whose facets all meet there) the multipliers z are not unique and the undamped system singular.
+DUAL_DAMPING = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class _Arrows:
+    """The cones' arrow matrices as entries Arw(v)[rows[k], cols[k]] = v[sources[k]], sorted by row (each row's
+    entries start at row_starts), and the zero cones' rows."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    sources: np.ndarray
+    row_starts: np.ndarray
+    zero: np.ndarray
+
+
+@lru_cache(maxsize=256)
+def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
+    entries, zero = [], []
+    start = 0
+    for kind, dim in cones:
+        if kind == "zero":
+            zero.extend(range(start, start + dim))
+        elif kind == "nonneg" or dim == 1:
+            entries.extend((row, row, row) for row in range(start, start + dim))
+        else:  # head row (v0, v1'); tail row j: v_j against the head, v0 on the diagonal
+            entries.extend((start, k, k) for k in range(start, start + dim))
+            for j in range(start + 1, start + dim):
+                entries.extend(((j, start, j), (j, j, start)))
+        start += dim
+    rows, cols, sources = (np.array(v, dtype=np.intp).reshape(-1) for v in zip(*entries)) if entries else \
+        (np.zeros(0, np.intp),) * 3
+    row_starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if rows.size else np.zeros(0, np.intp)
+    return _Arrows(rows, cols, sources, row_starts, np.array(zero, dtype=np.intp))
+
+
+def polishable(form: ConicForm, result: ConicResult) -> bool:
+    """Whether :func:`certified_answers` polishes ``result``: an interior-point answer (not the exact unconstrained
+    optimum, which took no iteration) of a strictly convex force program on a dense A."""
+    return (form.quadratic and form.A_dense is not None and result.kind in ("solved", "error") and result.iterations > 0
+            and result.x is not None)
+
+
+def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> list[tuple[ConicResult, tuple]]:
+    """(the answer, its certificate (residuals, '' or what fails)) of each candidate ``results[i]`` of ``forms[i]``:
+    polished where :func:`polishable` and the polished point is certified to POLISHED_RTOL, else as it came."""
+    out: list = [None] * len(forms)
+    groups: dict[tuple, list[int]] = {}
+    plain = []
+    for index, (form, result) in enumerate(zip(forms, results)):
+        if polishable(form, result):
+            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions), []).append(index)
+        else:
+            plain.append(index)
+    for members in groups.values():
+        polished = _polished([forms[i] for i in members], [results[i] for i in members])
+        certified = certificate_many([forms[i] for i in members], [p.x for p in polished], [p.s for p in polished],
+                                     [p.z for p in polished])
+        for index, answer, (residuals, failure) in zip(members, polished, certified):
+            if not failure and max(residuals.values()) <= POLISHED_RTOL:
+                out[index] = (answer, (residuals, failure))
+            else:
+                plain.append(index)
+    certified = certificate_many([forms[i] for i in plain], [results[i].x for i in plain],
+                                 [results[i].s for i in plain], [results[i].z for i in plain])
+    for index, certificate in zip(plain, certified):
+        out[index] = (results[index], certificate)
+    return out
+
+
+@lru_cache(maxsize=256)
+def _offset(arrows: _Arrows, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The arrow entries' rows of K (each row once, in order; every entry) and columns of K, for n variables."""
+    return n + arrows.rows[arrows.row_starts], n + arrows.rows, n + arrows.cols
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """Arrays of one shape as a C-ordered stack (one alone without a copy when it is C-ordered already): every
+    product below then meets BLAS in one layout, whatever the stack's size."""
+    return np.ascontiguousarray(arrays[0])[None] if len(arrays) == 1 else np.array(arrays)
+
+
+def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicResult]:
+    """The answers after POLISH_STEPS Newton steps (forms of one structure; NaN where a step's system is singular,
+    which fails the certificate)."""
+    first = forms[0]
+    arrows = _arrows(tuple(first.cones))
+    count, (m, n) = len(forms), first.A_dense.shape
+    rows, sources, cols, starts, zero = arrows.rows, arrows.sources, arrows.cols, arrows.row_starts, arrows.zero
+    arrow_rows, rows_n, cols_n = _offset(arrows, n)
+    A = _stack([f.A_dense for f in forms])
+    A_entries = A[:, cols, :]  # (count, entries, n): the row of A each arrow entry multiplies
+    q, b = _stack([f.q for f in forms]), _stack([f.b for f in forms])
+    V = _stack([np.concatenate((r.x, r.z)) for r in results])  # (x, z)
+    K = np.zeros((count, n + m, n + m))
+    P = _stack([f.P_dense for f in forms])
+    K[:, :n, :n], K[:, :n, n:] = P, A.transpose(0, 2, 1)
+    if first.free_directions:  # lifted variables: P singular along directions only inactive cones see
+        K[:, np.arange(n), np.arange(n)] += FREE_DIRECTION_DAMPING
+    if zero.size:  # s_r = b_r - A_r x = 0: the row -A_r against dx, nothing against dz
+        K[:, n + zero, :n] = -A[:, zero, :]
+        K[:, n + zero, n + zero] = DUAL_DAMPING
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # a diverging step fails its certificate
+        for _ in range(POLISH_STEPS):
+            X, Z = V[:, :n], V[:, n:]
+            S = b - stacked_matvec(A, X)
+            # -Arw(z) A and Arw(s), entry by entry, each row's entries summed in order
+            K[:, arrow_rows, :n] = np.add.reduceat(Z[:, sources, None] * -A_entries, starts, axis=1)
+            K[:, rows_n, cols_n] = S[:, sources]
+            residual = stacked_matvec(K[:, :, n:], Z)  # (A'z, s o z): the dual residual and complementarity
+            K[:, arrow_rows, arrow_rows] += DUAL_DAMPING
+            residual[:, :n] += stacked_matvec(P, X) + q
+            if zero.size:
+                residual[:, n + zero] = S[:, zero]
+            V = V - solve_squares(K, residual[:, :, None])[:, :, 0]
+        X, Z = V[:, :n], V[:, n:]
+        S = b - stacked_matvec(A, X)
+        S[:, zero] = 0.0
+    return [ConicResult(r.kind, X[i], S[i], Z[i], r.iterations, r.solve_time, f"{r.message}, polished")
+            for i, r in enumerate(results)]
