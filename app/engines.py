@@ -8,6 +8,7 @@ only maps chunks.
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import signal
@@ -110,14 +111,23 @@ class LocalEngine:
         chunks written), the forkserver they were forked from and multiprocessing's resource tracker, so no process
         of the run outlives it or holds the caller's pipes."""
         if self._pool is not None:
-            workers = list((getattr(self._pool, "_processes", None) or {}).values())
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            pool, self._pool = self._pool, None
+            workers = list((getattr(pool, "_processes", None) or {}).values())
+            manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets it
+            pool.shutdown(wait=False, cancel_futures=True)
             for process in workers:
                 if process.is_alive():
                     process.kill()
             for process in workers:
                 process.join(timeout=5)
-            self._pool = None
+            # the pool's queues hold semaphores that the resource tracker has registered: they are unlinked (and
+            # unregistered) when the queues are collected, which must happen while the tracker still runs; a
+            # tracker stopped first unlinks them itself as leaked, and the queues' own unlink at exit then fails
+            # with a traceback on stderr
+            if manager is not None:
+                manager.join(timeout=5)
+            del pool, workers, manager
+            gc.collect()
         _stop_helpers()
 
 

@@ -499,6 +499,47 @@ def test_the_forkserver_leaves_without_the_interpreters_teardown():
     assert done.stdout.split() == ["served"] and done.returncode == 0
 
 
+_SEMAPHORES_AT_THE_TRACKERS_STOP = """
+import concurrent.futures.process as pool_module, gc, multiprocessing.synchronize as synchronize, sys, time
+from graspforce.app import engines
+
+# the pool's manager thread is slow to let go of the pool's queues (as when the machine is busy)
+join_internals = pool_module._ExecutorManagerThread.join_executor_internals
+def slow_join(self):
+    time.sleep(0.3)
+    join_internals(self)
+pool_module._ExecutorManagerThread.join_executor_internals = slow_join
+
+alive = []
+stop_helpers = engines._stop_helpers
+def counted():
+    alive.append(sum(isinstance(o, synchronize.SemLock) for o in gc.get_objects()))
+    stop_helpers()
+engines._stop_helpers = counted
+
+if __name__ == "__main__":
+    lines = sys.stdin.buffer.read().splitlines()
+    engine = engines.LocalEngine(workers=2)
+    chunks = list(engine.map_ordered("optimize", [(0, lines[:2]), (2, lines[2:])]))
+    engine.close()
+    print(alive[0], len(chunks))
+"""
+
+
+def test_a_closed_engine_frees_its_semaphores_before_it_stops_the_resource_tracker(dataset, tmp_path):
+    """The pool's queues hold semaphores the resource tracker has registered. Stopped first, the tracker unlinks
+    them as leaked, and the queues' own unlink at exit then fails: tracebacks on a finished run's stderr (a run in
+    four on a busy machine). close() lets the pool's manager thread end and collects the queues first."""
+    script = tmp_path / "close.py"
+    script.write_text(_SEMAPHORES_AT_THE_TRACKERS_STOP)
+    lines = dataset[1].read_bytes().splitlines()[:4]
+    done = subprocess.run([sys.executable, str(script)], input=b"\n".join(lines), capture_output=True, env=ENV,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr.decode()
+    assert done.stdout.split()[0] == b"0", "semaphores still alive when the resource tracker stopped"
+    assert b"Traceback" not in done.stderr and b"leaked" not in done.stderr, done.stderr.decode()
+
+
 def test_an_encoded_chunk_holds_the_chunks_lines_and_counts_its_errors(tmp_path):
     from graspforce.app.datasets import EncodedChunk, Output, encoded_chunk, run_chunk
 
