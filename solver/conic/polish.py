@@ -40,7 +40,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import solve_squares, stacked_matvec
+from ..linalg import solve_squares
 from .certificate import certificate_many
 from .form import ConicForm, ConicResult
 
@@ -145,9 +145,10 @@ def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicR
     rows, sources, cols, starts, zero = arrows.rows, arrows.sources, arrows.cols, arrows.row_starts, arrows.zero
     arrow_rows, rows_n, cols_n = _offset(arrows, n)
     A = _stack([f.A_dense for f in forms])
-    A_entries = A[:, cols, :]  # (count, entries, n): the row of A each arrow entry multiplies
-    q, b = _stack([f.q for f in forms]), _stack([f.b for f in forms])
-    V = _stack([np.concatenate((r.x, r.z)) for r in results])  # (x, z)
+    minus_A_entries = -A[:, cols, :]  # (count, entries, n): the row of A each arrow entry multiplies, negated
+    # vectors as (count, rows, 1) columns: the products are matmuls of a stack without reshaping around each
+    q, b = _stack([f.q for f in forms])[:, :, None], _stack([f.b for f in forms])[:, :, None]
+    V = _stack([np.concatenate((r.x, r.z)) for r in results])[:, :, None]  # (x, z)
     K = np.zeros((count, n + m, n + m))
     P = _stack([f.P_dense for f in forms])
     K[:, :n, :n], K[:, :n, n:] = P, A.transpose(0, 2, 1)
@@ -159,18 +160,18 @@ def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicR
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # a diverging step fails its certificate
         for _ in range(POLISH_STEPS):
             X, Z = V[:, :n], V[:, n:]
-            S = b - stacked_matvec(A, X)
+            S = b - np.matmul(A, X)
             # -Arw(z) A and Arw(s), entry by entry, each row's entries summed in order
-            K[:, arrow_rows, :n] = np.add.reduceat(Z[:, sources, None] * -A_entries, starts, axis=1)
-            K[:, rows_n, cols_n] = S[:, sources]
-            residual = stacked_matvec(K[:, :, n:], Z)  # (A'z, s o z): the dual residual and complementarity
+            K[:, arrow_rows, :n] = np.add.reduceat(Z[:, sources] * minus_A_entries, starts, axis=1)
+            K[:, rows_n, cols_n] = S[:, sources, 0]
+            residual = np.matmul(K[:, :, n:], Z)  # (A'z, s o z): the dual residual and complementarity
             K[:, arrow_rows, arrow_rows] += DUAL_DAMPING
-            residual[:, :n] += stacked_matvec(P, X) + q
+            residual[:, :n] += np.matmul(P, X) + q
             if zero.size:
                 residual[:, n + zero] = S[:, zero]
-            V = V - solve_squares(K, residual[:, :, None])[:, :, 0]
-        X, Z = V[:, :n], V[:, n:]
-        S = b - stacked_matvec(A, X)
+            V = V - solve_squares(K, residual)
+        X, Z = V[:, :n, 0], V[:, n:, 0]
+        S = (b - np.matmul(A, V[:, :n]))[:, :, 0]
         S[:, zero] = 0.0
     return [ConicResult(r.kind, X[i], S[i], Z[i], r.iterations, r.solve_time, f"{r.message}, polished")
             for i, r in enumerate(results)]
