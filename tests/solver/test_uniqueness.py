@@ -13,9 +13,10 @@ import graspforce
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from tests.helpers import random_rotation, transform_document
 
-#: The forces of equivalent requests agree to this, relative to the largest force (Fig. 4 at min torque too, whose
-#: optimum of zero torques is found in closed form: an interior-point answer there was only as precise as the
-#: solver's absolute tolerance, about 1e-5).
+#: The forces of equivalent requests agree to this, relative to the largest force: answers are polished to the
+#: optimum (conic.polish; Clarabel's own were up to 2e-6 apart, and the mixed fingertips' pyramid min_force 2e-9).
+#: Fig. 4 at min torque too, whose optimum of zero torques is found in closed form (an interior-point answer there
+#: was only as precise as the solver's absolute tolerance, about 1e-5).
 FORCE_RTOL = 1e-9
 
 GRASPS = {**PAPER_GRASPS, "mixed_fingertips": lambda: fingertip_grasp(
