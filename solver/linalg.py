@@ -11,6 +11,7 @@ several times that. The analysis calls them up to a dozen times per request, so 
     q_factor_stack(B)     the same for each matrix of a stack, the same bits as one by one
     solve_square(A, B)    A X = B, A (r, r) non-singular                     numpy's own gesv gufunc
     solve_squares(A, B)   the same for each matrix of a stack, NaN where singular
+                          (solve_squares_unguarded: inside the caller's np.errstate)
     least_squares(A, B)   min ||A X - B|| of least ||X||, stacks too         numpy's own gelsd gufunc
 
 Each runs exactly the LAPACK routine ``np.linalg.svd`` / ``qr`` / ``solve`` / ``lstsq`` runs, on the same input, so its result is
@@ -123,6 +124,14 @@ def solve_squares(A: np.ndarray, B: np.ndarray) -> np.ndarray:
         return _each(np.linalg.solve, A, B, A.shape[-1])
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):  # a singular A leaves NaN
         return _umath_linalg.solve(A, B, signature="dd->d")
+
+
+def solve_squares_unguarded(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """:func:`solve_squares` for a caller that holds ``np.errstate(invalid="ignore")`` already (a singular matrix
+    then leaves NaN): the same gesv call, without entering an error-state context of its own (1.5 us of 3)."""
+    if not _SOLVE_GUFUNC:  # pragma: no cover - depends on the numpy build
+        return solve_squares(A, B)
+    return _umath_linalg.solve(A, B, signature="dd->d")
 
 
 def least_squares(A: np.ndarray, B: np.ndarray) -> np.ndarray:

@@ -40,7 +40,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import solve_squares
+from ..linalg import solve_squares_unguarded
 from .certificate import certificate_many
 from .form import ConicForm, ConicResult
 
@@ -124,10 +124,30 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    """Where a step writes into the flattened K (n + m, n + m) and the flattened arrow matrix C (m, m) of z, for a
+    form of n variables and m rows: Arw(z)'s entries in C (C holds the identity on zero-cone rows), Arw(s)'s in K's
+    lower right block with the damping they carry (DUAL_DAMPING on the diagonal), the diagonal entries of that block
+    without arrow entries (zero-cone rows, damped once), and the x block's diagonal (FREE_DIRECTION_DAMPING)."""
+
+    arrow_in_C: np.ndarray
+    arrow_in_K: np.ndarray
+    arrow_damping: np.ndarray  # DUAL_DAMPING on the entries on K's diagonal, else 0
+    damped_once: np.ndarray
+    zero_identity: np.ndarray
+    x_diagonal: np.ndarray
+
+
 @lru_cache(maxsize=256)
-def _offset(arrows: _Arrows, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The arrow entries' rows of K (each row once, in order; every entry) and columns of K, for n variables."""
-    return n + arrows.rows[arrows.row_starts], n + arrows.rows, n + arrows.cols
+def _plan(arrows: _Arrows, n: int, m: int) -> _Plan:
+    size = n + m
+    return _Plan(arrow_in_C=arrows.rows * m + arrows.cols,
+                 arrow_in_K=(n + arrows.rows) * size + n + arrows.cols,
+                 arrow_damping=np.where(arrows.rows == arrows.cols, DUAL_DAMPING, 0.0),
+                 damped_once=(n + arrows.zero) * (size + 1),
+                 zero_identity=arrows.zero * (m + 1),
+                 x_diagonal=np.arange(n) * (size + 1))
 
 
 def _stack(arrays: list[np.ndarray]) -> np.ndarray:
@@ -142,34 +162,34 @@ def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicR
     first = forms[0]
     arrows = _arrows(tuple(first.cones))
     count, (m, n) = len(forms), first.A_dense.shape
-    rows, sources, cols, starts, zero = arrows.rows, arrows.sources, arrows.cols, arrows.row_starts, arrows.zero
-    arrow_rows, rows_n, cols_n = _offset(arrows, n)
+    plan, sources, zero = _plan(arrows, n, m), arrows.sources, arrows.zero
     A = _stack([f.A_dense for f in forms])
-    minus_A_entries = -A[:, cols, :]  # (count, entries, n): the row of A each arrow entry multiplies, negated
-    # vectors as (count, rows, 1) columns: the products are matmuls of a stack without reshaping around each
+    minus_A = -A
+    # vectors as (count, rows, 1) columns: the products are matmuls of the stack without reshapes around them
     q, b = _stack([f.q for f in forms])[:, :, None], _stack([f.b for f in forms])[:, :, None]
     V = _stack([np.concatenate((r.x, r.z)) for r in results])[:, :, None]  # (x, z)
-    K = np.zeros((count, n + m, n + m))
     P = _stack([f.P_dense for f in forms])
-    K[:, :n, :n], K[:, :n, n:] = P, A.transpose(0, 2, 1)
+    K = np.zeros((count, n + m, n + m))
+    AT = A.transpose(0, 2, 1)
+    K[:, :n, :n], K[:, :n, n:] = P, AT
+    flat_K = K.reshape(count, -1)
     if first.free_directions:  # lifted variables: P singular along directions only inactive cones see
-        K[:, np.arange(n), np.arange(n)] += FREE_DIRECTION_DAMPING
-    if zero.size:  # s_r = b_r - A_r x = 0: the row -A_r against dx, nothing against dz
-        K[:, n + zero, :n] = -A[:, zero, :]
-        K[:, n + zero, n + zero] = DUAL_DAMPING
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # a diverging step fails its certificate
+        flat_K[:, plan.x_diagonal] += FREE_DIRECTION_DAMPING
+    flat_K[:, plan.damped_once] = DUAL_DAMPING
+    arrow_z = np.zeros((count, m, m))  # Arw(z), and the identity on zero-cone rows: C A is then -K's lower left
+    flat_C = arrow_z.reshape(count, -1)
+    flat_C[:, plan.zero_identity] = 1.0
+    # a diverging step (NaN where a system is singular) fails its certificate
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         for _ in range(POLISH_STEPS):
             X, Z = V[:, :n], V[:, n:]
             S = b - np.matmul(A, X)
-            # -Arw(z) A and Arw(s), entry by entry, each row's entries summed in order
-            K[:, arrow_rows, :n] = np.add.reduceat(Z[:, sources] * minus_A_entries, starts, axis=1)
-            K[:, rows_n, cols_n] = S[:, sources, 0]
-            residual = np.matmul(K[:, :, n:], Z)  # (A'z, s o z): the dual residual and complementarity
-            K[:, arrow_rows, arrow_rows] += DUAL_DAMPING
-            residual[:, :n] += np.matmul(P, X) + q
-            if zero.size:
-                residual[:, n + zero] = S[:, zero]
-            V = V - solve_squares(K, residual)
+            flat_C[:, plan.arrow_in_C] = Z[:, sources, 0]
+            np.matmul(arrow_z, minus_A, out=K[:, n:, :n])  # -Arw(z) A; on zero-cone rows -A (s_r = 0)
+            flat_K[:, plan.arrow_in_K] = S[:, sources, 0] + plan.arrow_damping  # Arw(s) + d I
+            # the dual residual, and s o z = Arw(z) s (s_r itself on zero-cone rows, where C is the identity)
+            residual = np.concatenate((np.matmul(P, X) + np.matmul(AT, Z) + q, np.matmul(arrow_z, S)), axis=1)
+            V = V - solve_squares_unguarded(K, residual)
         X, Z = V[:, :n, 0], V[:, n:, 0]
         S = (b - np.matmul(A, V[:, :n]))[:, :, 0]
         S[:, zero] = 0.0

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from graspforce.solver.linalg import q_factor, solve_square, svd_full
+from graspforce.solver.linalg import q_factor, solve_square, solve_squares, solve_squares_unguarded, svd_full
 
 
 def _matrices(seed: int):
@@ -62,6 +62,20 @@ def test_solve_square_is_numpys_solve_bit_for_bit_and_none_when_singular():
             assert np.array_equal(solve_square(A, B), np.linalg.solve(A, B))
     assert solve_square(np.zeros((3, 3)), np.ones((3, 2))) is None
     assert solve_square(np.array([[1.0, 2.0], [2.0, 4.0]]), np.eye(2)) is None
+
+
+def test_a_stacks_solves_are_each_matrixs_own_guarded_or_not():
+    rng = np.random.default_rng(10)
+    A = rng.normal(size=(7, 12, 12))
+    A[3] = 0.0  # singular: NaN in its place, the others as alone
+    B = rng.normal(size=(7, 12, 1))
+    guarded = solve_squares(A, B)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
+        unguarded = solve_squares_unguarded(A, B)
+    np.testing.assert_array_equal(unguarded, guarded)
+    assert np.isnan(guarded[3]).all()
+    for i in (0, 1, 2, 4, 5, 6):
+        assert np.array_equal(guarded[i], np.linalg.solve(A[i], B[i]))
 
 
 def _vectors(seed: int):

@@ -109,7 +109,8 @@ def test_a_polished_point_that_fails_its_certificate_leaves_clarabels_answer(mon
     honest = polish._polished
 
     def off_the_cones(forms_, results_):  # a step that lands outside the second-order cones
-        return [type(r)(r.kind, r.x, -r.s, r.z, r.iterations, r.solve_time, r.message) for r in honest(forms_, results_)]
+        return [type(r)(r.kind, r.x, -r.s, r.z, r.iterations, r.solve_time, r.message)
+                for r in honest(forms_, results_)]
 
     monkeypatch.setattr(polish, "_polished", off_the_cones)
     for form, result, (answer, (residuals, failure)) in zip(forms, results, certified_answers(forms, results)):
