@@ -26,8 +26,10 @@ InsufficientProgress) is polished from its last iterate: the certificate, not th
 
 The polished (x, s, z) is kept when its KKT certificate passes to POLISHED_RTOL, at rounding level: then it is an
 optimum to rounding (a KKT point of a convex program is optimal), else the interior-point answer stands with its own
-certificate. Only strictly convex force programs on dense forms are polished (:func:`polishable`): their optimum is
-unique, so the polished answer is the same to rounding however the grasp is stated.
+certificate. Force programs on dense forms are polished (:func:`polishable`): min_force and min_torque, strictly
+convex, so that their optimum is unique and the polished answer the same to rounding however the grasp is stated;
+and both stages of max_margin, the best margin (a unique value, though its x is not: P = 0, so its step is damped
+on x as along free directions) and the least-squares force that holds it, which is unique again.
 
 Every array operation is stacked over forms of one structure, and a form alone is a stack of one: the batch path and
 a single request run the same operations and get the same bits.
@@ -48,9 +50,9 @@ from .form import ConicForm, ConicResult
 POLISHED_RTOL = 1e-11
 #: Newton steps from the interior-point answer (see the module).
 POLISH_STEPS = 2
-#: Added to P's diagonal in the step of a form with free directions (lifted cone variables, which f does not see):
-#: along them only inactive cones, whose duals tend to zero, constrain x, and an undamped step would move x there by
-#: the ratio of two vanishing quantities. In the directions P sees (of order one by the forms' scaling) the damped
+#: Added to P's diagonal in the step of a form with free directions (lifted cone variables, which f does not see; and
+#: every direction of max_margin's best-margin program, whose P is zero): along them only inactive cones, whose duals
+#: tend to zero, constrain x, and an undamped step would move x there by the ratio of two vanishing quantities. In the directions P sees (of order one by the forms' scaling) the damped
 #: step differs from Newton's by this relative amount, which keeps its convergence quadratic to rounding in two steps.
 FREE_DIRECTION_DAMPING = 1e-9
 #: Added to Arw(s)'s diagonal in every step: where more constraints are active than the variables they hold (a
@@ -92,9 +94,10 @@ def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
 
 def polishable(form: ConicForm, result: ConicResult) -> bool:
     """Whether :func:`certified_answers` polishes ``result``: an interior-point answer (not the exact unconstrained
-    optimum, which took no iteration) of a strictly convex force program on a dense A."""
-    return (form.quadratic and form.A_dense is not None and result.kind in ("solved", "error") and result.iterations > 0
-            and result.x is not None)
+    optimum, which took no iteration) of a force program (min_force, min_torque, max_margin's best margin) on a
+    dense A."""
+    return ((form.quadratic or form.margin_index is not None) and form.A_dense is not None
+            and result.kind in ("solved", "error") and result.iterations > 0 and result.x is not None)
 
 
 def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> list[tuple[ConicResult, tuple]]:
@@ -105,7 +108,7 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
     plain = []
     for index, (form, result) in enumerate(zip(forms, results)):
         if polishable(form, result):
-            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions), []).append(index)
+            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions, form.quadratic), []).append(index)
         else:
             plain.append(index)
     for members in groups.values():
@@ -173,7 +176,7 @@ def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicR
     AT = A.transpose(0, 2, 1)
     K[:, :n, :n], K[:, :n, n:] = P, AT
     flat_K = K.reshape(count, -1)
-    if first.free_directions:  # lifted variables: P singular along directions only inactive cones see
+    if first.free_directions or not first.quadratic:  # P singular along directions only inactive cones see
         flat_K[:, plan.x_diagonal] += FREE_DIRECTION_DAMPING
     flat_K[:, plan.damped_once] = DUAL_DAMPING
     arrow_z = np.zeros((count, m, m))  # Arw(z), and the identity on zero-cone rows: C A is then -K's lower left

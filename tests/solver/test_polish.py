@@ -22,12 +22,11 @@ from tests.solver.test_uniqueness import moved_elsewhere
 KINDS = {"fig2": fig2_dexterous, "fig3_lines": fig3_intermediate,
          "mixed_fingertips": lambda: fingertip_grasp(4, models=["soft_finger", "point_friction", "line", "plane"])}
 #: Forces of equivalent statements agree to this, relative to the largest force. Clarabel's answers alone miss it on
-#: about one Fig. 2-like grasp in 300 (up to 2e-6): these lines include such grasps. max_margin's least-squares stage
-#: is polished too, but it holds the margin of the first stage, a program whose optimum is not unique in x and which
-#: keeps Clarabel's answer, good to its tolerance: its forces agree to 2e-8 on these lines (6.5e-7 unpolished). A
-#: lifted contact's step is damped along the directions f does not see, which leaves the last digits: min_force and
-#: min_torque agree to 2e-11 (2e-6 unpolished).
-UNIQUE_RTOL = {"min_torque": 1e-10, "min_force": 1e-10, "max_margin": 1e-7}
+#: about one Fig. 2-like grasp in 300 (up to 2e-6): these lines include such grasps. max_margin's two stages are both
+#: polished: the best margin (whose x is not unique, but whose margin is) and the least-squares force that holds it.
+#: A lifted contact's step is damped along the directions f does not see, which leaves the last digits: the forces
+#: agree to 2e-11 on these lines (2e-6 unpolished; max_margin 6.5e-7).
+UNIQUE_RTOL = {"min_torque": 1e-10, "min_force": 1e-10, "max_margin": 1e-10}
 LINES = 60
 
 

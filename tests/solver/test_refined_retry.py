@@ -2,12 +2,12 @@
 certificate get the reduced form once more with equilibration and iterative refinement, and then once more with a
 finer static regularization of the KKT system.
 
-tests/data/refined_retry.jsonl holds ten requests where both stop short, polish included (conic.polish): four
+tests/data/refined_retry.jsonl holds nine requests where both stop short, polish included (conic.polish): four
 fingertips with line or plane contacts among soft and point ones (lifted reduced forms), under random rigid motions,
-loads and options (`make batch-check` finds them among seeds 17 to 199's lines: 82 lines reach the careful attempts
-there, where the polish certifies most quick attempts that used to stop short). Each answer is either optimal and
-equal to the independent cvxpy statement of the same problem, or solver_error: never an uncertified optimum. Since
-the polish, none of those 82 is certified by the fine regularization alone: the six that reach it stay solver_error.
+loads and options (`make batch-check` finds them among seeds 17 to 199's lines: 22 of them still take the careful
+attempts, where before the polish 82 did). Each answer is either optimal and equal to the independent cvxpy statement
+of the same problem, or solver_error: never an uncertified optimum. Since the polish, the fine regularization
+certifies none of those 22 by itself: the one that reaches it stays solver_error.
 """
 
 from __future__ import annotations
