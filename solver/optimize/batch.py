@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conic import ConicForm, ConicResult
+from ..errors import SolverFailureError
 from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optima
 from ..subspaces import Analysis
@@ -76,6 +77,8 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
                 raise form
             form, answer, info = backend.run(problem, None, form=form, unconstrained=unconstrained)
             lane.append(_Pending(index, problem, start, start + problem.options.time_limit, form, answer, info))
+        except SolverFailureError:  # Clarabel raised on it: alone it is retried (solve._backend_result), so here too
+            out[index] = _alone(problem)
         except Exception as exc:  # noqa: BLE001
             out[index] = exc
     _certify(lane)
@@ -87,6 +90,14 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
         except Exception as exc:  # noqa: BLE001
             out[pending.index] = exc
     return out
+
+
+def _alone(problem: ForceProblem) -> ForceSolution | Exception:
+    """The problem answered as a single request answers it, or the exception that raises."""
+    try:
+        return solve_problem(problem)
+    except Exception as exc:  # noqa: BLE001 - handed to the caller
+        return exc
 
 
 def _in_lane(problem: ForceProblem) -> bool:

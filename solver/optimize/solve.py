@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..errors import InvalidOptionsError, SolverNotFoundError
+from ..errors import InvalidOptionsError, SolverFailureError, SolverNotFoundError
 from ..subspaces import Analysis
 from . import cvxpy_, qpsolvers_
 from .clarabel_ import ClarabelBackend
@@ -209,7 +209,19 @@ def _answer_without_cap(problem: ForceProblem, uncapped: ForceSolution, deadline
 
 def _solved(problem: ForceProblem, backend, start: float, deadline: float) -> ForceSolution:
     """One backend's verified answer to ``problem``, with its retries (see the module docstring)."""
-    return settled(problem, backend, backend.solve(problem, None), start, deadline)
+    return settled(problem, backend, _backend_result(backend, problem, None), start, deadline)
+
+
+def _backend_result(backend, problem: ForceProblem, formulation: str | None, **settings) -> BackendResult:
+    """``backend.solve(problem, formulation)``, its failure (SolverFailureError: the backend raised on a valid
+    problem, as ECOS does on a P it cannot factor) a solver_error result, so that the retry on another backend runs
+    instead of the request failing."""
+    try:
+        return backend.solve(problem, formulation, **settings)
+    except SolverFailureError as exc:
+        info = SolverInfo(name=getattr(backend, "name", type(backend).__name__), message=exc.message,
+                          formulation=formulation or choose_formulation(problem))
+        return BackendResult(Status.SOLVER_ERROR, None, info)
 
 
 def settled(problem: ForceProblem, backend, result: BackendResult, start: float, deadline: float,
@@ -225,7 +237,7 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             second = None
         else:
             retry_backend, formulation = _fallback(backend, result)
-            retry = retry_backend.solve(remaining, formulation)
+            retry = _backend_result(retry_backend, remaining, formulation)
             second = _accept(problem, retry, retry_backend, deadline)
             attempts.append(_attempt(retry, second))
         if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
@@ -234,7 +246,8 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
                 remaining = _budgeted(problem, deadline)
                 if remaining is None:
                     break
-                refined = ClarabelBackend().solve(remaining, result.info.formulation, careful=True, fine=fine)
+                refined = _backend_result(ClarabelBackend(), remaining, result.info.formulation, careful=True,
+                                          fine=fine)
                 third = _accept(problem, refined, backend, deadline)
                 attempts.append(_attempt(refined, third))
                 if third is not None and third.status is not Status.SOLVER_ERROR:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
+import graspforce
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.solver import analyze
-from graspforce.solver.optimize import Objective, OptimizeOptions, Status, optimize
+from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
 from graspforce.solver.optimize.problem import BackendResult, SolverInfo
 from tests.helpers import grasp_of, transform_document
 from tests.reference_socp import reference_solve
@@ -152,6 +154,69 @@ def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
     solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
     assert "certificate failed" in solution.info.attempts[0]
     assert solution.status is Status.OPTIMAL and len(calls) >= 2
+
+
+def test_a_qp_backend_that_raises_is_retried_on_clarabels_pyramids(monkeypatch):
+    """A QP backend that raises on a valid problem (ECOS on a P it cannot factor: "matrix P is not positive
+    definite") gives a solver_error attempt and the retry answers: Clarabel on the same pyramids. It was a 500."""
+    from graspforce.solver.optimize import qpsolvers_
+
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    analysis = analyze(grasp_of(doc))
+    options = dict(objective=Objective.MIN_TORQUE, friction_cone=FrictionCone.PYRAMID)
+    reference = optimize(analysis, np.array(doc["wrench"]), OptimizeOptions(**options))
+    library = qpsolvers_._qpsolvers()
+
+    def raising(problem, solver=None, **kwargs):
+        raise ValueError("matrix P is not positive definite")
+
+    monkeypatch.setattr(library, "solve_problem", raising)
+    answer = optimize(analysis, np.array(doc["wrench"]), OptimizeOptions(solver="osqp", **options))
+    assert answer.info.attempts[0].startswith("osqp/reduced: solver_error (osqp failed: matrix P is not positive")
+    assert answer.status is Status.OPTIMAL and answer.info.name == "clarabel"
+    # the retry takes the other formulation (full), whose optimum is the same one
+    np.testing.assert_allclose(answer.f, reference.f, rtol=0, atol=1e-9 * np.abs(reference.f).max())
+
+
+def test_a_clarabel_panic_is_retried_alone_and_in_a_batch_alike(monkeypatch):
+    """Clarabel raising (a PanicException, wrapped as SolverFailureError) on the first form: the single path and the
+    batch lane both take the retry, and give the same answer."""
+    import graspforce.solver.optimize.clarabel_ as clarabel_module
+    from graspforce.solver.errors import SolverFailureError
+    from graspforce.solver.optimize.batch import optimize_many
+
+    original = clarabel_module.solve_conic
+
+    def panics_on_the_quick_reduced_form(form, time_limit, careful=False, fine=False):
+        if form.formulation == "reduced" and not careful:
+            raise SolverFailureError("clarabel failed: a panic")
+        return original(form, time_limit, careful, fine)
+
+    monkeypatch.setattr(clarabel_module, "solve_conic", panics_on_the_quick_reduced_form)
+    docs = [transform_document(PAPER_GRASPS["fig2_dexterous"](), np.eye(3), np.array([0.01 * k, 0.0, 0.0]))
+            for k in range(3)]
+    requests = [(analyze(grasp_of(doc)), np.array(doc["wrench"]), None) for doc in docs]
+    together = optimize_many(requests)
+    for request, batched in zip(requests, together):
+        alone = optimize(*request)
+        assert alone.info.attempts[0] == "clarabel/reduced: solver_error (clarabel failed: a panic)"
+        assert alone.status is Status.OPTIMAL and batched.status is Status.OPTIMAL
+        assert batched.info.attempts == alone.info.attempts
+        np.testing.assert_array_equal(batched.f, alone.f)
+
+
+def test_the_campaign_request_ecos_failed_on_is_answered():
+    """The request (campaign seed 199236: six mixed fingertips, pyramids, torque limits) on which ECOS raised."""
+    from graspforce.solver.optimize import qpsolvers_
+    from tests.campaign import draw
+
+    if "ecos" not in qpsolvers_.available():
+        pytest.skip("ecos is not installed")
+    doc, _ = draw(199236)
+    doc["options"]["solver"] = "ecos"
+    answer = graspforce.optimize(doc)
+    assert answer["status"] in ("optimal", "infeasible", "solver_error")
+    assert answer["status"] == graspforce.optimize({**doc, "options": {**doc["options"], "solver": "auto"}})["status"]
 
 
 def test_answers_depend_on_the_request_alone():
