@@ -52,8 +52,9 @@ POLISHED_RTOL = 1e-11
 POLISH_STEPS = 2
 #: Added to P's diagonal in the step of a form with free directions (lifted cone variables, which f does not see; and
 #: every direction of max_margin's best-margin program, whose P is zero): along them only inactive cones, whose duals
-#: tend to zero, constrain x, and an undamped step would move x there by the ratio of two vanishing quantities. In the directions P sees (of order one by the forms' scaling) the damped
-#: step differs from Newton's by this relative amount, which keeps its convergence quadratic to rounding in two steps.
+#: tend to zero, constrain x, and an undamped step would move x there by the ratio of two vanishing quantities. In
+#: the directions P sees (of order one by the forms' scaling) the damped step differs from Newton's by this relative
+#: amount, which keeps its convergence quadratic to rounding in two steps.
 FREE_DIRECTION_DAMPING = 1e-9
 #: Added to Arw(s)'s diagonal in every step: where more constraints are active than the variables they hold (a
 #: pyramid's apex, whose facets all meet there) the multipliers z are not unique and the undamped system singular.
@@ -62,13 +63,11 @@ DUAL_DAMPING = 1e-9
 
 @dataclass(frozen=True, eq=False)
 class _Arrows:
-    """The cones' arrow matrices as entries Arw(v)[rows[k], cols[k]] = v[sources[k]], sorted by row (each row's
-    entries start at row_starts), and the zero cones' rows."""
+    """The cones' arrow matrices as entries Arw(v)[rows[k], cols[k]] = v[sources[k]], and the zero cones' rows."""
 
     rows: np.ndarray
     cols: np.ndarray
     sources: np.ndarray
-    row_starts: np.ndarray
     zero: np.ndarray
 
 
@@ -88,8 +87,7 @@ def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
         start += dim
     rows, cols, sources = (np.array(v, dtype=np.intp).reshape(-1) for v in zip(*entries)) if entries else \
         (np.zeros(0, np.intp),) * 3
-    row_starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]]) if rows.size else np.zeros(0, np.intp)
-    return _Arrows(rows, cols, sources, row_starts, np.array(zero, dtype=np.intp))
+    return _Arrows(rows, cols, sources, np.array(zero, dtype=np.intp))
 
 
 def polishable(form: ConicForm, result: ConicResult) -> bool:

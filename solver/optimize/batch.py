@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conic import ConicForm, ConicResult
-from ..errors import SolverFailureError
 from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optima
+from ..errors import SolverFailureError
 from ..subspaces import Analysis
 from .clarabel_ import ClarabelBackend, has_candidate
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, OptimizeOptions, SolverInfo, Status

@@ -1,7 +1,8 @@
 """The polish (conic.polish): Newton's method on the KKT equations from Clarabel's answer. The answer it gives is the
 optimum to rounding, so two statements of one grasp (contacts reversed, the grasp moved by a rigid motion with
-another object origin) give the same forces to 1e-12 where Clarabel's own answers differ by up to 2e-6; a stack
-polishes each form as alone, bit for bit; and a polished point that fails its certificate leaves Clarabel's answer."""
+another object origin) give the same forces to 1e-10 of the largest where Clarabel's own answers differ by up to
+2e-6; a stack polishes each form as alone, bit for bit; and a polished point that fails its certificate leaves
+Clarabel's answer."""
 
 from __future__ import annotations
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-import graspforce
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import graspforce
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.solver import analyze
 from graspforce.solver.optimize import FrictionCone, Objective, OptimizeOptions, Status, optimize
