@@ -25,8 +25,10 @@ so a converged point is the same KKT point. A solve that stopped short of its to
 InsufficientProgress) is polished from its last iterate: the certificate, not the status, decides.
 
 The polished (x, s, z) is kept when its KKT certificate passes to POLISHED_RTOL, at rounding level: then it is an
-optimum to rounding (a KKT point of a convex program is optimal), else the interior-point answer stands with its own
-certificate. Force programs on dense forms are polished (:func:`polishable`): min_force and min_torque, strictly
+optimum to rounding (a KKT point of a convex program is optimal). A point left short of it, but closer than the
+round before, takes another round of POLISH_STEPS from where it stands, up to POLISH_ROUNDS (an answer far from the
+optimum, as Clarabel's are where the feasible set is thin, converges in the later rounds); one that stops getting
+closer, or is still short after them, leaves the interior-point answer with its own certificate. Force programs on dense forms are polished (:func:`polishable`): min_force and min_torque, strictly
 convex, so that their optimum is unique and the polished answer the same to rounding however the grasp is stated;
 and both stages of max_margin, the best margin (a unique value, though its x is not: P = 0, so its step is damped
 on x as along free directions) and the least-squares force that holds it, which is unique again.
@@ -50,6 +52,13 @@ from .form import ConicForm, ConicResult
 POLISHED_RTOL = 1e-11
 #: Newton steps from the interior-point answer (see the module).
 POLISH_STEPS = 2
+#: Rounds of POLISH_STEPS at most: a point that a round leaves short of POLISHED_RTOL, but closer than the round
+#: before, takes the next round from where it stands. Where the cones leave the feasible set thin (max_margin's
+#: least-squares stage, whose margins are held within a hair of the best one) Clarabel stops further off, at
+#: residuals of 1e-7 to 1e-3, outside the region where two steps reach rounding: a second round takes most of them
+#: there, the later ones the rest, and where the optimum is degenerate (Newton's convergence only linear, a fifth of
+#: the residual a round) the sixth.
+POLISH_ROUNDS = 6
 #: Added to P's diagonal in the step of a form with free directions (lifted cone variables, which f does not see; and
 #: every direction of max_margin's best-margin program, whose P is zero): along them only inactive cones, whose duals
 #: tend to zero, constrain x, and an undamped step would move x there by the ratio of two vanishing quantities. In
@@ -110,14 +119,25 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
         else:
             plain.append(index)
     for members in groups.values():
-        polished = _polished([forms[i] for i in members], [results[i] for i in members])
-        certified = certificate_many([forms[i] for i in members], [p.x for p in polished], [p.s for p in polished],
-                                     [p.z for p in polished])
-        for index, answer, (residuals, failure) in zip(members, polished, certified):
-            if not failure and max(residuals.values()) <= POLISHED_RTOL:
-                out[index] = (answer, (residuals, failure))
-            else:
-                plain.append(index)
+        points = [results[i] for i in members]
+        worst = [np.inf] * len(members)
+        for _ in range(POLISH_ROUNDS):  # each round on the points the rounds before left short of rounding
+            polished = _polished([forms[i] for i in members], points)
+            certified = certificate_many([forms[i] for i in members], [p.x for p in polished],
+                                         [p.s for p in polished], [p.z for p in polished])
+            short = []
+            for index, answer, before, (residuals, failure) in zip(members, polished, worst, certified):
+                largest = max(residuals.values())
+                if not failure and largest <= POLISHED_RTOL:
+                    out[index] = (answer, (residuals, failure))
+                elif largest < before:  # closer than the round before: another round; else Newton diverges there
+                    short.append((index, answer, largest))
+                else:
+                    plain.append(index)
+            members, points, worst = [i for i, _, _ in short], [p for _, p, _ in short], [w for _, _, w in short]
+            if not members:
+                break
+        plain.extend(members)
     certified = certificate_many([forms[i] for i in plain], [results[i].x for i in plain],
                                  [results[i].s for i in plain], [results[i].z for i in plain])
     for index, certificate in zip(plain, certified):
@@ -194,5 +214,6 @@ def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicR
         X, Z = V[:, :n, 0], V[:, n:, 0]
         S = (b - np.matmul(A, V[:, :n]))[:, :, 0]
         S[:, zero] = 0.0
-    return [ConicResult(r.kind, X[i], S[i], Z[i], r.iterations, r.solve_time, f"{r.message}, polished")
+    return [ConicResult(r.kind, X[i], S[i], Z[i], r.iterations, r.solve_time,
+                        r.message if r.message.endswith(", polished") else f"{r.message}, polished")
             for i, r in enumerate(results)]

@@ -116,3 +116,27 @@ def test_a_polished_point_that_fails_its_certificate_leaves_clarabels_answer(mon
     for form, result, (answer, (residuals, failure)) in zip(forms, results, certified_answers(forms, results)):
         assert answer is result and not failure
         assert residuals == certificate(form, result.x, result.s, result.z)[0]
+
+
+def test_later_rounds_polish_each_form_as_alone_bit_for_bit(monkeypatch):
+    """The lines whose answers take the polish's later rounds (tests/data/stopped_short.jsonl), stacked with
+    others: each answer the one its form gets alone, bit for bit, whichever forms share a round."""
+    from tests.solver.test_stopped_short import LINES as SHORT
+
+    docs = [json.loads(line) for line in SHORT[:9]] + _lines("mixed_fingertips", "min_torque")[:20]
+    forms = service_forms([json.dumps(doc).encode() for doc in docs])
+    results = [solve_conic(form, 10.0) for form in forms]
+    honest, rounds = polish._polished, []
+
+    def counted(forms_, results_):  # a later round starts from polished points
+        rounds.append(sum(r.message.endswith(", polished") for r in results_))
+        return honest(forms_, results_)
+
+    monkeypatch.setattr(polish, "_polished", counted)
+    together = certified_answers(forms, results)
+    assert sum(rounds) >= 5  # forms that took a later round
+    for form, result, (answer, certified) in zip(forms, results, together):
+        alone, alone_certified = certified_answers([form], [result])[0]
+        for name in ("x", "s", "z"):
+            np.testing.assert_array_equal(getattr(answer, name), getattr(alone, name))
+        assert certified == alone_certified

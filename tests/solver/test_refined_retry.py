@@ -2,12 +2,15 @@
 certificate get the reduced form once more with equilibration and iterative refinement, and then once more with a
 finer static regularization of the KKT system.
 
-tests/data/refined_retry.jsonl holds nine requests where both stop short, polish included (conic.polish): four
-fingertips with line or plane contacts among soft and point ones (lifted reduced forms), under random rigid motions,
-loads and options (`make batch-check` finds them among seeds 17 to 199's lines: 22 of them still take the careful
-attempts, where before the polish 82 did). Each answer is either optimal and equal to the independent cvxpy statement
-of the same problem, or solver_error: never an uncertified optimum. Since the polish, the fine regularization
-certifies none of those 22 by itself: the one that reaches it stays solver_error.
+Since the polish takes up to POLISH_ROUNDS rounds (conic.polish), hardly a line reaches them: one in 116,640 of
+`make batch-check`'s generator at seed 12, none in as many at seeds 20 and 21 (before, 160 at seed 12).
+tests/data/refined_retry.jsonl holds that line and three more that reach them: max_margin on four fingertips with
+soft rolling, point and plane contacts under a torque limit or a normal-force cap, whose least-squares stage holds
+every margin within 3e-5 N of the best one, so that the cones leave the feasible set thin. The first is certified at
+the refined attempt; the other three (the grasps of seed 12 and 20 lines with their contacts in reverse order) stop
+short at every attempt, and their first optimum stands, reported as such. Each answer is either optimal and its
+objective equal to the independent cvxpy statement of the same problem, or solver_error: never an uncertified
+optimum.
 """
 
 from __future__ import annotations
@@ -19,36 +22,49 @@ import numpy as np
 import pytest
 
 import graspforce
+import graspforce.solver.optimize.clarabel_ as clarabel_module
+from graspforce.schemas.examples import fingertip_grasp
 from graspforce.schemas.requests import OptimizeRequest
 from graspforce.schemas.to_solver import to_grasp
+from graspforce.solver.conic import ConicResult
 from tests.reference_socp import reference_solve
 
-LINES = (Path(__file__).parent.parent / "data" / "refined_retry.jsonl").read_bytes().splitlines()
+DATA = Path(__file__).parent.parent / "data"
+LINES = (DATA / "refined_retry.jsonl").read_bytes().splitlines()
 #: The objective agrees with the cvxpy statement to this (relative), as every optimum of the service must.
 OBJECTIVE_RTOL = 1e-7
+REFINED = "clarabel/reduced (refined): "
+FINE = "clarabel/reduced (refined, fine regularization): "
 
 
-def test_the_careful_attempts_certify_what_the_quick_ones_did_not():
+def _attempts(answer: dict) -> str:
+    """Every attempt of an answer, its least-squares stage's included, as one text."""
+    return "; ".join(answer["solver"]["attempts"])
+
+
+def test_the_careful_attempts_are_made_where_the_quick_ones_stop_short():
     answers = [graspforce.optimize(line) for line in LINES]
-    refined = [a for a in answers if a["status"] == "optimal"]
-    # without the careful attempts every one of them is solver_error; the refined one certifies 8
-    assert len(refined) >= 8
-    fine = 0
+    certified_refined = 0
     for answer in answers:
-        attempts = answer["solver"]["attempts"]
-        assert attempts[2].startswith("clarabel/reduced (refined): ")
-        if len(attempts) == 4:  # the refined attempt stopped short too: the fine regularization's
-            assert attempts[3].startswith("clarabel/reduced (refined, fine regularization): ")
-            fine += 1
-        else:
-            assert len(attempts) == 3 and answer["status"] == "optimal"
+        attempts = _attempts(answer)
+        assert REFINED in attempts
+        if REFINED + "optimal" in attempts:
+            certified_refined += 1
+            assert FINE not in attempts
+        else:  # the refined attempt stopped short too: the fine regularization's is the last
+            assert FINE in attempts
+            assert "the first optimum stands" in attempts
         assert answer["status"] in ("optimal", "solver_error")
-    assert fine >= 1  # the last attempt is made where the refined one stops short
+    assert certified_refined >= 1
 
 
 @pytest.mark.parametrize("index", range(len(LINES)))
-def test_a_refined_optimum_is_the_reference_optimum(index):
-    doc = json.loads(LINES[index])
+def test_a_careful_optimum_is_the_reference_optimum(index):
+    assert_reference_optimum(json.loads(LINES[index]))
+
+
+def assert_reference_optimum(doc: dict) -> None:
+    """The answer's objective (max_margin: the best margin) is the independent cvxpy statement's."""
     answer = graspforce.optimize(doc)
     if answer["status"] != "optimal":
         pytest.skip("not certified: solver_error, as it should be then")
@@ -64,3 +80,27 @@ def test_a_refined_optimum_is_the_reference_optimum(index):
     assert status == "optimal"
     assert abs(answer["objective_value"] - value) <= OBJECTIVE_RTOL * abs(value) + 1e-12, (answer["objective_value"],
                                                                                           value)
+
+
+def test_the_fine_regularization_certifies_what_the_refined_attempt_did_not(monkeypatch):
+    """No line of the generator's reaches the last attempt and is certified there, so the attempts before it are made
+    to fail: its answer is then the optimum the quick attempt finds (both polished to rounding)."""
+    doc = fingertip_grasp(4, models=["soft_finger", "point_friction", "line", "plane"])
+    doc["options"] = {"objective": "min_torque"}
+    expected = graspforce.optimize(doc)
+    assert expected["status"] == "optimal" and len(expected["solver"]["attempts"]) == 1
+    solve = clarabel_module.solve_conic
+
+    def only_the_fine_one_finishes(form, time_limit, careful=False, fine=False):
+        if fine:
+            return solve(form, time_limit, careful, fine)
+        return ConicResult("error", None, None, None, 0, 0.0, "NumericalError")
+
+    monkeypatch.setattr(clarabel_module, "solve_conic", only_the_fine_one_finishes)
+    answer = graspforce.optimize(doc)
+    attempts = answer["solver"]["attempts"]
+    assert [a.split(": ")[0] for a in attempts] == ["clarabel/reduced", "clarabel/full", "clarabel/reduced (refined)",
+                                                    "clarabel/reduced (refined, fine regularization)"]
+    assert attempts[-1] == FINE + "optimal" and answer["status"] == "optimal"
+    scale = np.abs(expected["contact_forces"]).max()
+    np.testing.assert_allclose(answer["contact_forces"], expected["contact_forces"], rtol=0, atol=1e-9 * scale)
