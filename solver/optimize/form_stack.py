@@ -237,9 +237,10 @@ def _stacked_rows(problems: list[ForceProblem], v: _StackedVariables, start: flo
         blocks_b.append(soc_b)
         cones.extend(("soc", d) for d in v.soc_dims)
     # contiguous rows, as the single builder's (its gathers and stacks make new arrays; a gather of a stack here
-    # keeps the stack's row stride, which BLAS would read in another order)
+    # keeps the stack's row stride, which BLAS would read in another order): A's, and b's, whose blocks can come
+    # out column-major (a form's b then a strided view, whose dot numpy and BLAS sum in another order)
     A = np.ascontiguousarray(blocks_A[0] if len(blocks_A) == 1 else np.concatenate(blocks_A, axis=1))
-    b = blocks_b[0] if len(blocks_b) == 1 else np.concatenate(blocks_b, axis=1)
+    b = np.ascontiguousarray(blocks_b[0] if len(blocks_b) == 1 else np.concatenate(blocks_b, axis=1))
 
     F_refs = [force_reference(p) for p in problems]
     scales = np.array(F_refs)

@@ -118,6 +118,9 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
         for name in ("W_scaled", "range_W_left", "range_W_right", "singular_W", "metric_sqrt", "to_metric"):
             assert _same(getattr(stacked, name), getattr(alone, name)), name
             assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
+            # a vector's stride too: numpy's dot of a strided vector sums in another order than BLAS's of a
+            # contiguous one (layout_key calls every vector "copy", as matmul takes them)
+            assert getattr(stacked, name).strides[-1] == getattr(alone, name).strides[-1], name
         for name in SUBSPACE_NAMES:
             assert _same(stacked.metric_bases[name], alone.metric_bases[name]), name
             assert _same(stacked.bases[name], alone.bases[name]), name
@@ -126,6 +129,9 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
         for name in ("_basis_p", "_particular_map"):  # formed by a stacked tail, or on first use as alone
             assert _same(getattr(stacked, name), getattr(alone, name)), name
             assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
+            # a vector's stride too: numpy's dot of a strided vector sums in another order than BLAS's of a
+            # contiguous one (layout_key calls every vector "copy", as matmul takes them)
+            assert getattr(stacked, name).strides[-1] == getattr(alone, name).strides[-1], name
 
 
 def test_stacks_are_used_and_cut_to_their_size(monkeypatch):
@@ -545,6 +551,9 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
                 continue
             assert _same(getattr(stacked, name), getattr(alone, name)), name
             assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
+            # a vector's stride too: numpy's dot of a strided vector sums in another order than BLAS's of a
+            # contiguous one (layout_key calls every vector "copy", as matmul takes them)
+            assert getattr(stacked, name).strides[-1] == getattr(alone, name).strides[-1], name
         for name in ("data", "indices", "indptr"):
             assert _same(getattr(stacked.P, name), getattr(alone.P, name)) and _same(getattr(stacked.A, name),
                                                                                     getattr(alone.A, name)), name
