@@ -113,7 +113,12 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     kwargs = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10} if solver == "CLARABEL" else {}
     try:
         problem.solve(solver=solver, **kwargs)
+        # the iteration limit, with no verdict (seen: Clarabel diverging to 1e117 on an infeasible grasp with a
+        # normal-force cap, campaign seed 212685): the other interior-point code's verdict
+        stopped = problem.status == "user_limit" and solver != "ECOS"
     except cp.error.SolverError:  # out of Clarabel's reach on extreme scales: ECOS, another interior-point code
+        stopped = True
+    if stopped:
         problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
     status = {"optimal": "optimal", "optimal_inaccurate": "optimal_inaccurate" if strict else "optimal",
               "infeasible": "infeasible", "infeasible_inaccurate": "infeasible"}.get(problem.status, problem.status)
