@@ -28,10 +28,11 @@ The polished (x, s, z) is kept when its KKT certificate passes to POLISHED_RTOL,
 optimum to rounding (a KKT point of a convex program is optimal). A point left short of it, but closer than the
 round before, takes another round of POLISH_STEPS from where it stands, up to POLISH_ROUNDS (an answer far from the
 optimum, as Clarabel's are where the feasible set is thin, converges in the later rounds); one that stops getting
-closer, or is still short after them, leaves the interior-point answer with its own certificate. Force programs on dense forms are polished (:func:`polishable`): min_force and min_torque, strictly
-convex, so that their optimum is unique and the polished answer the same to rounding however the grasp is stated;
-and both stages of max_margin, the best margin (a unique value, though its x is not: P = 0, so its step is damped
-on x as along free directions) and the least-squares force that holds it, which is unique again.
+closer, or is still short after them, leaves the interior-point answer with its own certificate. Force programs on
+dense forms are polished (:func:`polishable`): min_force and min_torque, strictly convex, so that their optimum is
+unique and the polished answer the same to rounding however the grasp is stated; and both stages of max_margin, the
+best margin (a unique value, though its x is not: P = 0, so its step is damped on x as along free directions) and
+the least-squares force that holds it, which is unique again.
 
 Every array operation is stacked over forms of one structure, and a form alone is a stack of one: the batch path and
 a single request run the same operations and get the same bits.
