@@ -118,13 +118,12 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
         stopped = problem.status == "user_limit" and solver != "ECOS"
     except cp.error.SolverError:  # out of Clarabel's reach on extreme scales: ECOS, another interior-point code
         stopped = True
-    if stopped:
+    # Clarabel could not finish (thin feasible sets: max_margin's least-squares stage): ECOS's verdict where it
+    # finishes, else none
+    inaccurate = not stopped and problem.status == "optimal_inaccurate" and strict and solver != "ECOS"
+    if stopped or inaccurate:
         problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
-    elif problem.status == "optimal_inaccurate" and strict and solver != "ECOS":
-        # Clarabel could not finish (thin feasible sets: max_margin's least-squares stage): ECOS's verdict where it
-        # finishes, else none
-        problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
-        if problem.status != "optimal":
+        if inaccurate and problem.status != "optimal":
             return "optimal_inaccurate", None, None
     status = {"optimal": "optimal", "optimal_inaccurate": "optimal_inaccurate" if strict else "optimal",
               "infeasible": "infeasible", "infeasible_inaccurate": "infeasible"}.get(problem.status, problem.status)

@@ -101,6 +101,12 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
                                                                                                  np.signbit(b))
 
 
+def _same_layout(a: np.ndarray, b: np.ndarray) -> bool:
+    """BLAS reads both alike: the same layout_key, and the same last stride (numpy's dot of a strided vector sums in
+    another order than BLAS's of a contiguous one, and layout_key calls every vector "copy", as matmul takes them)."""
+    return layout_key(a) == layout_key(b) and a.strides[-1] == b.strides[-1]
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_stack_analyzes_each_grasp_as_alone(seed):
     pairs = _grasps(seed)
@@ -117,10 +123,7 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
         # the same values, laid out alike (what a later stacked product multiplies depends on the layout)
         for name in ("W_scaled", "range_W_left", "range_W_right", "singular_W", "metric_sqrt", "to_metric"):
             assert _same(getattr(stacked, name), getattr(alone, name)), name
-            assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
-            # a vector's stride too: numpy's dot of a strided vector sums in another order than BLAS's of a
-            # contiguous one (layout_key calls every vector "copy", as matmul takes them)
-            assert getattr(stacked, name).strides[-1] == getattr(alone, name).strides[-1], name
+            assert _same_layout(getattr(stacked, name), getattr(alone, name)), name
         for name in SUBSPACE_NAMES:
             assert _same(stacked.metric_bases[name], alone.metric_bases[name]), name
             assert _same(stacked.bases[name], alone.bases[name]), name
@@ -128,10 +131,7 @@ def test_a_stack_analyzes_each_grasp_as_alone(seed):
             assert layout_key(stacked.bases[name]) == layout_key(alone.bases[name]), name
         for name in ("_basis_p", "_particular_map"):  # formed by a stacked tail, or on first use as alone
             assert _same(getattr(stacked, name), getattr(alone, name)), name
-            assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
-            # a vector's stride too: numpy's dot of a strided vector sums in another order than BLAS's of a
-            # contiguous one (layout_key calls every vector "copy", as matmul takes them)
-            assert getattr(stacked, name).strides[-1] == getattr(alone, name).strides[-1], name
+            assert _same_layout(getattr(stacked, name), getattr(alone, name)), name
 
 
 def test_stacks_are_used_and_cut_to_their_size(monkeypatch):
@@ -550,10 +550,7 @@ def test_stacked_forms_are_each_problems_own(monkeypatch):
                 assert getattr(stacked, name) is None
                 continue
             assert _same(getattr(stacked, name), getattr(alone, name)), name
-            assert layout_key(getattr(stacked, name)) == layout_key(getattr(alone, name)), name
-            # a vector's stride too: numpy's dot of a strided vector sums in another order than BLAS's of a
-            # contiguous one (layout_key calls every vector "copy", as matmul takes them)
-            assert getattr(stacked, name).strides[-1] == getattr(alone, name).strides[-1], name
+            assert _same_layout(getattr(stacked, name), getattr(alone, name)), name
         for name in ("data", "indices", "indptr"):
             assert _same(getattr(stacked.P, name), getattr(alone.P, name)) and _same(getattr(stacked.A, name),
                                                                                     getattr(alone.A, name)), name
