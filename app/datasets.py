@@ -14,10 +14,14 @@ drops at most an incomplete last member.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import gzip
 import io
 import os
+import stat
 import sys
+import tempfile
 import threading
 import time
 import zlib
@@ -41,13 +45,16 @@ class DatasetError(Exception):
     """An input or output file cannot be used (the CLI exits 1 with this message)."""
 
 
-def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = False,
+def run_chunk(operation: str, start: int, lines: list[bytes] | LineRange, timings: bool = False,
               shape: AnswerShape | None = None) -> list[bytes]:
-    """Answer lines start, start + 1, ...: one encoded output line (ending in a newline) per input line.
+    """Answer lines start, start + 1, ...: one encoded output line (ending in a newline) per input line (``lines``,
+    or the range of a plain input file that holds them).
 
     Without ``timings`` the wall-clock fields are left out, so the same input gives the same bytes on any engine
     and any machine."""
     settings = _worker_settings()
+    if isinstance(lines, LineRange):
+        lines = lines.read()
     out: list[bytes] = []
     # answered a slice at a time: a slice's grasps are analyzed together, and a large --chunk-size holds no more
     # than a slice's requests and answers as objects (the rest as encoded lines)
@@ -60,26 +67,45 @@ def run_chunk(operation: str, start: int, lines: list[bytes], timings: bool = Fa
 @dataclass(frozen=True)
 class EncodedChunk:
     """A chunk's output lines joined in ``data`` (one gzip member when ``compressed``), with how many lines and
-    error lines it holds."""
+    error lines it holds; or, when ``spilled`` names a file, that file holds the data."""
 
     data: bytes
     lines: int
     errors: int
     compressed: bool = False
+    spilled: str | None = None
+
+    def read(self) -> bytes:
+        """The data, wherever it is held."""
+        if self.spilled is None:
+            return self.data
+        with open(self.spilled, "rb") as f:
+            return f.read()
 
 
-def encoded_chunk(operation: str, start: int, lines: list[bytes], timings: bool = False,
-                  shape: AnswerShape | None = None, gzip_level: int | None = None) -> EncodedChunk:
-    """run_chunk's lines joined, and compressed as one gzip member at ``gzip_level`` (None: not compressed).
+def encoded_chunk(operation: str, start: int, lines: list[bytes] | LineRange, timings: bool = False,
+                  shape: AnswerShape | None = None, gzip_level: int | None = None,
+                  spill_dir: str | None = None) -> EncodedChunk:
+    """run_chunk's lines joined, and compressed as one gzip member at ``gzip_level`` (None: not compressed); with
+    ``spill_dir``, written to a file there instead of returned.
 
     Engines' workers call this. When every core has a worker, a gzip output is compressed by the workers, side by
     side, not by the one process that writes: compressing a Fig. 2 answer at level 9 took the writer 0.42 ms, more
-    than a worker takes to answer it, so the writer held every run to one core's pace."""
+    than a worker takes to answer it, so the writer held every run to one core's pace. For the same reason a local
+    worker reads its lines from the input file and leaves its answers in a file: 10,000 Fig. 2 lines are 29 MB in
+    and 71 MB out, and moving them through the pool's pipes took the writer about 0.1 s of CPU more (0.33-0.38 s
+    for the run, against 0.24-0.28 s), on a core the workers need."""
     out = run_chunk(operation, start, lines, timings, shape)
     data = b"".join(out)
     if gzip_level is not None:
         data = gzip_member(data, gzip_level)
-    return EncodedChunk(data, len(out), sum(1 for line in out if ERROR_MARK in line[:48]), gzip_level is not None)
+    errors = sum(1 for line in out if ERROR_MARK in line[:48])
+    if spill_dir is None:
+        return EncodedChunk(data, len(out), errors, gzip_level is not None)
+    path = os.path.join(spill_dir, f"{start}.jsonl")
+    with open(path, "wb") as f:
+        f.write(data)
+    return EncodedChunk(b"", len(out), errors, gzip_level is not None, spilled=path)
 
 
 def gzip_member(data: bytes, level: int) -> bytes:
@@ -179,6 +205,75 @@ def count_lines(path: str) -> int | None:
         return count + (0 if last == b"\n" else 1)
 
 
+@dataclass(frozen=True)
+class LineRange:
+    """``count`` lines of a plain input file, its bytes [offset, offset + length): what a local worker is handed
+    instead of the lines, which it reads itself."""
+
+    path: str
+    offset: int
+    length: int
+    count: int
+
+    def read(self) -> list[bytes]:
+        """The lines (line breaks removed), as read_chunks gives them."""
+        try:
+            with open(self.path, "rb") as f:
+                data = os.pread(f.fileno(), self.length, self.offset)
+        except OSError as exc:
+            raise DatasetError(f"cannot read input {self.path!r}: {exc}") from exc
+        lines = data.split(b"\n")
+        if data.endswith(b"\n"):
+            lines.pop()
+        if len(data) != self.length or len(lines) != self.count:
+            raise DatasetError(f"cannot read input {self.path!r}: it changed during the run")
+        return [line.rstrip(b"\r\n") for line in lines]
+
+
+def is_plain_file(path: str) -> bool:
+    """Whether INPUT is a regular file read as it is (not stdin, not gzip): one whose lines can be handed out as
+    ranges."""
+    if path == "-" or path.endswith(".gz"):
+        return False
+    try:
+        return stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return False
+
+
+#: [bytes] What line_ranges reads at a time.
+SCAN_BLOCK = 1 << 20
+
+
+def line_ranges(stream, path: str, chunk_size: int, skip: int) -> Iterator[tuple[int, LineRange]]:
+    """(start index, range) chunks of the plain input file ``stream`` (open on ``path``) after its first ``skip``
+    lines: the same chunks as read_chunks, found by their line breaks alone."""
+    index, begin, count, offset, line_start = 0, 0, 0, 0, 0
+    try:
+        for block in iter(lambda: stream.read(SCAN_BLOCK), b""):
+            at = block.find(b"\n")
+            while at >= 0:
+                index += 1
+                line_start = offset + at + 1
+                if index <= skip:
+                    begin = line_start
+                else:
+                    count += 1
+                    if count == chunk_size:
+                        yield index - count, LineRange(path, begin, line_start - begin, count)
+                        begin, count = line_start, 0
+                at = block.find(b"\n", at + 1)
+            offset += len(block)
+    except OSError as exc:
+        raise DatasetError(f"cannot read input: {exc}") from exc
+    if offset > line_start:  # a last line without its line break
+        index += 1
+        if index > skip:
+            count += 1
+    if count:
+        yield index - count, LineRange(path, begin, offset - begin, count)
+
+
 def read_chunks(stream, chunk_size: int, skip: int) -> Iterator[tuple[int, list[bytes]]]:
     """(start index, lines) chunks of the input after its first ``skip`` lines (line breaks removed)."""
     index, chunk, start = 0, [], skip
@@ -220,18 +315,44 @@ class Output:
             raise DatasetError(f"cannot write output {path!r}: {exc}") from exc
 
     def write(self, chunk: EncodedChunk) -> None:
-        """Append a chunk; a gzip output's chunk is compressed here unless its worker did it."""
-        data = gzip_member(chunk.data, self.gzip_level) if self.gz and not chunk.compressed else chunk.data
+        """Append a chunk; a gzip output's chunk is compressed here unless its worker did it. A spilled chunk's file
+        is copied by the kernel (its bytes never enter this process) and removed."""
         try:
-            self.stream.write(data)
-            self.stream.flush()
+            if chunk.spilled is not None and not (self.gz and not chunk.compressed):
+                self.stream.flush()
+                _copy_file(chunk.spilled, self.stream.fileno())
+            else:
+                data = chunk.read()
+                self.stream.write(gzip_member(data, self.gzip_level) if self.gz and not chunk.compressed else data)
+                self.stream.flush()
         except OSError as exc:
             raise DatasetError(f"cannot write output {self.path!r}: {exc}") from exc
+        if chunk.spilled is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(chunk.spilled)
         self.done += chunk.lines
 
     def close(self) -> None:
         if self.path != "-":
             self.stream.close()
+
+
+def _copy_file(source: str, target: int) -> None:
+    """Append the file ``source`` to the open file descriptor ``target`` (os.sendfile; read and write where the
+    platform's sendfile cannot write to ``target``)."""
+    with open(source, "rb") as f:
+        size, sent = os.fstat(f.fileno()).st_size, 0
+        try:
+            while sent < size:
+                sent += os.sendfile(target, f.fileno(), sent, size - sent)
+            return
+        except OSError as exc:
+            if sent or exc.errno not in (errno.EINVAL, errno.ENOSYS, errno.ENOTSOCK, errno.EOPNOTSUPP):
+                raise
+        except AttributeError:  # no os.sendfile
+            pass
+        for block in iter(lambda: f.read(SCAN_BLOCK), b""):
+            os.write(target, block)
 
 
 def _truncate_to_complete_lines(path: str, gz: bool) -> int:
@@ -321,18 +442,23 @@ def run_dataset(operation: str, input_path: str, output_path: str, engine, *, ch
     summary = RunSummary()
     stream = open_input(input_path)  # an unreadable input fails before OUTPUT is created or cut
     output = None
+    spill = tempfile.TemporaryDirectory(prefix="graspforce-run-") if engine.shares_files else None
     try:
         output = Output(output_path, resume=resume, gzip_level=gzip_level)
         summary.resumed_from = output.done
         if on_resume is not None and output.done:
             on_resume(output.done)
         start = time.perf_counter()
-        chunks = read_chunks(stream, chunk_size, output.done)
+        if engine.shares_files and is_plain_file(input_path):
+            chunks = line_ranges(stream, input_path, chunk_size, output.done)
+        else:
+            chunks = read_chunks(stream, chunk_size, output.done)
         # the workers compress a gzip output when they have every core; with a core to spare, the writer does,
         # beside them (the bytes are the same)
         in_workers = output.gzip_level if engine.compresses_in_workers else None
         try:
-            for chunk in engine.map_ordered(operation, chunks, timings, shape, in_workers):
+            for chunk in engine.map_ordered(operation, chunks, timings, shape, in_workers,
+                                            spill.name if spill else None):
                 output.write(chunk)
                 raise_if_stopped()
                 summary.total += chunk.lines
@@ -347,6 +473,8 @@ def run_dataset(operation: str, input_path: str, output_path: str, engine, *, ch
             output.close()
         if stream is not sys.stdin.buffer:
             stream.close()
+        if spill is not None:  # after the engine: no worker writes there any more
+            spill.cleanup()
     summary.ok = summary.total - summary.errors
     summary.seconds = time.perf_counter() - start
     return summary

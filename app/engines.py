@@ -58,6 +58,8 @@ class LocalEngine:
     """A process pool of ``workers`` processes (default: one per core)."""
 
     name = "local"
+    #: the workers read their lines from a plain input file and leave their answers in files (app.datasets)
+    shares_files = True
 
     def __init__(self, workers: int | None = None) -> None:
         self.workers = workers or os.cpu_count() or 1
@@ -74,9 +76,9 @@ class LocalEngine:
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_start_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
-                    gzip_level: int | None = None) -> Iterator[EncodedChunk]:
+                    gzip_level: int | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:
         self._pool = self._new_pool(operation)
-        self._timings, self._shape, self._gzip_level = timings, shape, gzip_level
+        self._timings, self._shape, self._gzip_level, self._spill_dir = timings, shape, gzip_level, spill_dir
         pending: deque = deque()
         limit = IN_FLIGHT_PER_WORKER * self.workers
         for start, lines in chunks:
@@ -87,7 +89,8 @@ class LocalEngine:
             yield self._result(operation, pending)
 
     def _submit(self, operation: str, start: int, lines: list[bytes]):
-        return self._pool.submit(encoded_chunk, operation, start, lines, self._timings, self._shape, self._gzip_level)
+        return self._pool.submit(encoded_chunk, operation, start, lines, self._timings, self._shape, self._gzip_level,
+                                 self._spill_dir)
 
     def _result(self, operation: str, pending: deque) -> EncodedChunk:
         start, lines, future = pending.popleft()
@@ -142,8 +145,10 @@ def _wait(future):
 
 
 def _stop_helpers() -> None:
-    """End the forkserver and the resource tracker this process started (they would stay for minutes otherwise)."""
-    from multiprocessing import forkserver, resource_tracker
+    """End the forkserver and the resource tracker this process started (they would stay for minutes otherwise), and
+    remove the folder of the forkserver's socket, which multiprocessing removes only at an exit that an interrupted
+    run skips (app.cli leaves with os._exit)."""
+    from multiprocessing import forkserver, resource_tracker, util
 
     for helper in (forkserver._forkserver, resource_tracker._resource_tracker):
         stop = getattr(helper, "_stop", None)
@@ -152,6 +157,10 @@ def _stop_helpers() -> None:
                 stop()
             except (OSError, ChildProcessError):
                 pass
+    remove = getattr(util, "_remove_temp_dir", None)
+    for finalizer in list(getattr(util, "_finalizer_registry", {}).values()):
+        if remove is not None and getattr(finalizer, "_callback", None) is remove:
+            finalizer()  # runs once: it leaves the registry, and a later pool makes a new folder
 
 
 class RayEngine:
@@ -181,9 +190,11 @@ class RayEngine:
 
     #: a cluster's workers compress a gzip output's chunks: the writer is one process for all of them
     compresses_in_workers = True
+    #: a cluster's workers may not see this machine's files: lines and answers travel as objects
+    shares_files = False
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
-                    gzip_level: int | None = None) -> Iterator[EncodedChunk]:
+                    gzip_level: int | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:
         ray = self._ray
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = IN_FLIGHT_PER_WORKER * max(cpus, 1)

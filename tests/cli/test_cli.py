@@ -283,16 +283,20 @@ def _processes_with(marker: str) -> list[int]:
 
 def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(dataset, reference_output):
     """SIGTERM to `graspforce run`: it exits 143 with only complete lines, no process of the run (workers,
-    forkserver, resource tracker) is left, the caller's communicate() returns, and --resume finishes the file."""
+    forkserver, resource tracker) is left, nor the workers' spill folder, the caller's communicate() returns, and
+    --resume finishes the file."""
     import uuid
 
     folder, path, _, _ = dataset
     out = folder / "terminated.jsonl"
+    temp = folder / "terminated-temp"
+    temp.mkdir()
     marker = f"GRASPFORCE_TEST_RUN={uuid.uuid4().hex}"
     name, value = marker.split("=")
     process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "2",
                                       "--chunk-size", "16", "--progress"],
-                               env={**ENV, name: value}, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                               env={**ENV, name: value, "TMPDIR": str(temp)}, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE)
     _wait_for_lines(out, 100, process)
     assert len(_processes_with(marker)) >= 3  # the run, its forkserver and workers
     process.send_signal(signal.SIGTERM)
@@ -302,6 +306,7 @@ def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(d
     while _processes_with(marker) and time.time() < deadline:
         time.sleep(0.1)
     assert not _processes_with(marker)
+    assert list(temp.iterdir()) == []
     partial = out.read_bytes()
     assert partial.endswith(b"\n") and reference_output.startswith(partial)
     done = partial.count(b"\n")
