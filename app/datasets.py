@@ -103,8 +103,11 @@ def encoded_chunk(operation: str, start: int, lines: list[bytes] | LineRange, ti
     if spill_dir is None:
         return EncodedChunk(data, len(out), errors, gzip_level is not None)
     path = os.path.join(spill_dir, f"{start}.jsonl")
-    with open(path, "wb") as f:
-        f.write(data)
+    try:
+        with open(path, "wb") as f:
+            f.write(data)
+    except OSError as exc:
+        raise DatasetError(f"cannot write the run's temporary file {path!r}: {exc}") from exc
     return EncodedChunk(b"", len(out), errors, gzip_level is not None, spilled=path)
 
 
@@ -433,6 +436,15 @@ def raise_if_stopped() -> None:
         raise Stopped()
 
 
+def _spill_folder() -> tempfile.TemporaryDirectory | None:
+    """The folder where a local run's workers leave their chunks (None where no temporary folder can be made: the
+    chunks then come back through the pool's pipes)."""
+    try:
+        return tempfile.TemporaryDirectory(prefix="graspforce-run-")
+    except OSError:
+        return None
+
+
 def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = 64,
                 resume: bool = False, progress=None, timings: bool = False, shape: AnswerShape | None = None,
                 on_resume=None, gzip_level: int = GZIP_LEVEL) -> RunSummary:
@@ -442,7 +454,7 @@ def run_dataset(operation: str, input_path: str, output_path: str, engine, *, ch
     summary = RunSummary()
     stream = open_input(input_path)  # an unreadable input fails before OUTPUT is created or cut
     output = None
-    spill = tempfile.TemporaryDirectory(prefix="graspforce-run-") if engine.shares_files else None
+    spill = _spill_folder() if engine.shares_files else None
     try:
         output = Output(output_path, resume=resume, gzip_level=gzip_level)
         summary.resumed_from = output.done

@@ -148,3 +148,26 @@ def test_ranges_and_piped_lines_give_the_same_bytes_and_leave_no_spill_folder(tm
     assert list(temp.iterdir()) == []
     assert (tmp_path / "ranges.jsonl").read_bytes() == (tmp_path / "stdin.jsonl").read_bytes()
     assert (tmp_path / "ranges.jsonl").read_bytes().count(b"\n") == len(lines)
+
+
+def test_an_unwritable_spill_folder_is_an_output_error(tmp_path):
+    with pytest.raises(DatasetError, match="cannot write the run's temporary file"):
+        encoded_chunk("optimize", 0, _lines(), spill_dir=str(tmp_path / "missing"))
+
+
+def test_without_a_temporary_folder_the_chunks_come_back_through_the_pipes(tmp_path, monkeypatch):
+    from graspforce.app import datasets
+    from graspforce.app.engines import LocalEngine
+
+    lines = _lines() * 5
+    source = tmp_path / "in.jsonl"
+    source.write_bytes(b"\n".join(lines) + b"\n")
+
+    def no_folder(*args, **kwargs):
+        raise PermissionError("no temporary folder")
+
+    expected = b"".join(encoded_chunk("optimize", start, lines[start:start + 7]).data for start in range(0, 20, 7))
+    monkeypatch.setattr(datasets.tempfile, "TemporaryDirectory", no_folder)
+    summary = datasets.run_dataset("optimize", str(source), str(tmp_path / "out.jsonl"), LocalEngine(1), chunk_size=7)
+    assert (summary.total, summary.errors) == (20, 10)
+    assert (tmp_path / "out.jsonl").read_bytes() == expected
