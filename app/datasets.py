@@ -211,24 +211,27 @@ def count_lines(path: str) -> int | None:
 @dataclass(frozen=True)
 class LineRange:
     """``count`` lines of a plain input file, its bytes [offset, offset + length): what a local worker is handed
-    instead of the lines, which it reads itself."""
+    instead of the lines, which it reads itself. ``file`` is the (device, inode) the run opened: a file put in its
+    place since (written anew and renamed over it) is not read."""
 
     path: str
     offset: int
     length: int
     count: int
+    file: tuple[int, int]
 
     def read(self) -> list[bytes]:
         """The lines (line breaks removed), as read_chunks gives them."""
         try:
             with open(self.path, "rb") as f:
+                status = os.fstat(f.fileno())
                 data = os.pread(f.fileno(), self.length, self.offset)
         except OSError as exc:
             raise DatasetError(f"cannot read input {self.path!r}: {exc}") from exc
         lines = data.split(b"\n")
         if data.endswith(b"\n"):
             lines.pop()
-        if len(data) != self.length or len(lines) != self.count:
+        if (status.st_dev, status.st_ino) != self.file or len(data) != self.length or len(lines) != self.count:
             raise DatasetError(f"cannot read input {self.path!r}: it changed during the run")
         return [line.rstrip(b"\r\n") for line in lines]
 
@@ -252,7 +255,10 @@ def line_ranges(stream, path: str, chunk_size: int, skip: int) -> Iterator[tuple
     """(start index, range) chunks of the plain input file ``stream`` (open on ``path``) after its first ``skip``
     lines: the same chunks as read_chunks, found by their line breaks alone."""
     index, begin, count, offset, line_start = 0, 0, 0, 0, 0
+    path = os.path.abspath(path)  # the workers' own folder may be another
     try:
+        status = os.fstat(stream.fileno())
+        file = (status.st_dev, status.st_ino)
         for block in iter(lambda: stream.read(SCAN_BLOCK), b""):
             at = block.find(b"\n")
             while at >= 0:
@@ -263,7 +269,7 @@ def line_ranges(stream, path: str, chunk_size: int, skip: int) -> Iterator[tuple
                 else:
                     count += 1
                     if count == chunk_size:
-                        yield index - count, LineRange(path, begin, line_start - begin, count)
+                        yield index - count, LineRange(path, begin, line_start - begin, count, file)
                         begin, count = line_start, 0
                 at = block.find(b"\n", at + 1)
             offset += len(block)
@@ -274,7 +280,7 @@ def line_ranges(stream, path: str, chunk_size: int, skip: int) -> Iterator[tuple
         if index > skip:
             count += 1
     if count:
-        yield index - count, LineRange(path, begin, offset - begin, count)
+        yield index - count, LineRange(path, begin, offset - begin, count, file)
 
 
 def read_chunks(stream, chunk_size: int, skip: int) -> Iterator[tuple[int, list[bytes]]]:

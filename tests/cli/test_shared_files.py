@@ -70,6 +70,29 @@ def test_a_range_of_a_file_that_changed_is_an_input_error(tmp_path):
         part.read()
 
 
+def test_a_file_put_in_the_inputs_place_is_not_read(tmp_path):
+    """Written anew and renamed over the input (as editors and most tools write): the same bytes' count and line
+    breaks, other requests; the range belongs to the file the run opened."""
+    path = tmp_path / "in.jsonl"
+    path.write_bytes(b"a\nb\nc\n")
+    with open(path, "rb") as stream:
+        (_, part), = list(line_ranges(stream, str(path), 64, 0))
+    assert part.read() == [b"a", b"b", b"c"]
+    (tmp_path / "new.jsonl").write_bytes(b"x\ny\nz\n")
+    os.replace(tmp_path / "new.jsonl", path)
+    with pytest.raises(DatasetError, match="changed during the run"):
+        part.read()
+
+
+def test_a_range_names_its_file_wherever_it_is_read(tmp_path, monkeypatch):
+    (tmp_path / "in.jsonl").write_bytes(b"a\nb\n")
+    monkeypatch.chdir(tmp_path)
+    with open("in.jsonl", "rb") as stream:
+        (_, part), = list(line_ranges(stream, "in.jsonl", 64, 0))
+    monkeypatch.chdir(tmp_path.parent)
+    assert part.read() == [b"a", b"b"]
+
+
 def test_what_is_a_plain_file(tmp_path):
     (tmp_path / "in.jsonl").write_bytes(b"{}\n")
     (tmp_path / "in.jsonl.gz").write_bytes(gzip.compress(b"{}\n"))
