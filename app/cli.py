@@ -3,7 +3,7 @@
     graspforce serve [--host H] [--port P] [--workers N]
     graspforce run {analyze|optimize|quality} INPUT -o OUTPUT [--workers N] [--engine local|ray]
                    [--ray-address ADDR] [--resume] [--chunk-size K] [--progress] [--no-bases] [--fields a,b,...]
-                   [--gzip-level 1-9]
+                   [--gzip-level fast|1-9]
 
 Data goes to OUTPUT (or stdout with -o -), progress and the summary to stderr. Exit status: 0 when every line has an
 answer (error lines included), 1 on a usage error, an unreadable input or an unwritable output, 130 when interrupted
@@ -66,10 +66,19 @@ def build_parser() -> argparse.ArgumentParser:
                      "false) where a line does not say; a Fig. 2 answer is 7 kB with them")
     run.add_argument("--fields", default=None, help="keep only these top-level fields of each answer, comma-separated "
                      "(e.g. status,objective_value,joint_torques)")
-    run.add_argument("--gzip-level", type=int, default=GZIP_LEVEL, choices=range(1, 10), metavar="1-9",
-                     help=f"compression of a '.gz' OUTPUT, 1 fastest to 9 smallest (default {GZIP_LEVEL}); the "
-                     "workers compress their chunks")
+    run.add_argument("--gzip-level", type=gzip_level, default=GZIP_LEVEL, metavar="fast|1-9",
+                     help=f"compression of a '.gz' OUTPUT: fast (ISA-L's deflate) or zlib's level, 1 fastest to 9 "
+                     f"smallest (default {GZIP_LEVEL}); the workers compress their chunks")
     return parser
+
+
+def gzip_level(text: str) -> int | str:
+    """--gzip-level: "fast" or a zlib level 1-9."""
+    if text == "fast":
+        return text
+    if text.isdigit() and 1 <= int(text) <= 9:
+        return int(text)
+    raise argparse.ArgumentTypeError(f"{text!r} is neither fast nor a level 1-9")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -37,8 +37,11 @@ from .limits import RequestLimits
 ENCODE_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE
 #: What an error line holds within its first 48 bytes (after its index), and an answer line does not.
 ERROR_MARK = b',"ok":false,'
-#: zlib's own default: 3.4 times faster than level 9 on answer lines, for a file 1% larger.
-GZIP_LEVEL = 6
+#: A '.gz' output's compression by default: ISA-L's deflate (isal.igzip) at its own default level, ISAL_LEVEL. On
+#: Fig. 2 answer lines it takes 17 us a line against zlib's 192 us at level 6 and 52 us at level 1, for a file 12%
+#: larger than level 6's and 7% smaller than level 1's; a level 1-9 is zlib's (gzip.compress).
+GZIP_LEVEL = "fast"
+ISAL_LEVEL = 2
 
 
 class DatasetError(Exception):
@@ -111,8 +114,13 @@ def encoded_chunk(operation: str, start: int, lines: list[bytes] | LineRange, ti
     return EncodedChunk(b"", len(out), errors, gzip_level is not None, spilled=path)
 
 
-def gzip_member(data: bytes, level: int) -> bytes:
-    """One gzip member of ``data``, the same bytes wherever it is made (no time stamp)."""
+def gzip_member(data: bytes, level: int | str) -> bytes:
+    """One gzip member of ``data`` at ``level`` ("fast": ISA-L's deflate; 1-9: zlib's), without a time stamp: the
+    same bytes whichever process of the run makes it."""
+    if level == "fast":
+        from isal import igzip  # loaded by the processes that compress
+
+        return igzip.compress(data, compresslevel=ISAL_LEVEL, mtime=0)
     return gzip.compress(data, compresslevel=level, mtime=0)
 
 
@@ -305,7 +313,7 @@ def read_chunks(stream, chunk_size: int, skip: int) -> Iterator[tuple[int, list[
 class Output:
     """Appends complete chunks of lines to OUTPUT (stdout for '-'); gzip members for '*.gz'."""
 
-    def __init__(self, path: str, *, resume: bool, gzip_level: int = GZIP_LEVEL) -> None:
+    def __init__(self, path: str, *, resume: bool, gzip_level: int | str = GZIP_LEVEL) -> None:
         self.path = path
         self.gz = path.endswith(".gz")
         #: what the chunks are compressed at (None: the output is not gzip)

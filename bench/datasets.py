@@ -69,14 +69,16 @@ def dataset(make, count: int, seed: int = 1) -> list[bytes]:
     return lines
 
 
-def command_seconds(operation: str, lines: list[bytes], workers: int, output: str = "out.jsonl") -> float:
-    """Wall time of `graspforce run OPERATION` over ``lines`` (the whole command) into OUTPUT (a name)."""
+def command_seconds(operation: str, lines: list[bytes], workers: int, output: str = "out.jsonl",
+                    options: tuple[str, ...] = ()) -> float:
+    """Wall time of `graspforce run OPERATION` over ``lines`` (the whole command) into OUTPUT (a name), with the
+    command line's further ``options``."""
     with tempfile.TemporaryDirectory() as folder:
         source = Path(folder) / "in.jsonl"
         source.write_bytes(b"\n".join(lines) + b"\n")
         start = time.perf_counter()
         result = subprocess.run([sys.executable, "-m", "graspforce.app.cli", "run", operation, str(source), "-o",
-                                 f"{folder}/{output}", "--workers", str(workers), "--no-bases"], env=ENV,
+                                 f"{folder}/{output}", "--workers", str(workers), "--no-bases", *options], env=ENV,
                                 capture_output=True)
         elapsed = time.perf_counter() - start
     if result.returncode != 0:
@@ -294,6 +296,7 @@ def main() -> None:
     rows.append(("run optimize --workers 2 against --workers 1, Fig. 2-like", f"{scaling:.2f}x", ">= 1.8x",
                  scaling >= 1.8))
     gzip_workers2 = command_seconds("optimize", data["Fig. 2-like"], 2, "out.jsonl.gz")
+    zlib_workers2 = command_seconds("optimize", data["Fig. 2-like"], 2, "out.jsonl.gz", ("--gzip-level", "6"))
     quality_lines = dataset(fig2_dexterous, max(count // 2, 64), seed=2)
     quality = command_seconds("quality", quality_lines, 1) / len(quality_lines)
     floor = hull_and_closure_alone(quality_lines)
@@ -322,8 +325,8 @@ def main() -> None:
           "below")
     for name, measured, target, ok in rows:
         print(f"{name:{width}s}  {measured:32s}  target {target:10s} {verdict(ok)}")
-    print(f"a gzip output (level {GZIP_LEVEL}, compressed by the workers), --workers 2: {gzip_workers2:.2f} s against "
-          f"{workers2:.2f} s for the plain file (no target)")
+    print(f"a gzip output (--workers 2, compressed by the workers; no target): {gzip_workers2:.2f} s at the default "
+          f"({GZIP_LEVEL}: ISA-L), {zlib_workers2:.2f} s at zlib's level 6, against {workers2:.2f} s for the plain file")
     print(f"where a Fig. 2-like grasp's time goes in a worker (in-process, 2,000 lines; Clarabel alone "
           f"{fmt_us(alone['Fig. 2-like']).strip()}):")
     for name, seconds in breakdown:

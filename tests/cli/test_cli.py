@@ -192,15 +192,20 @@ def test_gzip_output_is_the_same_bytes_whoever_compresses_it_and_its_level_is_ho
     core of the test machine) the workers compress their own chunks: one gzip file, member for member."""
     folder, path, _, _ = dataset
     outputs = {}
-    for workers, level in ((1, 6), (2, 6), (2, 1), (2, 9)):
+    for workers, level in ((1, None), (2, None), (1, "6"), (2, "6"), (2, "1"), (2, "9")):
         out = folder / f"answers-{workers}-{level}.jsonl.gz"
-        _run("run", "optimize", str(path), "-o", str(out), "--workers", str(workers), "--gzip-level", str(level))
+        _run("run", "optimize", str(path), "-o", str(out), "--workers", str(workers),
+             *(() if level is None else ("--gzip-level", level)))
         outputs[workers, level] = out.read_bytes()
-        assert gzip.decompress(outputs[workers, level]) == reference_output
-    assert outputs[1, 6] == outputs[2, 6]
-    assert len(outputs[2, 1]) > len(outputs[2, 6]) > len(outputs[2, 9])
-    result = _run("run", "optimize", str(path), "-o", str(folder / "x.jsonl.gz"), "--gzip-level", "0", check=False)
-    assert result.returncode == 1 and b"--gzip-level" in result.stderr
+        assert gzip.decompress(outputs[workers, level]) == reference_output  # the standard library's inflate
+    assert outputs[1, None] == outputs[2, None] and outputs[1, "6"] == outputs[2, "6"]
+    assert len(outputs[2, "1"]) > len(outputs[2, "6"]) > len(outputs[2, "9"])
+    # the default (ISA-L's deflate) packs answers tighter than zlib's fastest level, and is not zlib's level 6
+    assert len(outputs[2, "1"]) > len(outputs[2, None]) != len(outputs[2, "6"])
+    for level in ("0", "10", "fastest", "-1"):
+        result = _run("run", "optimize", str(path), "-o", str(folder / "x.jsonl.gz"), "--gzip-level", level,
+                      check=False)
+        assert result.returncode == 1 and b"--gzip-level" in result.stderr, level
 
 
 def test_stdin_to_stdout(dataset):

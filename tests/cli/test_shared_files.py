@@ -108,7 +108,7 @@ def _lines() -> list[bytes]:
     return [doc, b"", b'{"contacts": [', doc]
 
 
-@pytest.mark.parametrize("gzip_level", [None, 6])
+@pytest.mark.parametrize("gzip_level", [None, 6, "fast"])
 def test_a_spilled_chunk_holds_the_chunks_bytes(tmp_path, gzip_level):
     lines = _lines()
     (tmp_path / "in.jsonl").write_bytes(b"\n".join(lines))
