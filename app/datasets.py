@@ -196,12 +196,21 @@ def open_input(path: str):
         return sys.stdin.buffer
     try:
         if path.endswith(".gz"):
-            stream = gzip.open(path, "rb")
+            from isal import igzip  # ISA-L's inflate: a gzip input costs the run's writer 0.4 of zlib's CPU
+
+            stream = igzip.open(path, "rb")
             stream.peek(1)  # a file that is not gzip fails here, not halfway through the run
             return stream
         return open(path, "rb")
-    except (OSError, EOFError, zlib.error) as exc:
+    except _read_errors() as exc:
         raise DatasetError(f"cannot read input {path!r}: {exc}") from exc
+
+
+def _read_errors() -> tuple[type[BaseException], ...]:
+    """What reading an input raises where it cannot be read: the system's errors, a gzip stream cut short, and the
+    corrupt data of zlib's and (once a gzip input loaded it) ISA-L's inflate."""
+    isal = sys.modules.get("isal.isal_zlib")
+    return (OSError, EOFError, zlib.error) + (() if isal is None else (isal.error,))
 
 
 def count_lines(path: str) -> int | None:
@@ -210,9 +219,12 @@ def count_lines(path: str) -> int | None:
         return None
     with open_input(path) as stream:
         count, last = 0, b"\n"
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            count += block.count(b"\n")
-            last = block[-1:]
+        try:
+            for block in iter(lambda: stream.read(1 << 20), b""):
+                count += block.count(b"\n")
+                last = block[-1:]
+        except _read_errors() as exc:
+            raise DatasetError(f"cannot read input {path!r}: {exc}") from exc
         return count + (0 if last == b"\n" else 1)
 
 
@@ -303,7 +315,7 @@ def read_chunks(stream, chunk_size: int, skip: int) -> Iterator[tuple[int, list[
                     start += len(chunk)
                     chunk = []
             index += 1
-    except (OSError, EOFError, zlib.error) as exc:
+    except _read_errors() as exc:
         raise DatasetError(f"cannot read input: {exc}") from exc
     if chunk:
         yield start, chunk

@@ -235,6 +235,31 @@ def test_unreadable_input_and_empty_file(tmp_path):
     assert result.returncode == 1
 
 
+@pytest.mark.parametrize("progress", [False, True])
+def test_a_corrupt_or_cut_gzip_input_is_an_input_error_after_the_lines_before_it(tmp_path, progress):
+    """Inflate fails inside the file (a corrupt block, a stream cut short): the run says it cannot read its input
+    and exits 1, after writing the answers of the chunks read before; with a progress bar, counting the lines finds
+    it first, before OUTPUT is made."""
+    lines, _ = _requests(300)
+    first, second = (gzip.compress(("\n".join(part) + "\n").encode(), compresslevel=1, mtime=0)
+                     for part in (lines[:160], lines[160:]))
+    corrupt = bytearray(second)
+    corrupt[10] |= 0b110  # the second member's first deflate block of type 3, which does not exist
+    for name, data in (("corrupt", first + bytes(corrupt)), ("cut", (first + second)[: len(first) + len(second) // 2])):
+        source = tmp_path / f"{name}.jsonl.gz"
+        source.write_bytes(data)
+        out = tmp_path / f"{name}-out.jsonl"
+        result = _run("run", "optimize", str(source), "-o", str(out), "--workers", "1", "--chunk-size", "16",
+                      *(["--progress"] if progress else []), check=False)
+        stderr = result.stderr.decode()
+        assert result.returncode == 1 and "cannot read input" in stderr and "Traceback" not in stderr, stderr[-800:]
+        if progress:  # found before OUTPUT is made
+            assert not out.exists()
+        else:
+            written = out.read_bytes().count(b"\n")
+            assert written % 16 == 0 and written >= 16
+
+
 def test_blank_lines_are_error_lines(tmp_path):
     doc = json.dumps(PAPER_GRASPS["fig2_dexterous"]())
     source = tmp_path / "gaps.jsonl"
