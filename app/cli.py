@@ -19,7 +19,7 @@ import signal
 import sys
 import time
 
-from .datasets import GZIP_LEVEL, STOP, AnswerShape, DatasetError, Stopped, count_lines, run_dataset
+from .forkserver_start import is_local_run, start_forkserver
 
 #: Exit statuses of a run that did not finish: Ctrl-C (SIGINT) and SIGTERM, as a shell reports a signal's end.
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
@@ -40,6 +40,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .datasets import GZIP_LEVEL
+
     parser = _Parser(prog="graspforce", description="Contact-force analysis and optimization for multifingered "
                      "robot hands.", epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -82,6 +84,11 @@ def gzip_level(text: str) -> int | str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    words = sys.argv[1:] if argv is None else list(argv)
+    if is_local_run(words):
+        # the workers' forkserver imports the solver while this process reads its arguments and loads the run's
+        # machinery (app.forkserver_start); a usage error below leaves it at this process's exit
+        start_forkserver(words[1])
     args = build_parser().parse_args(argv)
     if args.command == "serve":
         return serve(args)
@@ -101,6 +108,8 @@ def serve(args) -> int:
 
 
 def run(args) -> int:
+    from .datasets import STOP, AnswerShape, DatasetError, Stopped, run_dataset
+
     if args.chunk_size < 1 or (args.workers is not None and args.workers < 1):
         print("graspforce: error: --chunk-size and --workers must be at least 1", file=sys.stderr)
         return 1
@@ -202,6 +211,8 @@ class _Bar:
 
 def _progress_bar(input_path: str, forced: bool):
     """The bar when it is shown (its total counted only then: a gzip input is read once more for it)."""
+    from .datasets import count_lines
+
     return _Bar(count_lines(input_path)) if forced or sys.stderr.isatty() else None
 
 

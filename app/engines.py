@@ -9,7 +9,6 @@ only maps chunks.
 from __future__ import annotations
 
 import gc
-import multiprocessing
 import os
 import signal
 from collections import deque
@@ -22,17 +21,12 @@ from concurrent.futures import TimeoutError as FutureTimeout
 from .allocator import settle_allocator
 from .collector import settle_collector
 from .datasets import STOP_POLL, DatasetError, EncodedChunk, encoded_chunk, raise_if_stopped
+from .forkserver_start import forkserver_context
 
 #: Chunks in flight per worker: enough to keep every worker busy while the head of the queue is written.
 IN_FLIGHT_PER_WORKER = 2
 #: How often a chunk is retried on a fresh pool after a worker died under it.
 POOL_RESTARTS = 2
-#: What the forkserver imports once, before it forks the workers: each worker starts with the solver loaded instead
-#: of importing it itself (about 1.5 s of CPU per worker on a 2-core machine, paid while the others compute).
-WORKER_PRELOAD = {"analyze": ["graspforce.app.services"], "optimize": ["graspforce.app.services"],
-                  "quality": ["graspforce.app.services", "scipy.spatial"]}
-#: Also imported by the forkserver, last: its exit skips the interpreter's teardown (app.forkserver_exit).
-FORKSERVER_PRELOAD = ["graspforce.app.forkserver_exit"]
 
 
 def _start_worker() -> None:
@@ -71,9 +65,8 @@ class LocalEngine:
         return self.workers >= (os.cpu_count() or 1)
 
     def _new_pool(self, operation: str) -> ProcessPoolExecutor:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(WORKER_PRELOAD[operation] + FORKSERVER_PRELOAD)
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=context, initializer=_start_worker)
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=forkserver_context(operation),
+                                   initializer=_start_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
                     gzip_level: int | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:

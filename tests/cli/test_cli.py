@@ -347,6 +347,38 @@ def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(d
     assert int(first.split("]")[1].split("/")[0]) >= done
 
 
+def test_the_forkserver_starts_first_for_local_runs_only():
+    from graspforce.app.forkserver_start import is_local_run
+
+    assert is_local_run(["run", "optimize", "in.jsonl", "-o", "out.jsonl"])
+    assert is_local_run(["run", "quality", "in.jsonl", "--engine", "local"])
+    assert is_local_run(["run", "analyze", "in.jsonl", "--engine=local", "--workers", "2"])
+    assert not is_local_run(["run", "optimize", "in.jsonl", "--engine", "ray"])
+    assert not is_local_run(["run", "optimize", "in.jsonl", "--engine=ray"])
+    assert not is_local_run(["run", "solve", "in.jsonl"])  # not an operation: argparse refuses it
+    assert not is_local_run(["run"]) and not is_local_run([]) and not is_local_run(["serve", "--port", "8001"])
+
+
+@pytest.mark.parametrize("mistake", [["--workers", "0"], ["--gzip-level", "0"], ["--fields", "nonsense"],
+                                     ["--ray-address", "auto"]])
+def test_a_refused_command_line_leaves_no_process_behind(tmp_path, mistake):
+    """The forkserver started before the arguments are read ends with the command that refused them."""
+    import uuid
+
+    source = tmp_path / "in.jsonl"
+    source.write_text(json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n")
+    marker = f"GRASPFORCE_TEST_RUN={uuid.uuid4().hex}"
+    name, value = marker.split("=")
+    result = subprocess.run(CLI + ["run", "optimize", str(source), "-o", str(tmp_path / "out.jsonl"), *mistake],
+                            env={**ENV, name: value}, capture_output=True, timeout=60)
+    assert result.returncode == 1 and b"error" in result.stderr, result.stderr
+    deadline = time.time() + 5
+    while _processes_with(marker) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not _processes_with(marker)
+    assert not (tmp_path / "out.jsonl").exists()
+
+
 def test_error_lines_name_the_input_line_from_one(tmp_path):
     source, target = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
     source.write_text(json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n" + json.dumps(PAPER_GRASPS["fig2_dexterous"]())
@@ -522,7 +554,7 @@ def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
 def test_the_forkserver_leaves_without_the_interpreters_teardown():
     """The engine's forkserver preloads app.forkserver_exit last; its exit handler runs before those registered
     earlier (atexit is last-in, first-out) and ends the process at once, with status 0."""
-    from graspforce.app.engines import FORKSERVER_PRELOAD, WORKER_PRELOAD
+    from graspforce.app.forkserver_start import FORKSERVER_PRELOAD, WORKER_PRELOAD
 
     assert all(FORKSERVER_PRELOAD[-1] == "graspforce.app.forkserver_exit" for _ in WORKER_PRELOAD)
     code = ("import atexit, sys\n"
