@@ -110,7 +110,8 @@ def encoded_chunk(operation: str, start: int, lines: list[bytes] | LineRange, ti
         with open(path, "wb") as f:
             f.write(data)
     except OSError as exc:
-        raise DatasetError(f"cannot write the run's temporary file {path!r}: {exc}") from exc
+        raise DatasetError(f"cannot write the run's temporary file {path!r}: {exc} (TMPDIR chooses the folder of a "
+                           "run's temporary files; the lines before are written: run again with --resume)") from exc
     return EncodedChunk(b"", len(out), errors, gzip_level is not None, spilled=path)
 
 
