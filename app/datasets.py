@@ -87,7 +87,7 @@ class EncodedChunk:
 
 
 def encoded_chunk(operation: str, start: int, lines: list[bytes] | LineRange, timings: bool = False,
-                  shape: AnswerShape | None = None, gzip_level: int | None = None,
+                  shape: AnswerShape | None = None, gzip_level: int | str | None = None,
                   spill_dir: str | None = None) -> EncodedChunk:
     """run_chunk's lines joined, and compressed as one gzip member at ``gzip_level`` (None: not compressed); with
     ``spill_dir``, written to a file there instead of returned.
@@ -347,13 +347,14 @@ class Output:
     def write(self, chunk: EncodedChunk) -> None:
         """Append a chunk; a gzip output's chunk is compressed here unless its worker did it. A spilled chunk's file
         is copied by the kernel (its bytes never enter this process) and removed."""
+        compress = self.gz and not chunk.compressed
         try:
-            if chunk.spilled is not None and not (self.gz and not chunk.compressed):
+            if chunk.spilled is not None and not compress:
                 self.stream.flush()
                 _copy_file(chunk.spilled, self.stream.fileno())
             else:
                 data = chunk.read()
-                self.stream.write(gzip_member(data, self.gzip_level) if self.gz and not chunk.compressed else data)
+                self.stream.write(gzip_member(data, self.gzip_level) if compress else data)
                 self.stream.flush()
         except OSError as exc:
             raise DatasetError(f"cannot write output {self.path!r}: {exc}") from exc
@@ -374,7 +375,10 @@ def _copy_file(source: str, target: int) -> None:
         size, sent = os.fstat(f.fileno()).st_size, 0
         try:
             while sent < size:
-                sent += os.sendfile(target, f.fileno(), sent, size - sent)
+                copied = os.sendfile(target, f.fileno(), sent, size - sent)
+                if copied == 0:  # the file is shorter than it was: never wait for the rest
+                    raise OSError(errno.EIO, f"{source!r} ended after {sent} of its {size} bytes")
+                sent += copied
             return
         except OSError as exc:
             if sent or exc.errno not in (errno.EINVAL, errno.ENOSYS, errno.ENOTSOCK, errno.EOPNOTSUPP):
@@ -382,7 +386,9 @@ def _copy_file(source: str, target: int) -> None:
         except AttributeError:  # no os.sendfile
             pass
         for block in iter(lambda: f.read(SCAN_BLOCK), b""):
-            os.write(target, block)
+            view = memoryview(block)
+            while view:  # a pipe may take part of a block at a time
+                view = view[os.write(target, view):]
 
 
 def _truncate_to_complete_lines(path: str, gz: bool) -> int:

@@ -40,7 +40,7 @@ def _start_worker() -> None:
 
 
 def encoded_chunk_in_worker(operation: str, start: int, lines: list[bytes], timings: bool = False, shape=None,
-                            gzip_level: int | None = None) -> EncodedChunk:
+                            gzip_level: int | str | None = None) -> EncodedChunk:
     """encoded_chunk in an engine's worker process (a Ray task: its first chunk settles the collector and the
     allocator)."""
     settle_collector()
@@ -69,7 +69,7 @@ class LocalEngine:
                                    initializer=_start_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
-                    gzip_level: int | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:
+                    gzip_level: int | str | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:
         self._pool = self._new_pool(operation)
         self._timings, self._shape, self._gzip_level, self._spill_dir = timings, shape, gzip_level, spill_dir
         pending: deque = deque()
@@ -187,7 +187,7 @@ class RayEngine:
     shares_files = False
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
-                    gzip_level: int | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:
+                    gzip_level: int | str | None = None, spill_dir: str | None = None) -> Iterator[EncodedChunk]:
         ray = self._ray
         cpus = int(ray.cluster_resources().get("CPU", 1))
         limit = IN_FLIGHT_PER_WORKER * max(cpus, 1)

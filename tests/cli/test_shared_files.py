@@ -4,6 +4,7 @@ the pool's pipes, and nothing left behind."""
 
 from __future__ import annotations
 
+import errno
 import gzip
 import json
 import os
@@ -194,3 +195,34 @@ def test_without_a_temporary_folder_the_chunks_come_back_through_the_pipes(tmp_p
     summary = datasets.run_dataset("optimize", str(source), str(tmp_path / "out.jsonl"), LocalEngine(1), chunk_size=7)
     assert (summary.total, summary.errors) == (20, 10)
     assert (tmp_path / "out.jsonl").read_bytes() == expected
+
+
+def test_a_spilled_file_that_ends_early_is_an_output_error_not_a_hang(tmp_path, monkeypatch):
+    from graspforce.app import datasets
+
+    chunk = encoded_chunk("optimize", 0, _lines(), spill_dir=str(tmp_path))
+    monkeypatch.setattr(datasets.os, "sendfile", lambda *args: 0)  # what sendfile returns at the file's end
+    output = Output(str(tmp_path / "out.jsonl"), resume=False)
+    with pytest.raises(DatasetError, match="cannot write output"):
+        output.write(chunk)
+    output.close()
+
+
+def test_without_sendfile_a_spilled_chunk_is_written_whole_in_parts(tmp_path, monkeypatch):
+    """Where sendfile cannot write to OUTPUT the chunk is read and written, a pipe taking part of a block at a
+    time."""
+    from graspforce.app import datasets
+
+    chunk = encoded_chunk("optimize", 0, _lines(), spill_dir=str(tmp_path))
+    expected = chunk.read()
+    write = os.write
+
+    def refuse(*args):
+        raise OSError(errno.EINVAL, "sendfile cannot write there")
+
+    monkeypatch.setattr(datasets.os, "sendfile", refuse)
+    monkeypatch.setattr(datasets.os, "write", lambda fd, data: write(fd, bytes(data[:1000])))
+    output = Output(str(tmp_path / "out.jsonl"), resume=False)
+    output.write(chunk)
+    output.close()
+    assert (tmp_path / "out.jsonl").read_bytes() == expected and len(expected) > 3000
