@@ -32,7 +32,7 @@ from graspforce.solver.contacts import ContactModel
 from graspforce.solver.optimize.problem import nominal_uncontrollable
 from tests.helpers import random_rotation, transform_document
 from tests.random_grasps import MODELS, random_document
-from tests.reference_socp import reference_solve
+from tests.reference_socp import reference_solve, violation_at
 
 OBJECTIVES = ("min_torque", "min_force", "max_margin")
 PYRAMID_SOLVERS = ("auto", "clarabel", "highs", "scs", "ecos")
@@ -135,7 +135,8 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     atol = _value_atol(doc)
     if status == "optimal" and not _close(result["objective_value"], value, VALUE_RTOL, atol):
         if _reference_stopped_short(grasp, doc, reference, result["objective_value"], value, atol) or \
-                _loose_cap_misled_reference(grasp, doc, reference, result["objective_value"], value, atol):
+                _loose_cap_misled_reference(grasp, doc, reference, result["objective_value"], value, atol) or \
+                _reference_above_a_feasible_point(grasp, doc, reference, result, value):
             return "reference inaccurate", []
         return "compared", [f"{seed}: {doc['options']['objective']} {result['objective_value']!r} against the "
                            f"reference's {value!r}"]
@@ -153,6 +154,26 @@ def _reference_stopped_short(grasp, doc: dict, reference: dict, ours: float, the
     status, value, _ = reference_solve(grasp, np.array(doc["wrench"], dtype=float), strict=True,
                                        **{**reference, "min_margin": max(floor, reference.get("min_margin", 0.0))})
     return status == "optimal" and value is not None and _close(ours, value, VALUE_RTOL, atol)
+
+
+#: A force whose every constraint of the independent statement holds to this, relative to its largest component,
+#: counts as feasible there: the friction check's own SOCP is accurate to about 1e-10 (1e-8 where its tight solve
+#: falls back to Clarabel's default tolerances), and a force that far off lowers a quadratic objective by about
+#: twice as much, far below the 1e-6 that makes a disagreement.
+FEASIBLE_RTOL = 1e-8
+
+
+def _reference_above_a_feasible_point(grasp, doc: dict, reference: dict, result: dict, theirs: float) -> bool:
+    """A min_force or min_torque optimum below the reference's proves the reference short when our forces satisfy
+    the independent statement's own constraints (tests.reference_socp.violation_at, which shares nothing with the
+    service): a minimum cannot lie above a feasible point. Seen, seed 222756: three contacts at one point, held by
+    forces of 4,400 N against a load of 0.7 N, where cvxpy's Clarabel stopped at a min_torque of 933437.06 with status
+    optimal, and SCS reached 933331.09 beside our 933331.28. An optimum above the reference's, or forces the statement
+    refuses, stay a disagreement."""
+    if doc["options"]["objective"] == "max_margin" or result["objective_value"] >= theirs:
+        return False
+    violation = violation_at(grasp, np.array(doc["wrench"], dtype=float), result["contact_forces"], **reference)
+    return violation <= FEASIBLE_RTOL
 
 
 def _loose_cap_misled_reference(grasp, doc: dict, reference: dict, ours: float, theirs: float, atol: float) -> bool:

@@ -9,6 +9,7 @@ metric: I by default, the contact compliance otherwise), with free multipliers, 
 from __future__ import annotations
 
 import math
+import warnings
 
 import cvxpy as cp
 import numpy as np
@@ -131,3 +132,50 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     if value is not None and objective != "max_margin":
         value *= objective_scale
     return status, value, f.value
+
+
+def violation_at(grasp, wrench, f, *, fh2_nominal=None, compliance=None, hold_fh2=True, min_normal=0.0,
+                 max_normal=None, torque_limits=None, min_margin=0.0, objective=None, objective_scale=1.0,
+                 solver=None, strict=False) -> float:
+    """The largest violation of the statement's constraints at the force ``f`` (n,), relative to its largest
+    component (0 where every constraint holds): equilibrium, the fh2 condition (C (f - fh2_nom) in R(W^T) + R(J),
+    by a least-squares projection), the normal-force bounds, the torque limits and every friction set (the best
+    smallest margin over the liftings of line and plane contacts at f, an SOCP of the corner forces alone, on f
+    divided by its size, or the load's where that is larger). A point this finds feasible with a lower objective
+    than a reference optimum proves that optimum short. Infinite where that SOCP does not finish (seen at forces of
+    1e-16 N, and at a plane contact's force on its friction set's edge): then nothing is proved. It takes
+    reference_solve's keywords; those of the objective and the solver do not enter."""
+    f = np.asarray(f, dtype=float)
+    size = max(float(np.max(np.abs(f))), float(np.max(np.abs(wrench))), 1e-300)
+    J = grasp.J_act
+    violations = [float(np.max(np.abs(grasp.W @ f + wrench))) / size]
+    if hold_fh2:
+        C = np.ones(grasp.n) if compliance is None else np.asarray(compliance, dtype=float)
+        C = C / np.max(C)
+        target = C * (f - (np.zeros(grasp.n) if fh2_nominal is None else fh2_nominal))
+        span = np.hstack((grasp.W.T, J)) if grasp.z else grasp.W.T
+        coefficients = np.linalg.lstsq(span, target, rcond=None)[0]
+        violations.append(float(np.max(np.abs(target - span @ coefficients))) / size)
+    for s in grasp.contact_slices:
+        if min_normal > 0:
+            violations.append((min_normal - f[s.start]) / size)
+        if max_normal is not None:
+            violations.append((f[s.start] - max_normal) / size)
+    if torque_limits is not None:
+        violations.append(float(np.max(np.abs(J.T @ f) - np.asarray(torque_limits))) / size)
+    cons, margins = friction_constraints(grasp, cp.Constant(f / size))
+    # a point contact's cone at a fixed force is a constant constraint, which cvxpy judges exactly (a force on the
+    # cone's surface can fail it by rounding): its margin, bounding t, measures it instead
+    cons = [c for c in cons if c.variables()]
+    t = cp.Variable()
+    problem = cp.Problem(cp.Maximize(t), cons + [m >= t for m in margins])
+    for tolerances in ({"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}, {}):  # tight, else Clarabel's
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an inaccurate tight solve is taken again at the default tolerances
+            problem.solve(solver="CLARABEL", **tolerances)
+        if problem.status == "optimal":
+            break
+    else:
+        return float("inf")
+    violations.append(max(min_margin / size - float(t.value), 0.0) if min_margin > 0 else -float(t.value))
+    return max(0.0, *violations)

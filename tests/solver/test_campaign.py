@@ -48,6 +48,33 @@ def test_a_loose_cap_that_misleads_the_reference_is_told_apart(monkeypatch):
     assert kind == "compared" and problems
 
 
+def test_a_reference_above_forces_it_accepts_is_told_apart(monkeypatch):
+    """Seed 222756: three contacts (soft finger, line, point) at one point, held by forces of 4,400 N against a load of
+    0.7 N; cvxpy's Clarabel stops at a min_torque of 933437.06 with status optimal, where our forces, which satisfy
+    every constraint of the independent statement, give 933331.28 (SCS reaches 933331.09). Forces that break a
+    friction set or the fh2 condition, claiming the same lower optimum, still disagree."""
+    import numpy as np
+
+    import tests.campaign as campaign
+
+    assert check(222756, Settings()) == ("reference inaccurate", [])
+    answer = campaign.run_item
+    for part in ("friction", "fh2"):
+        def breaking(*args, **kwargs):
+            item = answer(*args, **kwargs)
+            f = np.array(item["result"]["contact_forces"], dtype=float)
+            if part == "friction":
+                f[9] = -1e-3 * np.max(np.abs(f))  # the point contact pulls
+            else:
+                f[:4] *= 1 + 1e-6  # the soft finger leaves the fh2 condition (and the balance)
+            item["result"]["contact_forces"] = f.tolist()
+            return item
+
+        monkeypatch.setattr(campaign, "run_item", breaking)
+        kind, problems = check(222756, Settings())
+        assert kind == "compared" and problems, part
+
+
 def test_pyramid_margins_are_compared_to_the_force_bound_they_grow_to(monkeypatch):
     """Seed 180707: a max_margin pyramid request capped at 8.16 N whose best margin is zero; qpsolvers' Clarabel stops
     6.0e-9 N below it (7e-10 of the cap), within 1e-9 of the cap as the exact cones' margins are judged. A claim
