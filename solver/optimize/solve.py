@@ -308,6 +308,10 @@ def _attempt(result: BackendResult, solution: ForceSolution | None) -> str:
 
 #: A backend's optimum is accepted when it is within this (relative, plus OBJECTIVE_ATOL) of Clarabel's certified one.
 OBJECTIVE_RTOL, OBJECTIVE_ATOL = 1e-6, 1e-12
+#: A pyramid max_margin optimum is also allowed this fraction of F_ref below the certified pyramid margin
+#: (standard_form.force_reference: the force the margin grows to): a margin is a force, resolved to the forces'
+#: scale, and the optimum may be zero.
+MARGIN_ATOL = 1e-9
 
 
 def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: float,
@@ -336,7 +340,8 @@ def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: flo
 
 
 def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSolution:
-    """Compare a non-Clarabel optimum with Clarabel's certified one on the same (exact or pyramid) problem."""
+    """Compare a non-Clarabel optimum with Clarabel's certified one on the same (exact or pyramid) problem: the
+    objective of the two forces, or for pyramid max_margin the pyramid margin each maximized."""
     if problem.options.friction_cone is FrictionCone.PYRAMID:
         reference = qpsolvers_.certified_pyramid(problem)
     else:
@@ -344,15 +349,23 @@ def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSol
     if reference.status is not Status.OPTIMAL or reference.f is None:
         solution.residuals["objective_gap"] = float("nan")
         return solution  # nothing certified to compare with: the verified answer stands
-    tau = problem.analysis.grasp.J_act.T @ reference.f
-    best = objective_value(problem.options.objective, reference.f, tau,
-                           friction_margins(problem.analysis.grasp, reference.f, problem.options.time_limit))
-    value = solution.objective_value
     maximize = problem.options.objective is Objective.MAX_MARGIN
+    pyramid_margins = (maximize and problem.options.friction_cone is FrictionCone.PYRAMID
+                       and solution.info.maximized_margin is not None and reference.info.maximized_margin is not None)
+    if pyramid_margins:
+        # the pyramid margins the two maximized, which the exact cones' margins of the two forces (points of one
+        # optimal face, or one short of it) do not order
+        value, best = solution.info.maximized_margin, reference.info.maximized_margin
+    else:
+        tau = problem.analysis.grasp.J_act.T @ reference.f
+        best = objective_value(problem.options.objective, reference.f, tau,
+                               friction_margins(problem.analysis.grasp, reference.f, problem.options.time_limit))
+        value = solution.objective_value
     worse = (best - value) if maximize else (value - best)
     gap = worse / max(abs(best), OBJECTIVE_ATOL)
     solution.residuals["objective_gap"] = float(max(gap, 0.0))
-    if worse > OBJECTIVE_RTOL * abs(best) + OBJECTIVE_ATOL:
+    slack = MARGIN_ATOL * force_reference(problem) if pyramid_margins else OBJECTIVE_ATOL
+    if worse > OBJECTIVE_RTOL * abs(best) + slack:
         return ForceSolution(Status.SOLVER_ERROR, problem, solution.info, residuals=solution.residuals,
                              margins=solution.margins,
                              message=f"{solution.info.name} answer is feasible but not optimal: objective {value:.9g} "
