@@ -191,6 +191,10 @@ def _empty_line_problem(index: int) -> dict:
 
 
 # --- input --------------------------------------------------------------------------------------------------------
+#: [bytes] What a scan of an input, or a copy of a spilled chunk, reads at a time.
+SCAN_BLOCK = 1 << 20
+
+
 def open_input(path: str):
     """A binary stream of the input: stdin for '-', gzip for '*.gz'."""
     if path == "-":
@@ -221,7 +225,7 @@ def count_lines(path: str) -> int | None:
     with open_input(path) as stream:
         count, last = 0, b"\n"
         try:
-            for block in iter(lambda: stream.read(1 << 20), b""):
+            for block in iter(lambda: stream.read(SCAN_BLOCK), b""):
                 count += block.count(b"\n")
                 last = block[-1:]
         except _read_errors() as exc:
@@ -266,10 +270,6 @@ def is_plain_file(path: str) -> bool:
         return stat.S_ISREG(os.stat(path).st_mode)
     except OSError:
         return False
-
-
-#: [bytes] What line_ranges reads at a time.
-SCAN_BLOCK = 1 << 20
 
 
 def line_ranges(stream, path: str, chunk_size: int, skip: int) -> Iterator[tuple[int, LineRange]]:

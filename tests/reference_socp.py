@@ -69,6 +69,14 @@ def friction_constraints(grasp, f):
     return cons, margins
 
 
+def _metric_diagonal(n: int, compliance) -> np.ndarray:
+    """The metric C's diagonal (n,): the compliance, or I, divided by its largest entry. The condition
+    C (f - f0) in R(W^T) + R(J) is the same for any positive multiple of C: compliances of 1e-5 to 1e-2 m/N taken as
+    they are left cvxpy's solvers 1e-4 off that subspace and below the true optimum."""
+    C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
+    return C / np.max(C)
+
+
 def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
                     fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
                     min_margin=0.0, objective_scale=1.0, strict=False):
@@ -78,10 +86,7 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     divided); ``strict`` keeps cvxpy's "optimal_inaccurate" (otherwise read as optimal)."""
     n, m = grasp.n, grasp.z
     J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
-    C = np.ones(n) if compliance is None else np.asarray(compliance, dtype=float)
-    # the condition C (f - f0) in R(W^T) + R(J) is the same for any positive multiple of C: compliances of 1e-5
-    # to 1e-2 m/N taken as they are left cvxpy's solvers 1e-4 off that subspace and below the true optimum
-    C = C / np.max(C)
+    C = _metric_diagonal(n, compliance)
     f = cp.Variable(n)
     a, b = cp.Variable(6), cp.Variable(m) if m else None
     nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
@@ -150,8 +155,7 @@ def violation_at(grasp, wrench, f, *, fh2_nominal=None, compliance=None, hold_fh
     J = grasp.J_act
     violations = [float(np.max(np.abs(grasp.W @ f + wrench))) / size]
     if hold_fh2:
-        C = np.ones(grasp.n) if compliance is None else np.asarray(compliance, dtype=float)
-        C = C / np.max(C)
+        C = _metric_diagonal(grasp.n, compliance)
         target = C * (f - (np.zeros(grasp.n) if fh2_nominal is None else fh2_nominal))
         span = np.hstack((grasp.W.T, J)) if grasp.z else grasp.W.T
         coefficients = np.linalg.lstsq(span, target, rcond=None)[0]
