@@ -130,6 +130,8 @@ def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
     if status == "optimal_inaccurate":  # cvxpy's solvers could not finish: no verdict (seen 17.7 against 22.66)
         return "reference inaccurate", []
     if result["status"] != status:
+        if _reference_infeasible_at_a_feasible_point(grasp, doc, reference, result, status):
+            return "reference inaccurate", []
         return "compared", [f"{seed}: {result['status']} against the reference's {status} "
                            f"({(result['message'] or '')[:160]})"]
     atol = _value_atol(doc)
@@ -171,6 +173,19 @@ def _reference_above_a_feasible_point(grasp, doc: dict, reference: dict, result:
     optimal, and SCS reached 933331.09 beside our 933331.28. An optimum above the reference's, or forces the statement
     refuses, stay a disagreement."""
     if doc["options"]["objective"] == "max_margin" or result["objective_value"] >= theirs:
+        return False
+    violation = violation_at(grasp, np.array(doc["wrench"], dtype=float), result["contact_forces"], **reference)
+    return violation <= FEASIBLE_RTOL
+
+
+def _reference_infeasible_at_a_feasible_point(grasp, doc: dict, reference: dict, result: dict, theirs: str) -> bool:
+    """An optimal answer against the reference's "infeasible" is the reference's failure when our forces satisfy the
+    independent statement's own constraints (violation_at, as above): a feasible point proves the problem feasible.
+    Seen, seed 241390: six contacts (points, a line, two planes) under a minimum friction margin, held by forces of
+    6,600 N; cvxpy's Clarabel and ECOS both call the statement infeasible, SCS reaches 100925868.41 beside our
+    certified 100925869.23, and our forces satisfy every constraint to 6e-13. Forces the statement refuses, or any
+    other pair of statuses, stay a disagreement."""
+    if result["status"] != "optimal" or theirs != "infeasible":
         return False
     violation = violation_at(grasp, np.array(doc["wrench"], dtype=float), result["contact_forces"], **reference)
     return violation <= FEASIBLE_RTOL

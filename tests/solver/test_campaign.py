@@ -75,6 +75,29 @@ def test_a_reference_above_forces_it_accepts_is_told_apart(monkeypatch):
         assert kind == "compared" and problems, part
 
 
+def test_a_reference_calling_a_feasible_statement_infeasible_is_told_apart(monkeypatch):
+    """Seed 241390: cvxpy's Clarabel (and ECOS) call the statement infeasible where our optimal forces satisfy every
+    one of its constraints to 6e-13 (SCS reaches our optimum). Forces that break a friction set, claimed optimal,
+    still disagree."""
+    import numpy as np
+
+    import tests.campaign as campaign
+
+    assert check(241390, Settings()) == ("reference inaccurate", [])
+    answer = campaign.run_item
+
+    def breaking(*args, **kwargs):
+        item = answer(*args, **kwargs)
+        f = np.array(item["result"]["contact_forces"], dtype=float)
+        f[0] = -1e-3 * np.max(np.abs(f))  # the first (point) contact pulls
+        item["result"]["contact_forces"] = f.tolist()
+        return item
+
+    monkeypatch.setattr(campaign, "run_item", breaking)
+    kind, problems = check(241390, Settings())
+    assert kind == "compared" and problems
+
+
 def test_pyramid_margins_are_compared_to_the_force_bound_they_grow_to(monkeypatch):
     """Seed 180707: a max_margin pyramid request capped at 8.16 N whose best margin is zero; qpsolvers' Clarabel stops
     6.0e-9 N below it (7e-10 of the cap), within 1e-9 of the cap as the exact cones' margins are judged. A claim
