@@ -32,7 +32,7 @@ class ConicForm:
     variable_scale: float = 1.0  # F_ref [N]: the form's variables are the problem's divided by it
     row_labels: list | None = None  # (kind, index) or None per row, when built ``labelled``
     relax_coef: np.ndarray | None = None  # slack added per unit relaxation of the row's constraint
-    A_dense: np.ndarray | None = None  # A itself when the form is small and dense (reduced): cheaper products
+    A_dense: np.ndarray | None = None  # A itself, dense, for a force program: the polish and cheaper products
     margin_index: int | None = None  # max_margin: the variable t (the margin [N] is x[margin_index] * variable_scale)
     # a force problem's min_force or min_torque objective, P = M'M for the force or torque map M: its unconstrained
     # minimizer exists (conic.unconstrained); False for max_margin and the programs that are not force problems
@@ -46,10 +46,16 @@ class ConicForm:
 
     @property
     def structure_key(self) -> tuple | None:
-        """Key of the sparsity structure when it depends on shapes only (reduced form), else None."""
-        if self.formulation != "reduced":
+        """Key of the sparsity structure a solver built for this form can be updated to: the shapes and cones of a
+        reduced form (its pattern is a function of its shape, csc.dense_pattern_csc); for a well-scaled full form,
+        whose non-zeros depend on the grasp, the patterns of A and P themselves; None for the other forms (never
+        reused: conic.clarabel_)."""
+        if self.formulation == "reduced":
+            return (self.A.shape, self.P.shape, tuple(self.cones))
+        if not self.well_scaled:
             return None
-        return (self.A.shape, self.P.shape, tuple(self.cones))
+        return (self.formulation, self.A.shape, self.P.shape, tuple(self.cones), self.A.indptr.tobytes(),
+                self.A.indices.tobytes(), self.P.indptr.tobytes(), self.P.indices.tobytes())
 
 
 @dataclass

@@ -28,11 +28,12 @@ The polished (x, s, z) is kept when its KKT certificate passes to POLISHED_RTOL,
 optimum to rounding (a KKT point of a convex program is optimal). A point left short of it, but closer than the
 round before, takes another round of POLISH_STEPS from where it stands, up to POLISH_ROUNDS (an answer far from the
 optimum, as Clarabel's are where the feasible set is thin, converges in the later rounds); one that stops getting
-closer, or is still short after them, leaves the interior-point answer with its own certificate. Force programs on
-dense forms are polished (:func:`polishable`): min_force and min_torque, strictly convex, so that their optimum is
-unique and the polished answer the same to rounding however the grasp is stated; and both stages of max_margin, the
-best margin (a unique value, though its x is not: P = 0, so its step is damped on x as along free directions) and
-the least-squares force that holds it, which is unique again.
+closer, or is still short after them, leaves the interior-point answer with its own certificate. Force programs are
+polished, in the reduced and the full formulation alike (:func:`polishable`): min_force and min_torque, strictly
+convex, so that their optimum is unique and the polished answer the same to rounding however the grasp is stated;
+and both stages of max_margin, the best margin (a unique value, though its x is not: P = 0, so its step is damped on
+x as along free directions) and the least-squares force that holds it, which is unique again. A full form's round
+is one step (FULL_FORM_POLISH_STEPS): its system is the width of all its forces and rows.
 
 Every array operation is stacked over forms of one structure, and a form alone is a stack of one: the batch path and
 a single request run the same operations and get the same bits.
@@ -53,6 +54,10 @@ from .form import ConicForm, ConicResult
 POLISHED_RTOL = 1e-11
 #: Newton steps from the interior-point answer (see the module).
 POLISH_STEPS = 2
+#: The same for a full form, a round at a time: its system is n + m wide (the forces and every row: 127 for 20
+#: fingertips, where an LU costs more than the interior-point solve), and one step from Clarabel's answer leaves
+#: almost every one certified to rounding (610 of 640 20-fingertip answers; the other 30 took a second round).
+FULL_FORM_POLISH_STEPS = 1
 #: Rounds of POLISH_STEPS at most: a point that a round leaves short of POLISHED_RTOL, but closer than the round
 #: before, takes the next round from where it stands. Where the cones leave the feasible set thin (max_margin's
 #: least-squares stage, whose margins are held within a hair of the best one) Clarabel stops further off, at
@@ -102,8 +107,8 @@ def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
 
 def polishable(form: ConicForm, result: ConicResult) -> bool:
     """Whether :func:`certified_answers` polishes ``result``: an interior-point answer (not the exact unconstrained
-    optimum, which took no iteration) of a force program (min_force, min_torque, max_margin's best margin) on a
-    dense A."""
+    optimum, which took no iteration) of a force program (min_force, min_torque, max_margin's best margin), whose
+    builder keeps A dense beside its CSC arrays."""
     return ((form.quadratic or form.margin_index is not None) and form.A_dense is not None
             and result.kind in ("solved", "error") and result.iterations > 0 and result.x is not None)
 
@@ -116,14 +121,16 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
     plain = []
     for index, (form, result) in enumerate(zip(forms, results)):
         if polishable(form, result):
-            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions, form.quadratic), []).append(index)
+            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions, form.quadratic,
+                               form.formulation == "full"), []).append(index)
         else:
             plain.append(index)
-    for members in groups.values():
+    for key, members in groups.items():
+        steps = FULL_FORM_POLISH_STEPS if key[-1] else POLISH_STEPS
         points = [results[i] for i in members]
         worst = [np.inf] * len(members)
         for _ in range(POLISH_ROUNDS):  # each round on the points the rounds before left short of rounding
-            polished = _polished([forms[i] for i in members], points)
+            polished = _polished([forms[i] for i in members], points, steps)
             certified = certificate_many([forms[i] for i in members], [p.x for p in polished],
                                          [p.s for p in polished], [p.z for p in polished])
             short = []
@@ -178,9 +185,9 @@ def _stack(arrays: list[np.ndarray]) -> np.ndarray:
     return np.ascontiguousarray(arrays[0])[None] if len(arrays) == 1 else np.array(arrays)
 
 
-def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicResult]:
-    """The answers after POLISH_STEPS Newton steps (forms of one structure; NaN where a step's system is singular,
-    which fails the certificate)."""
+def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = POLISH_STEPS) -> list[ConicResult]:
+    """The answers after ``steps`` Newton steps (forms of one structure; NaN where a step's system is singular, which
+    fails the certificate)."""
     first = forms[0]
     arrows = _arrows(tuple(first.cones))
     count, (m, n) = len(forms), first.A_dense.shape
@@ -203,7 +210,7 @@ def _polished(forms: list[ConicForm], results: list[ConicResult]) -> list[ConicR
     flat_C[:, plan.zero_identity] = 1.0
     # a diverging step (NaN where a system is singular) fails its certificate
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
-        for _ in range(POLISH_STEPS):
+        for _ in range(steps):
             X, Z = V[:, :n], V[:, n:]
             S = b - np.matmul(A, X)
             flat_C[:, plan.arrow_in_C] = Z[:, sources, 0]

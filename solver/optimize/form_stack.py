@@ -347,7 +347,9 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
     force_maps = layout.F * scales[:, None, None]
     A_csc, P_csc = _stacked_csc(A, upper_triangle=False), _stacked_csc(P, upper_triangle=True)
     share = (time.perf_counter() - start) / count
-    return [ConicForm(P=P_csc[i], P_dense=P[i], q=q[i], A=A_csc[i], b=b[i], well_scaled=False, A_dense=None,
+    # exact cones, no lifted contacts: of order one under the Euclidean metric (standard_form._of_order_one)
+    return [ConicForm(P=P_csc[i], P_dense=P[i], q=q[i], A=A_csc[i], b=b[i], well_scaled=analyses[i].metric_is_identity,
+                      A_dense=A[i],
                       cones=list(cones), force_map=force_maps[i], force_offset=np.zeros(n), formulation="full",
                       build_time=share, row_labels=None, relax_coef=None, variable_scale=F_refs[i],
                       margin_index=t0 if margin else None, quadratic=not margin, free_directions=False)

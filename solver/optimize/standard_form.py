@@ -289,6 +289,20 @@ def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str,
     return P, q
 
 
+def _of_order_one(problem: ForceProblem, layout: VariableLayout, formulation: str) -> bool:
+    """Whether an exact-cone form is of order one by construction (ConicForm.well_scaled), its rows in newtons over
+    F_ref and its variables forces over F_ref:
+    - the reduced form of point contacts under the Euclidean metric: A = -S B with B orthonormal, mu-scaled rows,
+      an O(1) objective;
+    - the lifted reduced form, whose cone rows act on an orthonormal N (any metric, any contact model);
+    - the full form of point contacts under the Euclidean metric: the cone rows read f itself (mu-scaled), the
+      equilibrium rows E = U_r^T D_w W are W's with moments over L, the fh2 rows an orthonormal basis, torque rows
+      over their lever, and P = 2 I (min_force) or J J^T over the levers' mean square (min_torque)."""
+    if formulation == "reduced":
+        return problem.analysis.metric_is_identity or layout.cone_map is not None
+    return problem.analysis.metric_is_identity and not problem.analysis.grasp.friction.lifted
+
+
 def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str, pyramid_edges: int | None,
                  F_ref: float, A: np.ndarray, b: np.ndarray, P: np.ndarray, q: np.ndarray, cones, row_labels, row_coefs,
                  start: float) -> ConicForm:
@@ -303,12 +317,9 @@ def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str
     F = layout.F * F_ref
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
-    # reduced form, point contacts only: A = -S B with B orthonormal, mu-scaled rows and an O(1) objective
-    # and the lifted reduced form, whose cone rows act on an orthonormal N (any metric, any contact model)
-    well_scaled = formulation == "reduced" and pyramid_edges is None and (
-        problem.analysis.metric_is_identity or layout.cone_map is not None)
+    well_scaled = pyramid_edges is None and _of_order_one(problem, layout, formulation)
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
-                     A_dense=A if formulation == "reduced" else None,
+                     A_dense=A,
                      cones=cones, force_map=F, force_offset=layout.f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs,
                      variable_scale=F_ref, margin_index=layout.t0 if layout.margin else None,

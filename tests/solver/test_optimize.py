@@ -80,6 +80,40 @@ def test_torque_limits_match_reference(seed):
             assert np.all(np.abs(solution.tau) <= np.array(limits) * (1 + 1e-7))
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_large_grasps_match_reference(seed):
+    """Grasps beyond REDUCED_MAX_COMPONENTS take the full formulation, solved without equilibration (point contacts
+    under the Euclidean metric: a form of order one) on a reused solver, then polished."""
+    rng = np.random.default_rng(300 + seed)
+    k = (8, 12, 20)[seed % 3]
+    load = np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3)))
+    doc = transform_document(fingertip_grasp(k, mu=float(rng.uniform(0.4, 1.0)), wrench=list(load)),
+                             random_rotation(rng), rng.normal(0, 0.1, 3))
+    grasp, wrench = grasp_of(doc), np.array(doc["wrench"])
+    objective = Objective(["min_torque", "min_force", "max_margin"][seed % 3])
+    options = OptimizeOptions(objective=objective, max_normal_force=20.0 if objective is Objective.MAX_MARGIN else None,
+                              min_normal_force=0.1 * (seed % 2))
+    solution = _compare(grasp, wrench, options)
+    # every stage answered at its first attempt (max_margin's least-squares stage is the second entry)
+    assert solution.info.formulation == "full"
+    assert all(attempt.endswith("clarabel/full: optimal") for attempt in solution.info.attempts)
+
+
+@pytest.mark.parametrize("objective", ["min_torque", "min_force", "max_margin"])
+def test_both_formulations_reach_one_optimum(objective):
+    """Both formulations of one grasp are polished to its optimum: the same forces to rounding, not only the same
+    objective (the full formulation's answers were up to 4e-6 of the largest force off the optimum unpolished)."""
+    doc = fingertip_grasp(7, wrench=[0.4, -0.3, -2.5, 0.02, -0.01, 0.0])
+    a = analyze(grasp_of(doc))
+    wrench = np.array(doc["wrench"])
+    extra = {"max_normal_force": 12.0} if objective == "max_margin" else {}
+    answers = [optimize(a, wrench, OptimizeOptions(objective=Objective(objective), formulation=formulation, **extra))
+               for formulation in ("reduced", "full")]
+    assert [s.info.formulation for s in answers] == ["reduced", "full"]
+    reduced, full = answers
+    np.testing.assert_allclose(full.f, reduced.f, rtol=0, atol=1e-9 * np.abs(reduced.f).max())
+
+
 @pytest.mark.parametrize("formulation", ["reduced", "full"])
 def test_formulations_agree(formulation):
     doc = fingertip_grasp(6, models=["line", "soft_finger", "plane", "point_friction", "soft_finger", "line"])

@@ -108,9 +108,9 @@ def test_a_polished_point_that_fails_its_certificate_leaves_clarabels_answer(mon
     forms, results = _solved("fig2")
     honest = polish._polished
 
-    def off_the_cones(forms_, results_):  # a step that lands outside the second-order cones
+    def off_the_cones(forms_, results_, steps):  # a step that lands outside the second-order cones
         return [type(r)(r.kind, r.x, -r.s, r.z, r.iterations, r.solve_time, r.message)
-                for r in honest(forms_, results_)]
+                for r in honest(forms_, results_, steps)]
 
     monkeypatch.setattr(polish, "_polished", off_the_cones)
     for form, result, (answer, (residuals, failure)) in zip(forms, results, certified_answers(forms, results)):
@@ -128,9 +128,9 @@ def test_later_rounds_polish_each_form_as_alone_bit_for_bit(monkeypatch):
     results = [solve_conic(form, 10.0) for form in forms]
     honest, rounds = polish._polished, []
 
-    def counted(forms_, results_):  # a later round starts from polished points
+    def counted(forms_, results_, steps):  # a later round starts from polished points
         rounds.append(sum(r.message.endswith(", polished") for r in results_))
-        return honest(forms_, results_)
+        return honest(forms_, results_, steps)
 
     monkeypatch.setattr(polish, "_polished", counted)
     together = certified_answers(forms, results)

@@ -138,7 +138,12 @@ def test_a_feasible_but_not_optimal_backend_is_caught(monkeypatch):
 
 
 def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
+    """A full form's answer that fails its certificate and that the polish does not mend (here: left unpolished; a
+    1% error in x is within its reach, see the next test) is retried in the other formulation."""
     import graspforce.solver.optimize.clarabel_ as clarabel_module
+    from graspforce.solver.conic import polish
+
+    monkeypatch.setattr(polish, "polishable", lambda form, result: False)
     original = clarabel_module.solve_conic
     calls = []
 
@@ -153,6 +158,26 @@ def test_a_clarabel_answer_with_a_broken_certificate_is_retried(monkeypatch):
     solution = optimize(analyze(grasp_of(doc)), np.array(doc["wrench"]))
     assert "certificate failed" in solution.info.attempts[0]
     assert solution.status is Status.OPTIMAL and len(calls) >= 2
+
+
+def test_a_full_form_answer_off_its_optimum_is_polished_to_it(monkeypatch):
+    """The same tampered answer (x 1% off, its dual as Clarabel left it) is mended by the polish in place: certified
+    at the first attempt, at the optimum the untampered solve reaches."""
+    import graspforce.solver.optimize.clarabel_ as clarabel_module
+    original = clarabel_module.solve_conic
+    doc = fingertip_grasp(9)
+    analysis = analyze(grasp_of(doc))
+    good = optimize(analysis, np.array(doc["wrench"]))
+
+    def tampered(form, time_limit, careful=False, fine=False):
+        result = original(form, time_limit, careful, fine)
+        if result.x is not None:
+            result.x = result.x * 1.01
+        return result
+    monkeypatch.setattr(clarabel_module, "solve_conic", tampered)
+    solution = optimize(analysis, np.array(doc["wrench"]))
+    assert solution.info.formulation == "full" and solution.info.attempts == ["clarabel/full: optimal"]
+    np.testing.assert_allclose(solution.f, good.f, rtol=0, atol=1e-8 * np.abs(good.f).max())
 
 
 def test_a_qp_backend_that_raises_is_retried_on_clarabels_pyramids(monkeypatch):
