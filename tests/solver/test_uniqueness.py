@@ -22,8 +22,11 @@ FORCE_RTOL = 1e-9
 GRASPS = {**PAPER_GRASPS, "mixed_fingertips": lambda: fingertip_grasp(
     5, models=["soft_finger", "point_friction", "line", "soft_finger", "point_friction"],
     wrench=[0.3, -0.2, -2.0, 0.01, 0.0, 0.005]),
-    # 60 force components: the full formulation, polished too (its answers were up to 1.2e-7 apart before)
-    "20_fingertips": lambda: fingertip_grasp(20)}
+    # beyond 21 force components: the full formulation, polished too (its answers were up to 1.2e-7 apart before),
+    # of point contacts under the Euclidean metric, and with lifted line and plane cones
+    "20_fingertips": lambda: fingertip_grasp(20),
+    "8_mixed_fingertips": lambda: fingertip_grasp(8, models=["soft_finger", "point_friction", "line", "soft_finger",
+                                                            "point_friction", "plane", "line", "point_friction"])}
 OBJECTIVES = {"min_torque": {}, "min_force": {}, "max_margin": {"max_normal_force": 10.0}}
 
 
