@@ -19,7 +19,6 @@ import signal
 import sys
 import time
 
-from .forkserver_start import is_local_run, start_forkserver
 
 #: Exit statuses of a run that did not finish: Ctrl-C (SIGINT) and SIGTERM, as a shell reports a signal's end.
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
@@ -83,12 +82,25 @@ def gzip_level(text: str) -> int | str:
     raise argparse.ArgumentTypeError(f"{text!r} is neither fast nor a level 1-9")
 
 
+def console_main() -> None:
+    """The `graspforce` command: main, then an exit without the interpreter's teardown. When main returns the
+    command's work is done (a run's output written and closed, its workers joined, its temporary files removed), and
+    a run's process holds the solver its workers were forked with (app.worker_start): freeing it object by object
+    took 50-70 ms of every run."""
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's usage errors and --help: the status sys.exit would give
+        if exc.code is None or isinstance(exc.code, int):
+            code = exc.code or 0
+        else:
+            print(exc.code, file=sys.stderr)
+            code = 1
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
-    words = sys.argv[1:] if argv is None else list(argv)
-    if is_local_run(words):
-        # the workers' forkserver imports the solver while this process reads its arguments and loads the run's
-        # machinery (app.forkserver_start); a usage error below leaves it at this process's exit
-        start_forkserver(words[1])
     args = build_parser().parse_args(argv)
     if args.command == "serve":
         return serve(args)
@@ -217,4 +229,4 @@ def _progress_bar(input_path: str, forced: bool):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

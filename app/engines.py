@@ -21,18 +21,23 @@ from concurrent.futures import TimeoutError as FutureTimeout
 from .allocator import settle_allocator
 from .collector import settle_collector
 from .datasets import STOP_POLL, DatasetError, EncodedChunk, encoded_chunk, raise_if_stopped
-from .forkserver_start import forkserver_context
+from .worker_start import worker_context
 
 #: Chunks in flight per worker: enough to keep every worker busy while the head of the queue is written.
 IN_FLIGHT_PER_WORKER = 2
 #: How often a chunk is retried on a fresh pool after a worker died under it.
 POOL_RESTARTS = 2
+#: How long a broken pool's manager thread is waited for before its replacement forks (it ends within milliseconds).
+MANAGER_JOIN_SECONDS = 5.0
 
 
 def _start_worker() -> None:
-    """Workers leave Ctrl-C to the parent, which writes what is done and stops; the solver they were forked with is
-    out of the collector's sight (app.collector), and their chunks' stacks come from the heap (app.allocator)."""
+    """Workers leave Ctrl-C to the parent, which writes what is done and stops, and end at once on SIGTERM (they are
+    forks of the run, whose own SIGTERM handler only asks it to stop: app.worker_start); the solver they were forked
+    with is out of the collector's sight (app.collector), and their chunks' stacks come from the heap
+    (app.allocator)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(name, "1")
     settle_collector()
@@ -65,7 +70,7 @@ class LocalEngine:
         return self.workers >= (os.cpu_count() or 1)
 
     def _new_pool(self, operation: str) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=forkserver_context(operation),
+        return ProcessPoolExecutor(max_workers=self.workers, mp_context=worker_context(operation),
                                    initializer=_start_worker)
 
     def map_ordered(self, operation: str, chunks, timings: bool = False, shape=None,
@@ -94,8 +99,14 @@ class LocalEngine:
                 if attempt == POOL_RESTARTS:
                     raise DatasetError(f"worker processes died {POOL_RESTARTS + 1} times on the chunk starting at "
                                        f"line {start}; the lines before it are written (run again with --resume)")
-                # a worker was killed: a fresh pool answers this chunk and everything still pending
-                self._pool.shutdown(wait=False, cancel_futures=True)
+                # a worker was killed: a fresh pool answers this chunk and everything still pending, forked once
+                # the broken pool's manager thread has ended (it does as soon as it finds the pool broken): a fork
+                # copies only the thread that calls it (app.worker_start)
+                broken = self._pool
+                manager = getattr(broken, "_executor_manager_thread", None)  # shutdown forgets it
+                broken.shutdown(wait=False, cancel_futures=True)
+                if manager is not None:
+                    manager.join(timeout=MANAGER_JOIN_SECONDS)
                 self._pool = self._new_pool(operation)
                 future = self._submit(operation, start, lines)
                 for i, (s, ls, _) in enumerate(pending):
@@ -103,9 +114,8 @@ class LocalEngine:
         raise AssertionError("unreachable")
 
     def close(self) -> None:
-        """Stop the pool and every process it started: the workers (even mid-chunk: a stopped run keeps only the
-        chunks written), the forkserver they were forked from and multiprocessing's resource tracker, so no process
-        of the run outlives it or holds the caller's pipes."""
+        """Stop the pool and the workers it forked (even mid-chunk: a stopped run keeps only the chunks written), so
+        no process of the run outlives it or holds the caller's pipes."""
         if self._pool is not None:
             pool, self._pool = self._pool, None
             workers = list((getattr(pool, "_processes", None) or {}).values())
@@ -116,12 +126,12 @@ class LocalEngine:
                     process.kill()
             for process in workers:
                 process.join(timeout=5)
-            # the pool's queues hold semaphores that the resource tracker has registered: they are unlinked (and
-            # unregistered) when the queues are collected, which must happen while the tracker still runs; a
-            # tracker stopped first unlinks them itself as leaked, and the queues' own unlink at exit then fails
-            # with a traceback on stderr
+            # a forkserver's pool (app.worker_start) holds semaphores that the resource tracker has registered: they
+            # are unlinked (and unregistered) when the queues are collected, which must happen while the tracker
+            # still runs; a tracker stopped first unlinks them itself as leaked, and the queues' own unlink at exit
+            # then fails with a traceback on stderr
             if manager is not None:
-                manager.join(timeout=5)
+                manager.join(timeout=MANAGER_JOIN_SECONDS)
             del pool, workers, manager
             gc.collect()
         _stop_helpers()
@@ -138,9 +148,10 @@ def _wait(future):
 
 
 def _stop_helpers() -> None:
-    """End the forkserver and the resource tracker this process started (they would stay for minutes otherwise), and
-    remove the folder of the forkserver's socket, which multiprocessing removes only at an exit that an interrupted
-    run skips (app.cli leaves with os._exit)."""
+    """End the forkserver and the resource tracker this process started for a pool that could not fork from it
+    (app.worker_start: they would stay for minutes otherwise), and remove the folder of the forkserver's socket,
+    which multiprocessing removes only at an exit that an interrupted run skips (app.cli leaves with os._exit).
+    Nothing to do after a pool of forks, which starts neither."""
     from multiprocessing import forkserver, resource_tracker, util
 
     for helper in (forkserver._forkserver, resource_tracker._resource_tracker):

@@ -167,7 +167,7 @@ def test_a_killed_worker_loses_nothing(dataset, reference_output):
     out = folder / "killed.jsonl"
     process = _start_run(path, out, workers=2)
     _wait_for_lines(out, 100, process)
-    workers = [p for p in _descendants(process.pid) if b"forkserver" not in Path(f"/proc/{p}/cmdline").read_bytes()]
+    workers = _descendants(process.pid)
     assert workers
     os.kill(workers[-1], signal.SIGKILL)
     _, stderr = process.communicate(timeout=300)
@@ -312,9 +312,8 @@ def _processes_with(marker: str) -> list[int]:
 
 
 def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(dataset, reference_output):
-    """SIGTERM to `graspforce run`: it exits 143 with only complete lines, no process of the run (workers,
-    forkserver, resource tracker) is left, nor the workers' spill folder, the caller's communicate() returns, and
-    --resume finishes the file."""
+    """SIGTERM to `graspforce run`: it exits 143 with only complete lines, no process of the run (its workers) is
+    left, nor the workers' spill folder, the caller's communicate() returns, and --resume finishes the file."""
     import uuid
 
     folder, path, _, _ = dataset
@@ -328,7 +327,7 @@ def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(d
                                env={**ENV, name: value, "TMPDIR": str(temp)}, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE)
     _wait_for_lines(out, 100, process)
-    assert len(_processes_with(marker)) >= 3  # the run, its forkserver and workers
+    assert len(_processes_with(marker)) >= 3  # the run and its two workers
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=60)  # returns: nothing of the run holds the pipes
     assert process.returncode == 143, stderr.decode()[-1000:]
@@ -347,22 +346,60 @@ def test_sigterm_ends_the_whole_run_leaving_complete_lines_and_resume_finishes(d
     assert int(first.split("]")[1].split("/")[0]) >= done
 
 
-def test_the_forkserver_starts_first_for_local_runs_only():
-    from graspforce.app.forkserver_start import is_local_run
+def test_the_workers_are_forks_of_the_run(dataset):
+    """A run's processes are the run and its workers, each a fork of it (app.worker_start): no forkserver and no
+    resource tracker, which were two more interpreters starting beside the run."""
+    import uuid
 
-    assert is_local_run(["run", "optimize", "in.jsonl", "-o", "out.jsonl"])
-    assert is_local_run(["run", "quality", "in.jsonl", "--engine", "local"])
-    assert is_local_run(["run", "analyze", "in.jsonl", "--engine=local", "--workers", "2"])
-    assert not is_local_run(["run", "optimize", "in.jsonl", "--engine", "ray"])
-    assert not is_local_run(["run", "optimize", "in.jsonl", "--engine=ray"])
-    assert not is_local_run(["run", "solve", "in.jsonl"])  # not an operation: argparse refuses it
-    assert not is_local_run(["run"]) and not is_local_run([]) and not is_local_run(["serve", "--port", "8001"])
+    folder, path, _, _ = dataset
+    marker = f"GRASPFORCE_TEST_RUN={uuid.uuid4().hex}"
+    name, value = marker.split("=")
+    out = folder / "forked.jsonl"
+    process = subprocess.Popen(CLI + ["run", "optimize", str(path), "-o", str(out), "--workers", "2",
+                                      "--chunk-size", "16"], env={**ENV, name: value}, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE)
+    try:
+        _wait_for_lines(out, 50, process)
+        others = [pid for pid in _processes_with(marker) if pid != process.pid]
+        command = Path(f"/proc/{process.pid}/cmdline").read_bytes()
+        parents = [_status_field(pid, "PPid") for pid in others]
+        commands = [Path(f"/proc/{pid}/cmdline").read_bytes() for pid in others]
+        # the run catches SIGTERM (to stop after the chunks answered); its forks reset it: SIGTERM ends a worker
+        caught = [_status_field(pid, "SigCgt") >> (signal.SIGTERM - 1) & 1 for pid in [process.pid] + others]
+        ignored = [_status_field(pid, "SigIgn") >> (signal.SIGINT - 1) & 1 for pid in others]
+    finally:
+        process.communicate(timeout=300)
+    assert len(others) == 2 and parents == [process.pid] * 2 and commands == [command] * 2
+    assert caught == [1, 0, 0] and ignored == [1, 1]
+    assert process.returncode == 0
+
+
+def _status_field(pid: int, name: str) -> int:
+    """A number of /proc/PID/status: PPid in decimal, the signal masks (SigCgt, SigIgn) in hexadecimal."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith(name + ":"):
+            value = line.split()[1]
+            return int(value, 16) if name.startswith("Sig") else int(value)
+    raise AssertionError(f"no {name} of {pid}")
+
+
+def test_workers_fork_only_from_a_process_of_one_thread():
+    """A fork copies only the thread that calls it; a process running other threads gets a forkserver instead."""
+    code = ("import threading\n"
+            "from graspforce.app.worker_start import worker_context\n"
+            "alone = worker_context('optimize').get_start_method()\n"
+            "stop = threading.Event()\n"
+            "threading.Thread(target=stop.wait, daemon=True).start()\n"
+            "print(alone, worker_context('optimize').get_start_method())\n"
+            "stop.set()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=120)
+    assert done.stdout.split() == ["fork", "forkserver"], done.stderr
 
 
 @pytest.mark.parametrize("mistake", [["--workers", "0"], ["--gzip-level", "0"], ["--fields", "nonsense"],
                                      ["--ray-address", "auto"]])
 def test_a_refused_command_line_leaves_no_process_behind(tmp_path, mistake):
-    """The forkserver started before the arguments are read ends with the command that refused them."""
+    """A refused command line starts no process (the workers fork only once the run has begun)."""
     import uuid
 
     source = tmp_path / "in.jsonl"
@@ -430,7 +467,7 @@ def test_dataset_workers_keep_the_solver_out_of_the_collector():
     finally:
         pool.shutdown()
     assert threshold == GC_YOUNG_THRESHOLD
-    assert frozen > 10_000  # numpy, pydantic and the service, imported by the forkserver before the fork
+    assert frozen > 10_000  # numpy and the service, imported before the fork (by this process or a forkserver)
     assert gc.get_threshold() == before
 
 
@@ -551,21 +588,6 @@ def test_held_collection_frees_a_blocks_cycles_when_it_ends(monkeypatch):
         gc.set_threshold(*thresholds)
 
 
-def test_the_forkserver_leaves_without_the_interpreters_teardown():
-    """The engine's forkserver preloads app.forkserver_exit last; its exit handler runs before those registered
-    earlier (atexit is last-in, first-out) and ends the process at once, with status 0."""
-    from graspforce.app.forkserver_start import FORKSERVER_PRELOAD, WORKER_PRELOAD
-
-    assert all(FORKSERVER_PRELOAD[-1] == "graspforce.app.forkserver_exit" for _ in WORKER_PRELOAD)
-    code = ("import atexit, sys\n"
-            "atexit.register(print, 'teardown')\n"
-            "import graspforce.app.forkserver_exit\n"
-            "print('served', flush=True)\n"
-            "sys.exit(3)\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=60)
-    assert done.stdout.split() == ["served"] and done.returncode == 0
-
-
 _SEMAPHORES_AT_THE_TRACKERS_STOP = """
 import concurrent.futures.process as pool_module, gc, multiprocessing.synchronize as synchronize, sys, time
 from graspforce.app import engines
@@ -585,7 +607,11 @@ def counted():
 engines._stop_helpers = counted
 
 if __name__ == "__main__":
+    import threading
     lines = sys.stdin.buffer.read().splitlines()
+    # another thread running: the pool's workers come from a forkserver, beside the resource tracker
+    idle = threading.Event()
+    threading.Thread(target=idle.wait, daemon=True).start()
     engine = engines.LocalEngine(workers=2)
     chunks = list(engine.map_ordered("optimize", [(0, lines[:2]), (2, lines[2:])]))
     engine.close()
@@ -594,9 +620,10 @@ if __name__ == "__main__":
 
 
 def test_a_closed_engine_frees_its_semaphores_before_it_stops_the_resource_tracker(dataset, tmp_path):
-    """The pool's queues hold semaphores the resource tracker has registered. Stopped first, the tracker unlinks
-    them as leaked, and the queues' own unlink at exit then fails: tracebacks on a finished run's stderr (a run in
-    four on a busy machine). close() lets the pool's manager thread end and collects the queues first."""
+    """A forkserver pool's queues (a process running other threads: app.worker_start) hold semaphores the resource
+    tracker has registered. Stopped first, the tracker unlinks them as leaked, and the queues' own unlink at exit
+    then fails: tracebacks on a finished run's stderr (a run in four on a busy machine). close() lets the pool's
+    manager thread end and collects the queues first."""
     script = tmp_path / "close.py"
     script.write_text(_SEMAPHORES_AT_THE_TRACKERS_STOP)
     lines = dataset[1].read_bytes().splitlines()[:4]

@@ -123,15 +123,17 @@ def test_import_graspforce_loads_no_web_framework():
 
 
 def test_joint_chain_answers_load_no_hand_model_machinery():
-    # the forkserver of `graspforce run` preloads the services; model hands and scenes load with the first of them
+    # `graspforce run` imports the services before it forks its workers; model hands and scenes load with the first
+    # of them
     code = ("import graspforce.app.services\nimport graspforce\nfrom graspforce.schemas.examples import fig2_dexterous\n"
             "graspforce.optimize(fig2_dexterous())")
     assert _modules_loaded_by(code, ("graspforce.solver.hand_models", "graspforce.solver.hand_models.scene",
                                      "mujoco", "pinocchio")) == []
 
 
-def test_public_names_load_on_first_use_and_the_run_writer_never_loads_the_solver():
-    # a bare import, and the command line's own process (it reads, orders and writes lines; its workers answer)
+def test_public_names_load_on_first_use_and_the_command_line_loads_the_solver_only_to_run():
+    # a bare import, and the command line with its engines: the solver loads when a run's pool is about to fork its
+    # workers (app.worker_start), not for a usage error or `graspforce serve`
     code = "import graspforce, graspforce.app.cli, graspforce.app.engines"
     assert _modules_loaded_by(code, ("graspforce.solver", "scipy", "pydantic", "qpsolvers")) == []
     for name in graspforce.__all__:
