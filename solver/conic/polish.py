@@ -55,8 +55,8 @@ POLISHED_RTOL = 1e-11
 #: Newton steps from the interior-point answer (see the module).
 POLISH_STEPS = 2
 #: The same for a full form, a round at a time: its system is n + m wide (the forces and every row: 127 for 20
-#: fingertips, where an LU costs more than the interior-point solve), and one step from Clarabel's answer leaves
-#: almost every one certified to rounding (610 of 640 20-fingertip answers; the other 30 took a second round).
+#: fingertips, where an LU costs about a third of the interior-point solve), and one step from Clarabel's answer
+#: leaves almost every one certified to rounding (610 of 640 20-fingertip answers; the other 30 took a second round).
 FULL_FORM_POLISH_STEPS = 1
 #: Rounds of POLISH_STEPS at most: a point that a round leaves short of POLISHED_RTOL, but closer than the round
 #: before, takes the next round from where it stands. Where the cones leave the feasible set thin (max_margin's
