@@ -289,6 +289,20 @@ def _objective(problem: ForceProblem, layout: VariableLayout, formulation: str,
     return P, q
 
 
+#: The widest Newton system (variables plus rows) of a full form that is polished (conic.polish, which needs A dense)
+#: and solved without equilibration: the polish's dense LU grows as its cube, and past about this width it costs
+#: more than the equilibrated solve it makes unique (20 fingertips: 126 wide, 8-12% less time a line; with both
+#: normal-force bounds, 166, 4% less; with torque limits too, 266, 28% more). Wider full forms are solved as they
+#: were, equilibrated and unpolished.
+FULL_FORM_POLISH_MAX = 200
+
+
+def polishes_dense(formulation: str, shape: tuple[int, int]) -> bool:
+    """Whether a form of ``formulation`` whose A has ``shape`` keeps A dense for the polish: every reduced form, and
+    a full form up to FULL_FORM_POLISH_MAX wide."""
+    return formulation == "reduced" or shape[0] + shape[1] <= FULL_FORM_POLISH_MAX
+
+
 def _of_order_one(problem: ForceProblem, layout: VariableLayout, formulation: str) -> bool:
     """Whether an exact-cone form is of order one by construction (ConicForm.well_scaled), its rows in newtons over
     F_ref and its variables forces over F_ref:
@@ -317,9 +331,10 @@ def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str
     F = layout.F * F_ref
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
-    well_scaled = pyramid_edges is None and _of_order_one(problem, layout, formulation)
+    polished = polishes_dense(formulation, A.shape)
+    well_scaled = pyramid_edges is None and polished and _of_order_one(problem, layout, formulation)
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
-                     A_dense=A,
+                     A_dense=A if polished else None,
                      cones=cones, force_map=F, force_offset=layout.f_offset, formulation=formulation,
                      build_time=time.perf_counter() - start, row_labels=row_labels, relax_coef=row_coefs,
                      variable_scale=F_ref, margin_index=layout.t0 if layout.margin else None,

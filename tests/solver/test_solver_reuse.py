@@ -85,3 +85,17 @@ def test_full_forms_under_a_compliant_metric_get_a_solver_of_their_own(empty_cac
     for form in forms:
         clarabel_.solve_conic(form, TIME_LIMIT)
     assert len(built) == len(forms)
+
+
+def test_full_forms_past_the_polish_width_are_solved_equilibrated_and_unpolished():
+    """The polish's dense LU grows as the cube of its width: a full form wider than FULL_FORM_POLISH_MAX (20
+    fingertips with torque limits: 266) keeps the previous treatment, equilibrated on a solver of its own."""
+    from graspforce.solver.optimize.standard_form import FULL_FORM_POLISH_MAX
+
+    plain = fingertip_grasp(20)
+    limited = fingertip_grasp(20)
+    limited["options"] = {"torque_limits": [2.0] * sum(len(f["joints"]) for f in limited["hand"]["fingers"])}
+    narrow, wide = _forms([plain, limited])
+    assert sum(narrow.A.shape) <= FULL_FORM_POLISH_MAX < sum(wide.A.shape)
+    assert narrow.well_scaled and narrow.A_dense is not None and narrow.structure_key is not None
+    assert not wide.well_scaled and wide.A_dense is None and wide.structure_key is None

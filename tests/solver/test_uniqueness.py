@@ -28,6 +28,9 @@ GRASPS = {**PAPER_GRASPS, "mixed_fingertips": lambda: fingertip_grasp(
     "8_mixed_fingertips": lambda: fingertip_grasp(8, models=["soft_finger", "point_friction", "line", "soft_finger",
                                                             "point_friction", "plane", "line", "point_friction"])}
 OBJECTIVES = {"min_torque": {}, "min_force": {}, "max_margin": {"max_normal_force": 10.0}}
+#: Forms the polish leaves (a full form wider than standard_form.FULL_FORM_POLISH_MAX: 20 fingertips' pyramids,
+#: 226 wide): Clarabel's own answers, 8.6e-9 apart at most here.
+UNPOLISHED_RTOL = {("20_fingertips", "pyramid"): 1e-7}
 
 
 def forces_by_contact(answer: dict) -> dict[str, np.ndarray]:
@@ -62,7 +65,7 @@ def test_equivalent_requests_give_the_same_forces(name, objective, cone):
     assert base["status"] == "optimal", base["message"]
     reference = forces_by_contact(base)
     scale = max(np.abs(f).max() for f in reference.values())
-    rtol = FORCE_RTOL
+    rtol = UNPOLISHED_RTOL.get((name, cone), FORCE_RTOL)
     reversed_ = copy.deepcopy(doc)
     reversed_["contacts"] = reversed_["contacts"][::-1]
     for variant in (reversed_, moved_elsewhere(doc, 7)):
