@@ -13,8 +13,6 @@ Positive inside, zero on the boundary, negative outside (then minus the violatio
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..contacts import ContactModel
@@ -35,13 +33,16 @@ def friction_margins(grasp, f: np.ndarray, time_limit: float = 1.0) -> np.ndarra
         margins[layout.soc_contacts] = (x[layout.soc_starts] - tangential) / layout.soc_margin_scale
     if layout.frictionless_rows.size:
         margins[layout.frictionless_contacts] = f[layout.frictionless_rows]
+    lines = [index for index in layout.lifted if grasp.contact_slices[index].model is ContactModel.LINE]
+    if lines:  # every line contact in one pass, as friction_margins_many takes a stack's
+        slices = [grasp.contact_slices[index] for index in lines]
+        margins[lines] = line_margins(np.array([f[s.start:s.stop] for s in slices]),
+                                      np.array([s.friction.cones[0].mu for s in slices]),
+                                      np.array([_half_length(s) for s in slices]))
     for index in layout.lifted:
         s = grasp.contact_slices[index]
-        f_i = f[s.start:s.stop]
-        if s.model is ContactModel.LINE:
-            margins[index] = line_margin(f_i, s.friction.cones[0].mu, _half_length(s))
-        else:
-            margins[index] = _lifted_margin(s, f_i, time_limit)
+        if s.model is not ContactModel.LINE:
+            margins[index] = _lifted_margin(s, f[s.start:s.stop], time_limit)
     return margins
 
 
@@ -62,14 +63,19 @@ def friction_margins_many(grasps: list, forces: np.ndarray, time_limits: list[fl
         margins[:, layout.soc_contacts] = (x[:, layout.soc_starts] - tangential) / layout.soc_margin_scale
     if layout.frictionless_rows.size:
         margins[:, layout.frictionless_contacts] = forces[:, layout.frictionless_rows]
+    lines = [index for index in layout.lifted if grasps[0].contact_slices[index].model is ContactModel.LINE]
+    if lines:  # every line contact of the stack in one pass: the same elementwise operations as alone
+        slices = [[grasp.contact_slices[index] for index in lines] for grasp in grasps]
+        rows = np.array([forces[b, s.start:s.stop] for b, own in enumerate(slices) for s in own])
+        mus = np.array([s.friction.cones[0].mu for own in slices for s in own])
+        halves = np.array([_half_length(s) for own in slices for s in own])
+        margins[:, lines] = line_margins(rows, mus, halves).reshape(count, len(lines))
     for index in layout.lifted:
+        if index in lines:
+            continue
         for b, grasp in enumerate(grasps):
             s = grasp.contact_slices[index]
-            f_i = forces[b, s.start:s.stop]
-            if s.model is ContactModel.LINE:
-                margins[b, index] = line_margin(f_i, s.friction.cones[0].mu, _half_length(s))
-            else:
-                margins[b, index] = _lifted_margin(s, f_i, time_limits[b])
+            margins[b, index] = _lifted_margin(s, forces[b, s.start:s.stop], time_limits[b])
     return margins
 
 
@@ -79,41 +85,47 @@ def _half_length(contact: ContactSlice) -> float:
 
 
 def line_margin(f_i: np.ndarray, mu: float, half_length: float) -> float:
-    """Best-lifting margin [N] of a line contact force (fn, ft1, ft2, mn, mb), exactly, without a solver.
+    """line_margins of one line contact force f_i (5,)."""
+    return float(line_margins(np.asarray(f_i, dtype=float)[None], np.array([mu]), np.array([half_length]))[0])
+
+
+def line_margins(F: np.ndarray, mu: np.ndarray, half_length: np.ndarray) -> np.ndarray:
+    """Best-lifting margins [N] (k,) of k line contact forces F (k, 5) = (fn, ft1, ft2, mn, mb) [N, N·m], with their
+    friction coefficients mu (k,) and half lengths (k,) [m], exactly, without a solver, elementwise over the k.
 
     End points p +- s t1 (s = L/2) carry (gn±, g1±, g2±) with gn± = (fn -+ mb/s)/2, g2± = (ft2 ± mn/s)/2 fixed
     by f_i and g1± = ft1/2 ± d free. m±(d) = (mu gn± - ||(g1±, g2±)||)/sqrt(1 + mu^2) is concave with its
     peak at d = -+ft1/2; g(d) = min(m+, m-) is maximal at a peak or where m+ = m-. Squaring that equation twice
     gives a quadratic in d, so the maximum is the best g over the two peaks and the quadratic's real roots
-    (spurious roots only give lower values of g).
+    (spurious roots only give lower values of g); a candidate that does not exist is NaN, which the maximum skips.
     """
-    fn, ft1, ft2, mn, mb = (float(x) for x in f_i)
+    fn, ft1, ft2, mn, mb = (F[:, j] for j in range(5))
     s = half_length
     gp, gm = 0.5 * (fn - mb / s), 0.5 * (fn + mb / s)
     bp, bm = 0.5 * (ft2 + mn / s), 0.5 * (ft2 - mn / s)
     h = 0.5 * ft1
-    c = math.sqrt(1.0 + mu * mu)
-
-    def g(d: float) -> float:
-        plus = (mu * gp - math.hypot(h + d, bp)) / c
-        minus = (mu * gm - math.hypot(h - d, bm)) / c
-        return min(plus, minus)
-
-    candidates = [-h, h]
+    c = np.sqrt(1.0 + mu * mu)
     # sqrt((h+d)^2 + B1) - sqrt((h-d)^2 + B2) = K  ->  (16h^2 - 4K^2) d^2 + 8h(C + K^2) d + C^2 - 4K^2(h^2 + B2) = 0
     B1, B2, K = bp * bp, bm * bm, mu * (gp - gm)
     C = B1 - B2 - K * K
     qa, qb, qc = 16.0 * h * h - 4.0 * K * K, 8.0 * h * (C + K * K), C * C - 4.0 * K * K * (h * h + B2)
-    scale = max(abs(qa), abs(qb), abs(qc), 1e-300)
-    if abs(qa) > 1e-14 * scale:
+    scale = np.maximum(np.maximum(np.abs(qa), np.abs(qb)), np.maximum(np.abs(qc), 1e-300))
+    quadratic = np.abs(qa) > 1e-14 * scale
+    linear = ~quadratic & (np.abs(qb) > 1e-14 * scale)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         disc = qb * qb - 4.0 * qa * qc
-        if disc >= 0.0:
-            root = math.sqrt(disc)
-            candidates += [(-qb + root) / (2.0 * qa), (-qb - root) / (2.0 * qa)]
-    elif abs(qb) > 1e-14 * scale:
-        candidates.append(-qc / qb)
-    lo, hi = min(-h, h), max(-h, h)
-    return max(g(min(max(d, lo), hi)) for d in candidates)
+        real = quadratic & (disc >= 0.0)
+        root = np.sqrt(np.where(real, disc, 0.0))
+        candidates = [-h, h, np.where(real, (-qb + root) / (2.0 * qa), np.nan),
+                      np.where(real, (-qb - root) / (2.0 * qa), np.nan), np.where(linear, -qc / qb, np.nan)]
+        lo, hi = np.minimum(-h, h), np.maximum(-h, h)
+        best = np.full(F.shape[0], np.nan)
+        for d in candidates:
+            d = np.minimum(np.maximum(d, lo), hi)
+            plus = (mu * gp - np.hypot(h + d, bp)) / c
+            minus = (mu * gm - np.hypot(h - d, bm)) / c
+            best = np.fmax(best, np.minimum(plus, minus))
+    return best
 
 
 def _lifted_margin(contact: ContactSlice, f_i: np.ndarray, time_limit: float) -> float:

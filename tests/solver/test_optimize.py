@@ -267,6 +267,24 @@ def test_line_margin_closed_form_matches_socp(seed):
     assert line_margin(f, mu, 0.5 * length) == pytest.approx(exact, abs=1e-7 * max(1.0, abs(exact)))
 
 
+def test_line_margins_of_a_stack_are_each_contacts_own():
+    """The closed form runs elementwise over a stack of line contacts (one pass for a batch's, one for a grasp's):
+    each margin is the one its contact gets alone, bit for bit, whatever its neighbours, NaN candidates included (no
+    tangential force along the line, forces of every size)."""
+    from graspforce.solver.optimize.margins import line_margin, line_margins
+
+    rng = np.random.default_rng(5)
+    count = 400
+    F = rng.normal(0, 1, (count, 5)) * rng.choice([1e-3, 1.0, 1e3], (count, 1)) * [1, 0.5, 0.5, 0.01, 0.01]
+    F[:, 0] = np.abs(F[:, 0]) * rng.uniform(0, 3, count)
+    F[::4, 1] = 0.0
+    mu, half = rng.uniform(0.1, 1.5, count), rng.uniform(0.0025, 0.05, count)
+    together = line_margins(F, mu, half)
+    alone = np.array([line_margin(F[i], mu[i], half[i]) for i in range(count)])
+    np.testing.assert_array_equal(together, alone)
+    assert np.isfinite(together).all()
+
+
 def _indeterminate_doc():
     """Fig. 4 with a second palm contact: dim Gamma_h2 > 0, so the fh2 condition (and its metric) matters."""
     doc = PAPER_GRASPS["fig4_power"]()
