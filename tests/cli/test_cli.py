@@ -652,3 +652,23 @@ def test_an_encoded_chunk_holds_the_chunks_lines_and_counts_its_errors(tmp_path)
         assert output.done == 4
     assert (tmp_path / "by-writer.jsonl.gz").read_bytes() == (tmp_path / "by-worker.jsonl.gz").read_bytes()
     assert isinstance(plain, EncodedChunk)
+
+
+def test_the_installed_command_runs_and_reports_its_status(tmp_path):
+    """The `graspforce` console script (cli.console_main, which leaves without the interpreter's teardown) writes
+    every answer and its summary before it goes, and exits with main's status."""
+    script = Path(sys.executable).parent / "graspforce"
+    if not script.exists():
+        pytest.skip("no console script beside this interpreter")
+    source = tmp_path / "in.jsonl"
+    source.write_text((json.dumps(PAPER_GRASPS["fig2_dexterous"]()) + "\n") * 3)
+    out = tmp_path / "out.jsonl"
+    done = subprocess.run([str(script), "run", "optimize", str(source), "-o", str(out), "--workers", "2"],
+                          capture_output=True, env=ENV, timeout=120)
+    assert done.returncode == 0 and b"3 requests: 3 ok" in done.stderr, done.stderr
+    assert [orjson.loads(line)["index"] for line in out.read_bytes().splitlines()] == [0, 1, 2]
+    refused = subprocess.run([str(script), "run", "optimize", str(source), "-o", str(out), "--workers", "0"],
+                             capture_output=True, env=ENV, timeout=60)
+    assert refused.returncode == 1 and b"--workers" in refused.stderr
+    usage = subprocess.run([str(script), "run"], capture_output=True, env=ENV, timeout=60)
+    assert usage.returncode != 0 and b"usage:" in usage.stderr
