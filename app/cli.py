@@ -96,7 +96,10 @@ def console_main() -> None:
             print(exc.code, file=sys.stderr)
             code = 1
     for stream in (sys.stdout, sys.stderr):
-        stream.flush()
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a reader that went away, or a stream closed already: nothing left to say
+            pass
     os._exit(code)
 
 
