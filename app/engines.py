@@ -27,7 +27,7 @@ from .worker_start import worker_context
 IN_FLIGHT_PER_WORKER = 2
 #: How often a chunk is retried on a fresh pool after a worker died under it.
 POOL_RESTARTS = 2
-#: How long a broken pool's manager thread is waited for before its replacement forks (it ends within milliseconds).
+#: How long a retired pool's manager thread is waited for (a broken pool's ends within milliseconds of the break).
 MANAGER_JOIN_SECONDS = 5.0
 
 
@@ -102,11 +102,7 @@ class LocalEngine:
                 # a worker was killed: a fresh pool answers this chunk and everything still pending, forked once
                 # the broken pool's manager thread has ended (it does as soon as it finds the pool broken): a fork
                 # copies only the thread that calls it (app.worker_start)
-                broken = self._pool
-                manager = getattr(broken, "_executor_manager_thread", None)  # shutdown forgets it
-                broken.shutdown(wait=False, cancel_futures=True)
-                if manager is not None:
-                    manager.join(timeout=MANAGER_JOIN_SECONDS)
+                _retire(self._pool)
                 self._pool = self._new_pool(operation)
                 future = self._submit(operation, start, lines)
                 for i, (s, ls, _) in enumerate(pending):
@@ -118,23 +114,30 @@ class LocalEngine:
         no process of the run outlives it or holds the caller's pipes."""
         if self._pool is not None:
             pool, self._pool = self._pool, None
-            workers = list((getattr(pool, "_processes", None) or {}).values())
-            manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets it
-            pool.shutdown(wait=False, cancel_futures=True)
-            for process in workers:
-                if process.is_alive():
-                    process.kill()
-            for process in workers:
-                process.join(timeout=5)
+            _retire(pool)
             # a forkserver's pool (app.worker_start) holds semaphores that the resource tracker has registered: they
             # are unlinked (and unregistered) when the queues are collected, which must happen while the tracker
             # still runs; a tracker stopped first unlinks them itself as leaked, and the queues' own unlink at exit
             # then fails with a traceback on stderr
-            if manager is not None:
-                manager.join(timeout=MANAGER_JOIN_SECONDS)
-            del pool, workers, manager
+            del pool
             gc.collect()
         _stop_helpers()
+
+
+def _retire(pool: ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down without waiting for its work: kill the workers still alive (mid-chunk or not), join them,
+    and join the pool's manager thread (which shutdown forgets), so that no thread of it is left when the next pool
+    forks (app.worker_start) and its queues can be collected."""
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    manager = getattr(pool, "_executor_manager_thread", None)
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in workers:
+        if process.is_alive():
+            process.kill()
+    for process in workers:
+        process.join(timeout=5)
+    if manager is not None:
+        manager.join(timeout=MANAGER_JOIN_SECONDS)
 
 
 def _wait(future):

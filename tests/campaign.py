@@ -174,6 +174,11 @@ def _reference_above_a_feasible_point(grasp, doc: dict, reference: dict, result:
     refuses, stay a disagreement."""
     if doc["options"]["objective"] == "max_margin" or result["objective_value"] >= theirs:
         return False
+    return _feasible_for_the_reference(grasp, doc, reference, result)
+
+
+def _feasible_for_the_reference(grasp, doc: dict, reference: dict, result: dict) -> bool:
+    """Whether our answer's forces satisfy every constraint of the independent statement to FEASIBLE_RTOL."""
     violation = violation_at(grasp, np.array(doc["wrench"], dtype=float), result["contact_forces"], **reference)
     return violation <= FEASIBLE_RTOL
 
@@ -187,8 +192,7 @@ def _reference_infeasible_at_a_feasible_point(grasp, doc: dict, reference: dict,
     other pair of statuses, stay a disagreement."""
     if result["status"] != "optimal" or theirs != "infeasible":
         return False
-    violation = violation_at(grasp, np.array(doc["wrench"], dtype=float), result["contact_forces"], **reference)
-    return violation <= FEASIBLE_RTOL
+    return _feasible_for_the_reference(grasp, doc, reference, result)
 
 
 def _loose_cap_misled_reference(grasp, doc: dict, reference: dict, ours: float, theirs: float, atol: float) -> bool:

@@ -121,12 +121,12 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
     plain = []
     for index, (form, result) in enumerate(zip(forms, results)):
         if polishable(form, result):
-            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions, form.quadratic,
-                               form.formulation == "full"), []).append(index)
+            steps = FULL_FORM_POLISH_STEPS if form.formulation == "full" else POLISH_STEPS
+            groups.setdefault((form.A.shape, tuple(form.cones), form.free_directions, form.quadratic, steps),
+                              []).append(index)
         else:
             plain.append(index)
-    for key, members in groups.items():
-        steps = FULL_FORM_POLISH_STEPS if key[-1] else POLISH_STEPS
+    for (*_, steps), members in groups.items():
         points = [results[i] for i in members]
         worst = [np.inf] * len(members)
         for _ in range(POLISH_ROUNDS):  # each round on the points the rounds before left short of rounding

@@ -24,7 +24,7 @@ from ..finger_blocks import gram, gram_blocks, jacobian_blocks
 from ..linalg import layout_key, layouts, stack_like, stacked_matvec, svd_stack
 from .problem import ForceProblem, FrictionCone, Objective
 from .standard_form import (LIFTED_RANK_RTOL, OBJECTIVE_SCALE_RANGE, _add_bounds, _add_equalities, _variables,
-                            build_conic_form, choose_formulation, force_reference, objective_scale, polishes_dense)
+                            build_conic_form, choose_formulation, dense_and_scaled, force_reference, objective_scale)
 
 
 def build_conic_forms(problems: list[ForceProblem]) -> list[ConicForm | Exception]:
@@ -347,11 +347,9 @@ def _stacked_full_forms(problems: list[ForceProblem], start: float) -> list[Coni
     force_maps = layout.F * scales[:, None, None]
     A_csc, P_csc = _stacked_csc(A, upper_triangle=False), _stacked_csc(P, upper_triangle=True)
     share = (time.perf_counter() - start) / count
-    # exact cones, no lifted contacts: of order one under the Euclidean metric (standard_form._of_order_one), solved
-    # so where the polish takes the answer to its optimum
-    polished = polishes_dense("full", A.shape[1:])
-    return [ConicForm(P=P_csc[i], P_dense=P[i], q=q[i], A=A_csc[i], b=b[i],
-                      well_scaled=polished and analyses[i].metric_is_identity, A_dense=A[i] if polished else None,
+    dense, scaled = zip(*(dense_and_scaled(p, layout, "full", None, A.shape[1:]) for p in problems))
+    return [ConicForm(P=P_csc[i], P_dense=P[i], q=q[i], A=A_csc[i], b=b[i], well_scaled=scaled[i],
+                      A_dense=A[i] if dense[i] else None,
                       cones=list(cones), force_map=force_maps[i], force_offset=np.zeros(n), formulation="full",
                       build_time=share, row_labels=None, relax_coef=None, variable_scale=F_refs[i],
                       margin_index=t0 if margin else None, quadratic=not margin, free_directions=False)

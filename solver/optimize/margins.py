@@ -33,15 +33,12 @@ def friction_margins(grasp, f: np.ndarray, time_limit: float = 1.0) -> np.ndarra
         margins[layout.soc_contacts] = (x[layout.soc_starts] - tangential) / layout.soc_margin_scale
     if layout.frictionless_rows.size:
         margins[layout.frictionless_contacts] = f[layout.frictionless_rows]
-    lines = [index for index in layout.lifted if grasp.contact_slices[index].model is ContactModel.LINE]
-    if lines:  # every line contact in one pass, as friction_margins_many takes a stack's
-        slices = [grasp.contact_slices[index] for index in lines]
-        margins[lines] = line_margins(np.array([f[s.start:s.stop] for s in slices]),
-                                      np.array([s.friction.cones[0].mu for s in slices]),
-                                      np.array([_half_length(s) for s in slices]))
+    lines = _line_contacts(grasp)
+    if lines:
+        margins[lines] = _line_contact_margins([grasp], f[None], lines)[0]
     for index in layout.lifted:
-        s = grasp.contact_slices[index]
-        if s.model is not ContactModel.LINE:
+        if index not in lines:
+            s = grasp.contact_slices[index]
             margins[index] = _lifted_margin(s, f[s.start:s.stop], time_limit)
     return margins
 
@@ -63,13 +60,9 @@ def friction_margins_many(grasps: list, forces: np.ndarray, time_limits: list[fl
         margins[:, layout.soc_contacts] = (x[:, layout.soc_starts] - tangential) / layout.soc_margin_scale
     if layout.frictionless_rows.size:
         margins[:, layout.frictionless_contacts] = forces[:, layout.frictionless_rows]
-    lines = [index for index in layout.lifted if grasps[0].contact_slices[index].model is ContactModel.LINE]
-    if lines:  # every line contact of the stack in one pass: the same elementwise operations as alone
-        slices = [[grasp.contact_slices[index] for index in lines] for grasp in grasps]
-        rows = np.array([forces[b, s.start:s.stop] for b, own in enumerate(slices) for s in own])
-        mus = np.array([s.friction.cones[0].mu for own in slices for s in own])
-        halves = np.array([_half_length(s) for own in slices for s in own])
-        margins[:, lines] = line_margins(rows, mus, halves).reshape(count, len(lines))
+    lines = _line_contacts(grasps[0])
+    if lines:
+        margins[:, lines] = _line_contact_margins(grasps, forces, lines)
     for index in layout.lifted:
         if index in lines:
             continue
@@ -77,6 +70,21 @@ def friction_margins_many(grasps: list, forces: np.ndarray, time_limits: list[fl
             s = grasp.contact_slices[index]
             margins[b, index] = _lifted_margin(s, forces[b, s.start:s.stop], time_limits[b])
     return margins
+
+
+def _line_contacts(grasp) -> list[int]:
+    """The contact indices of a grasp's line contacts (among its lifted ones)."""
+    return [index for index in grasp.friction.lifted if grasp.contact_slices[index].model is ContactModel.LINE]
+
+
+def _line_contact_margins(grasps: list, forces: np.ndarray, lines: list[int]) -> np.ndarray:
+    """line_margins (b, len(lines)) of the line contacts ``lines`` of grasps of one structure under forces (b, n), all
+    in one pass: a grasp alone is a stack of one, and each margin the same elementwise operations either way."""
+    slices = [[grasp.contact_slices[index] for index in lines] for grasp in grasps]
+    rows = np.array([forces[b, s.start:s.stop] for b, own in enumerate(slices) for s in own])
+    mus = np.array([s.friction.cones[0].mu for own in slices for s in own])
+    halves = np.array([_half_length(s) for own in slices for s in own])
+    return line_margins(rows, mus, halves).reshape(len(grasps), len(lines))
 
 
 def _half_length(contact: ContactSlice) -> float:

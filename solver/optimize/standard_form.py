@@ -303,6 +303,14 @@ def polishes_dense(formulation: str, shape: tuple[int, int]) -> bool:
     return formulation == "reduced" or shape[0] + shape[1] <= FULL_FORM_POLISH_MAX
 
 
+def dense_and_scaled(problem: ForceProblem, layout: VariableLayout, formulation: str, pyramid_edges: int | None,
+                     shape: tuple[int, int]) -> tuple[bool, bool]:
+    """(whether the form keeps A dense for the polish, whether it is ConicForm.well_scaled) for a form whose A has
+    ``shape``: of order one and solved without equilibration only where the polish then takes it to its optimum."""
+    polished = polishes_dense(formulation, shape)
+    return polished, pyramid_edges is None and polished and _of_order_one(problem, layout, formulation)
+
+
 def _of_order_one(problem: ForceProblem, layout: VariableLayout, formulation: str) -> bool:
     """Whether an exact-cone form is of order one by construction (ConicForm.well_scaled), its rows in newtons over
     F_ref and its variables forces over F_ref:
@@ -331,8 +339,7 @@ def _scaled_form(problem: ForceProblem, layout: VariableLayout, formulation: str
     F = layout.F * F_ref
     # reduced forms are small and dense: keep their zeros so the pattern is a function of the shape alone
     to_csc = dense_pattern_csc if formulation == "reduced" else dense_to_csc
-    polished = polishes_dense(formulation, A.shape)
-    well_scaled = pyramid_edges is None and polished and _of_order_one(problem, layout, formulation)
+    polished, well_scaled = dense_and_scaled(problem, layout, formulation, pyramid_edges, A.shape)
     return ConicForm(P=to_csc(P, upper_triangle=True), P_dense=P, q=q, A=to_csc(A), b=b, well_scaled=well_scaled,
                      A_dense=A if polished else None,
                      cones=cones, force_map=F, force_offset=layout.f_offset, formulation=formulation,
