@@ -1,4 +1,20 @@
 # graspforce service image: python:3.11-slim, dependencies in their own layer, non-root, healthcheck on /healthz.
+
+# The package's wheel, its compiled KKT kernels (solver/conic/_kkt.pyx) built with Cython and a C compiler that stay
+# in this stage: the service image gets the wheel alone.
+FROM docker.io/library/python:3.11-slim AS wheel
+ENV PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
+RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
+ && { python -c "import os, sys, sysconfig; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))" \
+      || apt-get install -y --no-install-recommends python3-dev; } \
+ && rm -rf /var/lib/apt/lists/*
+COPY pyproject.toml README.md /tmp/src/
+COPY graspforce /tmp/src/graspforce
+COPY app /tmp/src/app
+COPY solver /tmp/src/solver
+COPY schemas /tmp/src/schemas
+RUN python -m pip wheel --no-deps --wheel-dir /tmp/wheels /tmp/src
+
 FROM docker.io/library/python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -27,17 +43,14 @@ RUN if [ "$WITH_MODELS" = "1" ]; then \
 COPY pyproject.toml README.md /tmp/src/
 RUN cd /tmp/src && python -c "import os, tomllib; p = tomllib.load(open('pyproject.toml', 'rb'))['project']; extras = p['optional-dependencies']; deps = p['dependencies'] + extras['server'] + (extras['models'] if os.environ.get('WITH_MODELS') == '1' else []); open('/tmp/requirements.txt', 'w').write('\n'.join(deps))" \
  && python -m pip install -r /tmp/requirements.txt \
- && rm /tmp/requirements.txt
+ && rm -r /tmp/requirements.txt /tmp/src
 
-# The application itself, installed as the one package graspforce; the sources are removed after, so nothing in
-# the working directory shadows the installed package. app/static/node_modules holds the viewer's three.js,
-# installed from the npm registry by the Makefile (`make install`) from the pinned package-lock.json.
-COPY graspforce /tmp/src/graspforce
-COPY app /tmp/src/app
-COPY solver /tmp/src/solver
-COPY schemas /tmp/src/schemas
-RUN python -m pip install --no-deps /tmp/src \
- && rm -rf /tmp/src \
+# The application itself, installed as the one package graspforce from the wheel stage's wheel; nothing of the
+# sources is in the working directory to shadow it. app/static/node_modules holds the viewer's three.js, installed
+# from the npm registry by the Makefile (`make install`) from the pinned package-lock.json.
+COPY --from=wheel /tmp/wheels /tmp/wheels
+RUN python -m pip install --no-deps /tmp/wheels/graspforce-*.whl \
+ && rm -rf /tmp/wheels \
  && useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin graspforce
 
 USER 10001

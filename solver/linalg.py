@@ -238,6 +238,15 @@ def _layout(matrix: np.ndarray) -> tuple[str, int]:
     return ("copy", 0)
 
 
+def contiguous_stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """Float arrays of one shape as a C-ordered stack (b, ...) (one alone without a copy when it is C-ordered
+    already): every stacked product then meets BLAS in one layout whatever the stack's size, and the compiled kernels
+    (conic._kkt) take it as it is."""
+    if len(arrays) == 1:
+        return np.ascontiguousarray(arrays[0], dtype=float)[None]
+    return np.array(arrays, dtype=float)
+
+
 def layouts(*matrices: np.ndarray) -> tuple:
     """(shape, strides) of each matrix: what stacks of equal layouts are grouped by (matrices of equal shapes and
     strides have equal :func:`layout_key`, and this key is cheaper to take)."""

@@ -1,5 +1,10 @@
 """The KKT certificate of a conic answer, recomputed here from the solver's (x, s, z): an optimum is accepted by these
-residuals, not by the solver's status."""
+residuals, not by the solver's status.
+
+A form that keeps A dense (every force program up to the width its builder keeps it for) is checked by the compiled
+kernel (conic._kkt.certificate_terms), alone or in a stack: the same loops for each form, so a batch and a single
+request get the same bits, and a few microseconds where numpy's forty calls on vectors of a dozen entries cost some
+thirty. A sparse form (the widest full forms) is checked here in numpy, alone or in a stack of one pattern."""
 
 from __future__ import annotations
 
@@ -9,8 +14,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import (abs_max, amax, amin, layouts, row_abs_max, row_extremes, stack_like, stacked_dots,
-                      stacked_matvec)
+from ..linalg import (abs_max, amax, amin, contiguous_stack, layouts, row_abs_max, row_extremes, stack_like,
+                      stacked_dots, stacked_matvec)
+from . import _kkt
 from .form import ConicForm
 
 
@@ -31,17 +37,15 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
     vectors (KKT): primal residual Ax + s - b, dual residual Px + q + A'z, duality gap x'Px + q'x + b'z, and z in
     the dual cone K* (= K: zero cones free, orthants and second-order cones self-dual), s in K. Each relative to the
     norms of its terms. Returns (residuals, '' or what fails)."""
+    if form.A_dense is not None:
+        return _dense_certificates([form], [x], [s], [z])[0]
     cones = cone_indices(tuple(form.cones))
     zs = np.concatenate((z, s))
     size = max(1.0, abs_max(zs))
     if not size <= DIVERGED:  # NaN included
-        residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
-        return residuals, f"the dual or slack diverged (largest entry {size:.1e})"
+        return _diverged(size)
     Px = form.P_dense @ x
-    if form.A_dense is not None:
-        Ax, ATz = form.A_dense @ x, z @ form.A_dense
-    else:
-        Ax, ATz = form.A.matvecs(x, z)
+    Ax, ATz = form.A.matvecs(x, z)
     primal_rows, dual_rows = Ax + s - form.b, Px + form.q + ATz
     # the seven largest magnitudes in one reduction: max|v| of each vector is exact, whichever way it is taken
     terms = (primal_rows, form.b, Ax, dual_rows, form.q, Px, ATz)
@@ -66,32 +70,74 @@ def certificate(form: ConicForm, x: np.ndarray, s: np.ndarray, z: np.ndarray) ->
         tails = zs[cones.soc_tails_both]
         outside = np.sqrt(np.add.reduceat(tails * tails, cones.soc_tail_starts_both)) - zs[cones.soc_heads_both]
         cone = max(cone, amax(outside))
-    cone /= size
-    residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
-                 "cone_residual": float(cone)}
+    return _verdict(float(primal), float(dual), float(gap), float(cone / size))
+
+
+def _verdict(primal: float, dual: float, gap: float, cone: float) -> tuple[dict[str, float], str]:
+    """(the four residuals, '' or what fails) of a certificate."""
+    residuals = {"primal_residual": primal, "dual_residual": dual, "duality_gap": gap, "cone_residual": cone}
     # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison
     failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
     return residuals, "; ".join(failures)
 
 
+def _diverged(size: float) -> tuple[dict[str, float], str]:
+    """The certificate of an answer whose dual or slack diverged (largest entry ``size``)."""
+    residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
+    return residuals, f"the dual or slack diverged (largest entry {size:.1e})"
+
+
+def _dense_certificates(forms: list[ConicForm], xs, ss, zs) -> list[tuple[dict[str, float], str]]:
+    """:func:`certificate` of each (form, x, s, z) of forms of one structure that keep A dense, by the compiled
+    kernel: each form's residuals by the same loops, in a stack or alone."""
+    kinds, starts, dims = cone_plan(tuple(forms[0].cones))
+    stack = contiguous_stack
+    terms = _kkt.certificate_terms(stack([f.A_dense for f in forms]), stack([f.P_dense for f in forms]),
+                                   stack([f.q for f in forms]), stack([f.b for f in forms]), stack(xs), stack(ss),
+                                   stack(zs), kinds, starts, dims, GAP_FLOOR).tolist()
+    out = []
+    for peak, primal, dual, gap, cone in terms:
+        size = max(1.0, peak)
+        out.append(_verdict(primal, dual, gap, cone / size) if size <= DIVERGED else _diverged(size))
+    return out
+
+
+@lru_cache(maxsize=256)
+def cone_plan(cones: tuple[tuple[str, int], ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The compiled kernels' statement of a form's cones: each cone's kind (_kkt.KIND_ZERO, KIND_ORTHANT, KIND_SOC; a
+    one-row second-order cone is an orthant, s0 >= 0), first row and rows, as int32 arrays."""
+    kinds, starts, dims = [], [], []
+    row = 0
+    for kind, dim in cones:
+        kinds.append(_kkt.KIND_ZERO if kind == "zero" else
+                     _kkt.KIND_ORTHANT if kind == "nonneg" or dim == 1 else _kkt.KIND_SOC)
+        starts.append(row)
+        dims.append(dim)
+        row += dim
+    return tuple(np.array(v, dtype=np.int32) for v in (kinds, starts, dims))
+
+
 def certificate_many(forms: list[ConicForm], xs: list[np.ndarray], ss: list[np.ndarray],
                      zs: list[np.ndarray]) -> list[tuple[dict[str, float], str]]:
     """:func:`certificate` of each (form, x, s, z): forms of one structure (shapes and cones) are checked together,
-    in (b, ...) arrays (a form alone takes :func:`certificate`). Every quantity is the one a single form gives, to the last bit: products are numpy's stacked
-    matmul (one BLAS call per form, as alone), sums of segments one 1-D reduceat, extremes exact (a zero one is
-    taken again from its own row, where the sign of a zero depends on the order)."""
+    in (b, ...) arrays. Every quantity is the one a single form gives, to the last bit: dense forms by the compiled
+    kernel's loops; sparse ones (a form alone takes :func:`certificate`) by numpy's stacked matmul (one BLAS call
+    per form, as alone), sums of segments one 1-D reduceat, extremes exact (a zero one is taken again from its own
+    row, where the sign of a zero depends on the order)."""
     out: list = [None] * len(forms)
     groups: dict[tuple, list[int]] = {}
     for index, form in enumerate(forms):
-        key = (form.A.shape, tuple(form.cones), form.A_dense is not None,
-               layouts(form.P_dense) if form.A_dense is None else layouts(form.P_dense, form.A_dense))
+        dense = form.A_dense is not None
+        key = (form.A.shape, tuple(form.cones), dense, None if dense else layouts(form.P_dense))
         groups.setdefault(key, []).append(index)
-    for members in groups.values():
-        if len(members) == 1:  # one form: the single statement (its own few calls)
-            i = members[0]
-            out[i] = certificate(forms[i], xs[i], ss[i], zs[i])
-            continue
-        results = _certificates([forms[i] for i in members], [xs[i] for i in members], [ss[i] for i in members],
+    for (*_, dense, _), members in groups.items():
+        if dense:
+            results = _dense_certificates([forms[i] for i in members], [xs[i] for i in members],
+                                          [ss[i] for i in members], [zs[i] for i in members])
+        elif len(members) == 1:  # one form: the single statement (its own few calls)
+            results = [certificate(forms[members[0]], xs[members[0]], ss[members[0]], zs[members[0]])]
+        else:
+            results = _certificates([forms[i] for i in members], [xs[i] for i in members], [ss[i] for i in members],
                                 [zs[i] for i in members])
         for index, result in zip(members, results):
             out[index] = result
@@ -119,7 +165,7 @@ def _sparse_matvecs(forms: list[ConicForm], X: np.ndarray, Z: np.ndarray) -> tup
 
 
 def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
-    """certificate_many of forms of one structure."""
+    """certificate_many of sparse forms of one structure."""
     first = forms[0]
     cones = cone_indices(tuple(first.cones))
     X, S, Z = np.array(xs, dtype=float), np.array(ss, dtype=float), np.array(zs, dtype=float)
@@ -128,11 +174,7 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
         sizes = row_abs_max(ZS)
         q, b = np.array([f.q for f in forms]), np.array([f.b for f in forms])
         Px = stacked_matvec(stack_like([f.P_dense for f in forms]), X)
-        if first.A_dense is not None:
-            A = stack_like([f.A_dense for f in forms])
-            Ax, ATz = stacked_matvec(A, X), np.matmul(Z[:, None, :], A)[:, 0, :]
-        else:
-            Ax, ATz = _sparse_matvecs(forms, X, Z)
+        Ax, ATz = _sparse_matvecs(forms, X, Z)
         primal_rows, dual_rows = Ax + S - b, Px + q + ATz
         peaks = [row_abs_max(v) for v in (primal_rows, b, Ax, dual_rows, q, Px, ATz)]
         xPx = stacked_dots(X, Px)
@@ -148,8 +190,7 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
     for i in range(len(forms)):
         size = max(1.0, sizes[i])
         if not size <= DIVERGED:  # NaN included
-            residuals = dict.fromkeys(("primal_residual", "dual_residual", "duality_gap", "cone_residual"), math.inf)
-            out.append((residuals, f"the dual or slack diverged (largest entry {size:.1e})"))
+            out.append(_diverged(size))
             continue
         r_p, b_max, Ax_max, r_d, q_max, Px_max, ATz_max = (peak[i] for peak in peaks)
         primal = r_p / max(1.0, b_max, Ax_max)
@@ -160,12 +201,7 @@ def _certificates(forms, xs, ss, zs) -> list[tuple[dict[str, float], str]]:
         cone = 0.0 if zero_part is None else zero_part[i]  # as certificate: a NaN there stays
         for part in cone_parts:
             cone = max(cone, part[i])
-        cone /= size
-        residuals = {"primal_residual": float(primal), "dual_residual": float(dual), "duality_gap": float(gap),
-                     "cone_residual": float(cone)}
-        # "not <=": a NaN residual (a NaN dual or slack from the solver) fails instead of passing every comparison
-        failures = [f"{name} {value:.1e}" for name, value in residuals.items() if not value <= CERTIFICATE_RTOL]
-        out.append((residuals, "; ".join(failures)))
+        out.append(_verdict(float(primal), float(dual), float(gap), float(cone / size)))
     return out
 
 

@@ -35,8 +35,11 @@ and both stages of max_margin, the best margin (a unique value, though its x is 
 x as along free directions) and the least-squares force that holds it, which is unique again. A full form's round
 is one step (FULL_FORM_POLISH_STEPS): its system is the width of all its forces and rows.
 
-Every array operation is stacked over forms of one structure, and a form alone is a stack of one: the batch path and
-a single request run the same operations and get the same bits.
+A form whose system is up to COMPILED_MAX_WIDTH wide (every reduced form) takes its steps in the compiled kernel
+(conic._kkt.newton_steps: the system assembled from the cones' arrow structure and solved by Gaussian elimination
+with partial pivoting, form after form). A wider one (the full forms) takes them here in numpy, stacked over forms of
+one structure, where LAPACK's blocked LU is the faster. Either way a form alone is a stack of one that runs the same
+operations as in a batch, so the batch path and a single request get the same bits.
 """
 
 from __future__ import annotations
@@ -46,8 +49,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..linalg import solve_squares_unguarded
-from .certificate import certificate_many
+from ..linalg import contiguous_stack, solve_squares_unguarded
+from . import _kkt
+from .certificate import certificate_many, cone_plan
 from .form import ConicForm, ConicResult
 
 #: A polished answer is kept when every KKT residual of its certificate is below this (rounding, not convergence).
@@ -74,6 +78,9 @@ FREE_DIRECTION_DAMPING = 1e-9
 #: Added to Arw(s)'s diagonal in every step: where more constraints are active than the variables they hold (a
 #: pyramid's apex, whose facets all meet there) the multipliers z are not unique and the undamped system singular.
 DUAL_DAMPING = 1e-9
+#: The widest Newton system (variables plus rows) the compiled kernel solves: its unblocked LU takes 3 us at 24 wide
+#: against numpy's 6 (plus some forty calls of numpy's around it), and 250 us at 126 against LAPACK's 110.
+COMPILED_MAX_WIDTH = 64
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,31 +186,33 @@ def _plan(arrows: _Arrows, n: int, m: int) -> _Plan:
                  x_diagonal=np.arange(n) * (size + 1))
 
 
-def _stack(arrays: list[np.ndarray]) -> np.ndarray:
-    """Arrays of one shape as a C-ordered stack (one alone without a copy when it is C-ordered already): every
-    product below then meets BLAS in one layout, whatever the stack's size."""
-    return np.ascontiguousarray(arrays[0])[None] if len(arrays) == 1 else np.array(arrays)
-
-
 def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = POLISH_STEPS) -> list[ConicResult]:
     """The answers after ``steps`` Newton steps (forms of one structure; NaN where a step's system is singular, which
     fails the certificate)."""
     first = forms[0]
-    arrows = _arrows(tuple(first.cones))
     count, (m, n) = len(forms), first.A_dense.shape
+    free_damping = FREE_DIRECTION_DAMPING if first.free_directions or not first.quadratic else 0.0
+    if n + m <= COMPILED_MAX_WIDTH:
+        stack = contiguous_stack
+        X, S, Z = _kkt.newton_steps(stack([f.A_dense for f in forms]), stack([f.P_dense for f in forms]),
+                                    stack([f.q for f in forms]), stack([f.b for f in forms]),
+                                    stack([r.x for r in results]), stack([r.z for r in results]),
+                                    *cone_plan(tuple(first.cones)), steps, free_damping, DUAL_DAMPING)
+        return _answers(results, X, S, Z)
+    arrows = _arrows(tuple(first.cones))
     plan, sources, zero = _plan(arrows, n, m), arrows.sources, arrows.zero
-    A = _stack([f.A_dense for f in forms])
+    A = contiguous_stack([f.A_dense for f in forms])
     minus_A = -A
     # vectors as (count, rows, 1) columns: the products are matmuls of the stack without reshapes around them
-    q, b = _stack([f.q for f in forms])[:, :, None], _stack([f.b for f in forms])[:, :, None]
-    V = _stack([np.concatenate((r.x, r.z)) for r in results])[:, :, None]  # (x, z)
-    P = _stack([f.P_dense for f in forms])
+    q, b = contiguous_stack([f.q for f in forms])[:, :, None], contiguous_stack([f.b for f in forms])[:, :, None]
+    V = contiguous_stack([np.concatenate((r.x, r.z)) for r in results])[:, :, None]  # (x, z)
+    P = contiguous_stack([f.P_dense for f in forms])
     K = np.zeros((count, n + m, n + m))
     AT = A.transpose(0, 2, 1)
     K[:, :n, :n], K[:, :n, n:] = P, AT
     flat_K = K.reshape(count, -1)
-    if first.free_directions or not first.quadratic:  # P singular along directions only inactive cones see
-        flat_K[:, plan.x_diagonal] += FREE_DIRECTION_DAMPING
+    if free_damping:  # P singular along directions only inactive cones see
+        flat_K[:, plan.x_diagonal] += free_damping
     flat_K[:, plan.damped_once] = DUAL_DAMPING
     arrow_z = np.zeros((count, m, m))  # Arw(z), and the identity on zero-cone rows: C A is then -K's lower left
     flat_C = arrow_z.reshape(count, -1)
@@ -222,6 +231,11 @@ def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = P
         X, Z = V[:, :n, 0], V[:, n:, 0]
         S = (b - np.matmul(A, V[:, :n]))[:, :, 0]
         S[:, zero] = 0.0
+    return _answers(results, X, S, Z)
+
+
+def _answers(results: list[ConicResult], X: np.ndarray, S: np.ndarray, Z: np.ndarray) -> list[ConicResult]:
+    """The polished (x, s, z) rows of X, S, Z as answers in place of ``results``."""
     return [ConicResult(r.kind, X[i], S[i], Z[i], r.iterations, r.solve_time,
                         r.message if r.message.endswith(", polished") else f"{r.message}, polished")
             for i, r in enumerate(results)]

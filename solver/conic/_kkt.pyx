@@ -1,0 +1,321 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""The KKT kernels of conic.polish and conic.certificate, compiled: Newton steps on the KKT equations of a stack of
+dense conic forms, and the residuals of their certificates.
+
+A Fig. 2 form is 3 variables and 9 rows: its Newton system is 12 wide, a few hundred floating-point operations. In
+numpy each of the forty array operations of a step costs 1-3 us of call overhead, whatever the size, so a form alone
+took about 150 us to polish and certify; here it takes a few. Every form of a stack is computed by the same loops as
+a form alone, so a batch and a single request get the same bits by construction.
+
+The forms are min 1/2 x'Px + q'x s.t. Ax + s = b, s in K (see conic.polish and conic.certificate for the math),
+given as C-ordered stacks: A (count, m, n), P (count, n, n), q (count, n), b (count, m). The cones are described row
+by row: ``kinds[k]`` (ZERO, ORTHANT or SOC; a one-row second-order cone is an orthant), ``starts[k]`` and ``dims[k]``.
+Sums run in index order, and no floating-point contraction is compiled (see pyproject.toml's extra_compile_args).
+"""
+
+from libc.math cimport INFINITY, NAN, fabs, sqrt
+from libc.stdlib cimport free, malloc
+
+import numpy as np
+
+cdef enum:
+    ZERO = 0
+    ORTHANT = 1
+    SOC = 2
+
+KIND_ZERO, KIND_ORTHANT, KIND_SOC = ZERO, ORTHANT, SOC
+
+
+cdef int _lu_solve(Py_ssize_t size, double* K, double* r) noexcept nogil:
+    """Solves K d = r in place (K row-major, size x size: overwritten by its LU factors; r by d), by Gaussian
+    elimination with partial pivoting; 1 when a pivot is zero (K singular to working precision), else 0."""
+    cdef Py_ssize_t k, i, j, p
+    cdef double best, v, t, inverse, factor, acc
+    cdef double* row
+    cdef double* other
+    for k in range(size):
+        p = k
+        best = fabs(K[k * size + k])
+        for i in range(k + 1, size):
+            v = fabs(K[i * size + k])
+            if v > best:
+                best = v
+                p = i
+        if not best > 0.0:  # zero or NaN: no pivot
+            return 1
+        if p != k:
+            row, other = K + k * size, K + p * size
+            for j in range(size):
+                t = row[j]
+                row[j] = other[j]
+                other[j] = t
+            t = r[k]
+            r[k] = r[p]
+            r[p] = t
+        row = K + k * size
+        inverse = 1.0 / row[k]
+        for i in range(k + 1, size):
+            other = K + i * size
+            factor = other[k] * inverse
+            if factor != 0.0:
+                for j in range(k + 1, size):
+                    other[j] -= factor * row[j]
+                r[i] -= factor * r[k]
+    for i in range(size - 1, -1, -1):
+        acc = r[i]
+        row = K + i * size
+        for j in range(i + 1, size):
+            acc -= row[j] * r[j]
+        r[i] = acc / row[i]
+    return 0
+
+
+cdef void _slack(Py_ssize_t m, Py_ssize_t n, const double* A, const double* b, const double* x,
+                 double* s) noexcept nogil:
+    """s = b - A x."""
+    cdef Py_ssize_t r, c
+    cdef double acc
+    for r in range(m):
+        acc = 0.0
+        for c in range(n):
+            acc += A[r * n + c] * x[c]
+        s[r] = b[r] - acc
+
+
+cdef void _newton(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P, const double* q, const double* b,
+                  double* v, double* s, double* K, double* r, Py_ssize_t cone_count, const int* kinds,
+                  const int* starts, const int* dims, int steps, double free_damping,
+                  double dual_damping) noexcept nogil:
+    """``steps`` Newton steps from v = (x, z) (n + m), in place; s = b - A x after them (0 on zero-cone rows). NaN
+    throughout v and s once a step's system is singular."""
+    cdef Py_ssize_t size = n + m, i, j, c, k, row, head, dim, step, top
+    cdef double acc
+    cdef const double* x = v
+    cdef const double* z = v + n
+    for step in range(steps):
+        _slack(m, n, A, b, x, s)
+        for i in range(size * size):
+            K[i] = 0.0
+        # [[P, A'], [-Arw(z) A, Arw(s) + d I]]: the upper rows, and the dual residual P x + A'z + q
+        for i in range(n):
+            for j in range(n):
+                K[i * size + j] = P[i * n + j]
+            K[i * size + i] += free_damping
+            for row in range(m):
+                K[i * size + n + row] = A[row * n + i]
+            acc = 0.0
+            for j in range(n):
+                acc += P[i * n + j] * x[j]
+            r[i] = acc
+            acc = 0.0
+            for row in range(m):
+                acc += A[row * n + i] * z[row]
+            r[i] += acc
+            r[i] += q[i]
+        # the lower rows cone by cone, and the complementarity residual s o z
+        for k in range(cone_count):
+            head, dim = starts[k], dims[k]
+            if kinds[k] == ZERO:  # s_r = 0: the row of -A, damped once; the residual s_r
+                for row in range(head, head + dim):
+                    top = (n + row) * size
+                    for c in range(n):
+                        K[top + c] = -A[row * n + c]
+                    K[top + n + row] = dual_damping
+                    r[n + row] = s[row]
+            elif kinds[k] == ORTHANT:
+                for row in range(head, head + dim):
+                    top = (n + row) * size
+                    for c in range(n):
+                        K[top + c] = -(z[row] * A[row * n + c])
+                    K[top + n + row] = s[row] + dual_damping
+                    r[n + row] = z[row] * s[row]
+            else:  # head row (z0, z1') A and (s0, s1'); tail row j: z_j A_0 + z0 A_j, and s_j, s0 on the diagonal
+                top = (n + head) * size
+                for c in range(n):
+                    acc = 0.0
+                    for j in range(dim):
+                        acc += z[head + j] * A[(head + j) * n + c]
+                    K[top + c] = -acc
+                for j in range(dim):
+                    K[top + n + head + j] = s[head + j]
+                K[top + n + head] += dual_damping
+                acc = 0.0
+                for j in range(dim):
+                    acc += z[head + j] * s[head + j]
+                r[n + head] = acc
+                for row in range(head + 1, head + dim):
+                    top = (n + row) * size
+                    for c in range(n):
+                        K[top + c] = -(z[row] * A[head * n + c] + z[head] * A[row * n + c])
+                    K[top + n + head] = s[row]
+                    K[top + n + row] = s[head] + dual_damping
+                    r[n + row] = z[row] * s[head] + z[head] * s[row]
+        if _lu_solve(size, K, r):
+            for i in range(size):
+                v[i] = NAN
+            for i in range(m):
+                s[i] = NAN
+            return
+        for i in range(size):
+            v[i] -= r[i]
+    _slack(m, n, A, b, x, s)
+    for k in range(cone_count):
+        if kinds[k] == ZERO:
+            for row in range(starts[k], starts[k] + dims[k]):
+                s[row] = 0.0
+
+
+def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
+                 const double[:, ::1] b, const double[:, ::1] X, const double[:, ::1] Z, const int[::1] kinds,
+                 const int[::1] starts, const int[::1] dims, int steps, double free_damping, double dual_damping):
+    """(X, S, Z) (count, n), (count, m), (count, m) after ``steps`` Newton steps from (X, Z) on each form's KKT
+    equations, the lower right block damped by ``dual_damping`` and P's diagonal by ``free_damping`` (see
+    conic.polish); NaN for a form whose step met a singular system."""
+    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], size = n + m, i, k
+    out_x = np.empty((count, n))
+    out_s = np.empty((count, m))
+    out_z = np.empty((count, m))
+    cdef double[:, ::1] vx = out_x, vs = out_s, vz = out_z
+    cdef double* K = <double*> malloc(size * size * sizeof(double))
+    cdef double* r = <double*> malloc(size * sizeof(double))
+    cdef double* v = <double*> malloc(size * sizeof(double))
+    if K == NULL or r == NULL or v == NULL:
+        free(K)
+        free(r)
+        free(v)
+        raise MemoryError()
+    try:
+        with nogil:
+            for i in range(count):
+                for k in range(n):
+                    v[k] = X[i, k]
+                for k in range(m):
+                    v[n + k] = Z[i, k]
+                _newton(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, &vs[i, 0], K, r,
+                        kinds.shape[0], &kinds[0], &starts[0], &dims[0], steps, free_damping, dual_damping)
+                for k in range(n):
+                    vx[i, k] = v[k]
+                for k in range(m):
+                    vz[i, k] = v[n + k]
+    finally:
+        free(K)
+        free(r)
+        free(v)
+    return out_x, out_s, out_z
+
+
+cdef inline double _peak(double peak, double value) noexcept nogil:
+    """max(peak, |value|), NaN once either is NaN (numpy's max)."""
+    value = fabs(value)
+    if value > peak or value != value:
+        return value
+    return peak
+
+
+cdef inline double _above(double floor, double value) noexcept nogil:
+    """Python's max(floor, value): value only when it is larger (a NaN value leaves floor)."""
+    return value if value > floor else floor
+
+
+cdef inline double _lowest(double low, double value) noexcept nogil:
+    """min(low, value), NaN once either is NaN (numpy's min)."""
+    if low != low:
+        return low
+    return value if value < low or value != value else low
+
+
+cdef inline double _highest(double high, double value) noexcept nogil:
+    """max(high, value), NaN once either is NaN (numpy's max)."""
+    if high != high:
+        return high
+    return value if value > high or value != value else high
+
+
+def certificate_terms(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
+                      const double[:, ::1] b, const double[:, ::1] X, const double[:, ::1] S, const double[:, ::1] Z,
+                      const int[::1] kinds, const int[::1] starts, const int[::1] dims, double gap_floor):
+    """(count, 5): per form the largest |entry| of (z, s) and the four relative KKT residuals of
+    conic.certificate (primal, dual, duality gap, cone; the cone residual not yet divided by the first column)."""
+    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], i, row, c, k, head, dim, j
+    out = np.empty((count, 5))
+    cdef double[:, ::1] o = out
+    cdef Py_ssize_t cone_count = kinds.shape[0]
+    cdef double size, r_p, b_max, Ax_max, r_d, q_max, Px_max, ATz_max, acc, xPx, qx, bz, p, d, cone, low, high, e
+    cdef bint has_zero = False, has_orthant = False, has_soc = False
+    for k in range(cone_count):
+        has_zero |= kinds[k] == ZERO
+        has_orthant |= kinds[k] == ORTHANT
+        has_soc |= kinds[k] == SOC
+    with nogil:
+        for i in range(count):
+            size = 0.0
+            for row in range(m):
+                size = _peak(size, Z[i, row])
+            for row in range(m):
+                size = _peak(size, S[i, row])
+            r_p = b_max = Ax_max = 0.0
+            for row in range(m):
+                acc = 0.0
+                for c in range(n):
+                    acc += A[i, row, c] * X[i, c]
+                Ax_max = _peak(Ax_max, acc)
+                b_max = _peak(b_max, b[i, row])
+                r_p = _peak(r_p, acc + S[i, row] - b[i, row])
+            r_d = q_max = Px_max = ATz_max = 0.0
+            xPx = qx = 0.0
+            for c in range(n):
+                acc = 0.0
+                for j in range(n):
+                    acc += P[i, c, j] * X[i, j]
+                Px_max = _peak(Px_max, acc)
+                xPx += X[i, c] * acc
+                qx += q[i, c] * X[i, c]
+                e = 0.0
+                for row in range(m):
+                    e += A[i, row, c] * Z[i, row]
+                ATz_max = _peak(ATz_max, e)
+                q_max = _peak(q_max, q[i, c])
+                r_d = _peak(r_d, acc + q[i, c] + e)
+            bz = 0.0
+            for row in range(m):
+                bz += b[i, row] * Z[i, row]
+            p = 0.5 * xPx + qx
+            d = -0.5 * xPx - bz
+            # the cone residual: |s| on zero-cone rows, -min of (z, s) on orthant rows, ||v1|| - v0 of each
+            # second-order cone of z and s; each part the largest of its kind (NaN once an entry is NaN)
+            cone = 0.0
+            if has_zero:
+                cone = 0.0
+                for k in range(cone_count):
+                    if kinds[k] == ZERO:
+                        for row in range(starts[k], starts[k] + dims[k]):
+                            cone = _peak(cone, S[i, row])
+            if has_orthant:
+                low = INFINITY
+                for k in range(cone_count):
+                    if kinds[k] == ORTHANT:
+                        for row in range(starts[k], starts[k] + dims[k]):
+                            low = _lowest(low, Z[i, row])
+                        for row in range(starts[k], starts[k] + dims[k]):
+                            low = _lowest(low, S[i, row])
+                cone = _above(cone, -low)
+            if has_soc:
+                high = -INFINITY
+                for k in range(cone_count):
+                    if kinds[k] == SOC:
+                        head, dim = starts[k], dims[k]
+                        acc = 0.0
+                        for row in range(head + 1, head + dim):
+                            acc += Z[i, row] * Z[i, row]
+                        high = _highest(high, sqrt(acc) - Z[i, head])
+                        acc = 0.0
+                        for row in range(head + 1, head + dim):
+                            acc += S[i, row] * S[i, row]
+                        high = _highest(high, sqrt(acc) - S[i, head])
+                cone = _above(cone, high)
+            o[i, 0] = size
+            o[i, 1] = r_p / _above(_above(1.0, b_max), Ax_max)
+            o[i, 2] = r_d / _above(_above(_above(1.0, q_max), Px_max), ATz_max)
+            o[i, 3] = fabs(p - d) / _above(_above(gap_floor, fabs(p)), fabs(d))
+            o[i, 4] = cone
+    return out
