@@ -10,7 +10,8 @@ a form alone, so a batch and a single request get the same bits by construction.
 The forms are min 1/2 x'Px + q'x s.t. Ax + s = b, s in K (see conic.polish and conic.certificate for the math),
 given as C-ordered stacks: A (count, m, n), P (count, n, n), q (count, n), b (count, m). The cones are described row
 by row: ``kinds[k]`` (ZERO, ORTHANT or SOC; a one-row second-order cone is an orthant), ``starts[k]`` and ``dims[k]``.
-Sums run in index order, and no floating-point contraction is compiled (see pyproject.toml's extra_compile_args).
+Sums run in index order, and no floating-point contraction is compiled (pyproject.toml's extra-compile-args:
+-ffp-contract=off).
 """
 
 from libc.math cimport INFINITY, NAN, fabs, sqrt

@@ -35,9 +35,9 @@ and both stages of max_margin, the best margin (a unique value, though its x is 
 x as along free directions) and the least-squares force that holds it, which is unique again. A full form's round
 is one step (FULL_FORM_POLISH_STEPS): its system is the width of all its forces and rows.
 
-A form whose system is up to COMPILED_MAX_WIDTH wide (every reduced form) takes its steps in the compiled kernel
+A form whose system is up to COMPILED_MAX_WIDTH wide (Fig. 2's is 12, Fig. 3's 24) takes its steps in the compiled kernel
 (conic._kkt.newton_steps: the system assembled from the cones' arrow structure and solved by Gaussian elimination
-with partial pivoting, form after form). A wider one (the full forms) takes them here in numpy, stacked over forms of
+with partial pivoting, form after form). A wider one (20 fingertips' full form: 126) takes them here in numpy, stacked over forms of
 one structure, where LAPACK's blocked LU is the faster. Either way a form alone is a stack of one that runs the same
 operations as in a batch, so the batch path and a single request get the same bits.
 """
