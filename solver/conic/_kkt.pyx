@@ -83,74 +83,94 @@ cdef void _slack(Py_ssize_t m, Py_ssize_t n, const double* A, const double* b, c
         s[r] = b[r] - acc
 
 
+cdef void _system(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P, const double* q, const double* b,
+                  const double* v, double* s, double* K, double* r, Py_ssize_t cone_count, const int* kinds,
+                  const int* starts, const int* dims, double free_damping, double dual_damping) noexcept nogil:
+    """The Newton system at v = (x, z) (n + m): s = b - A x, K (row-major, n + m square) and r, with K d = r for
+    the step v -> v - d on the KKT equations (see conic.polish)."""
+    cdef Py_ssize_t size = n + m, i, j, c, k, row, head, dim, top
+    cdef double acc
+    cdef const double* x = v
+    cdef const double* z = v + n
+    _slack(m, n, A, b, x, s)
+    for i in range(size * size):
+        K[i] = 0.0
+    # [[P, A'], [-Arw(z) A, Arw(s) + d I]]: the upper rows, and the dual residual P x + A'z + q
+    for i in range(n):
+        for j in range(n):
+            K[i * size + j] = P[i * n + j]
+        K[i * size + i] += free_damping
+        for row in range(m):
+            K[i * size + n + row] = A[row * n + i]
+        acc = 0.0
+        for j in range(n):
+            acc += P[i * n + j] * x[j]
+        r[i] = acc
+        acc = 0.0
+        for row in range(m):
+            acc += A[row * n + i] * z[row]
+        r[i] += acc
+        r[i] += q[i]
+    # the lower rows cone by cone, and the complementarity residual s o z
+    for k in range(cone_count):
+        head, dim = starts[k], dims[k]
+        if kinds[k] == ZERO:  # s_r = 0: the row of -A, damped once; the residual s_r
+            for row in range(head, head + dim):
+                top = (n + row) * size
+                for c in range(n):
+                    K[top + c] = -A[row * n + c]
+                K[top + n + row] = dual_damping
+                r[n + row] = s[row]
+        elif kinds[k] == ORTHANT:
+            for row in range(head, head + dim):
+                top = (n + row) * size
+                for c in range(n):
+                    K[top + c] = -(z[row] * A[row * n + c])
+                K[top + n + row] = s[row] + dual_damping
+                r[n + row] = z[row] * s[row]
+        else:  # head row (z0, z1') A and (s0, s1'); tail row j: z_j A_0 + z0 A_j, and s_j, s0 on the diagonal
+            top = (n + head) * size
+            for c in range(n):
+                acc = 0.0
+                for j in range(dim):
+                    acc += z[head + j] * A[(head + j) * n + c]
+                K[top + c] = -acc
+            for j in range(dim):
+                K[top + n + head + j] = s[head + j]
+            K[top + n + head] += dual_damping
+            acc = 0.0
+            for j in range(dim):
+                acc += z[head + j] * s[head + j]
+            r[n + head] = acc
+            for row in range(head + 1, head + dim):
+                top = (n + row) * size
+                for c in range(n):
+                    K[top + c] = -(z[row] * A[head * n + c] + z[head] * A[row * n + c])
+                K[top + n + head] = s[row]
+                K[top + n + row] = s[head] + dual_damping
+                r[n + row] = z[row] * s[head] + z[head] * s[row]
+
+
+cdef void _final_slack(Py_ssize_t m, Py_ssize_t n, const double* A, const double* b, const double* x, double* s,
+                       Py_ssize_t cone_count, const int* kinds, const int* starts, const int* dims) noexcept nogil:
+    """s = b - A x, 0 on zero-cone rows."""
+    cdef Py_ssize_t k, row
+    _slack(m, n, A, b, x, s)
+    for k in range(cone_count):
+        if kinds[k] == ZERO:
+            for row in range(starts[k], starts[k] + dims[k]):
+                s[row] = 0.0
+
+
 cdef void _newton(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P, const double* q, const double* b,
                   double* v, double* s, double* K, double* r, Py_ssize_t cone_count, const int* kinds,
                   const int* starts, const int* dims, int steps, double free_damping,
                   double dual_damping) noexcept nogil:
-    """``steps`` Newton steps from v = (x, z) (n + m), in place; s = b - A x after them (0 on zero-cone rows). NaN
-    throughout v and s once a step's system is singular."""
-    cdef Py_ssize_t size = n + m, i, j, c, k, row, head, dim, step, top
-    cdef double acc
-    cdef const double* x = v
-    cdef const double* z = v + n
+    """``steps`` Newton steps from v = (x, z) (n + m), in place, each system solved by _lu_solve; s = b - A x
+    after them (0 on zero-cone rows). NaN throughout v and s once a step's system is singular."""
+    cdef Py_ssize_t size = n + m, i, step
     for step in range(steps):
-        _slack(m, n, A, b, x, s)
-        for i in range(size * size):
-            K[i] = 0.0
-        # [[P, A'], [-Arw(z) A, Arw(s) + d I]]: the upper rows, and the dual residual P x + A'z + q
-        for i in range(n):
-            for j in range(n):
-                K[i * size + j] = P[i * n + j]
-            K[i * size + i] += free_damping
-            for row in range(m):
-                K[i * size + n + row] = A[row * n + i]
-            acc = 0.0
-            for j in range(n):
-                acc += P[i * n + j] * x[j]
-            r[i] = acc
-            acc = 0.0
-            for row in range(m):
-                acc += A[row * n + i] * z[row]
-            r[i] += acc
-            r[i] += q[i]
-        # the lower rows cone by cone, and the complementarity residual s o z
-        for k in range(cone_count):
-            head, dim = starts[k], dims[k]
-            if kinds[k] == ZERO:  # s_r = 0: the row of -A, damped once; the residual s_r
-                for row in range(head, head + dim):
-                    top = (n + row) * size
-                    for c in range(n):
-                        K[top + c] = -A[row * n + c]
-                    K[top + n + row] = dual_damping
-                    r[n + row] = s[row]
-            elif kinds[k] == ORTHANT:
-                for row in range(head, head + dim):
-                    top = (n + row) * size
-                    for c in range(n):
-                        K[top + c] = -(z[row] * A[row * n + c])
-                    K[top + n + row] = s[row] + dual_damping
-                    r[n + row] = z[row] * s[row]
-            else:  # head row (z0, z1') A and (s0, s1'); tail row j: z_j A_0 + z0 A_j, and s_j, s0 on the diagonal
-                top = (n + head) * size
-                for c in range(n):
-                    acc = 0.0
-                    for j in range(dim):
-                        acc += z[head + j] * A[(head + j) * n + c]
-                    K[top + c] = -acc
-                for j in range(dim):
-                    K[top + n + head + j] = s[head + j]
-                K[top + n + head] += dual_damping
-                acc = 0.0
-                for j in range(dim):
-                    acc += z[head + j] * s[head + j]
-                r[n + head] = acc
-                for row in range(head + 1, head + dim):
-                    top = (n + row) * size
-                    for c in range(n):
-                        K[top + c] = -(z[row] * A[head * n + c] + z[head] * A[row * n + c])
-                    K[top + n + head] = s[row]
-                    K[top + n + row] = s[head] + dual_damping
-                    r[n + row] = z[row] * s[head] + z[head] * s[row]
+        _system(m, n, A, P, q, b, v, s, K, r, cone_count, kinds, starts, dims, free_damping, dual_damping)
         if _lu_solve(size, K, r):
             for i in range(size):
                 v[i] = NAN
@@ -159,11 +179,7 @@ cdef void _newton(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P, 
             return
         for i in range(size):
             v[i] -= r[i]
-    _slack(m, n, A, b, x, s)
-    for k in range(cone_count):
-        if kinds[k] == ZERO:
-            for row in range(starts[k], starts[k] + dims[k]):
-                s[row] = 0.0
+    _final_slack(m, n, A, b, v, s, cone_count, kinds, starts, dims)
 
 
 def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
@@ -203,6 +219,41 @@ def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const dou
         free(r)
         free(v)
     return out_x, out_s, out_z
+
+
+def newton_systems(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
+                   const double[:, ::1] b, const double[:, ::1] V, const int[::1] kinds, const int[::1] starts,
+                   const int[::1] dims, double free_damping, double dual_damping):
+    """(K (count, n + m, n + m), r (count, n + m, 1)): each form's Newton system at V = (x, z) (count, n + m), the
+    system newton_steps solves, for a caller that solves it otherwise (LAPACK's blocked LU, for wide forms)."""
+    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], size = n + m, i
+    systems = np.empty((count, size, size))
+    residuals = np.empty((count, size, 1))
+    cdef double[:, :, ::1] K = systems, r = residuals
+    cdef double* s = <double*> malloc((m if m else 1) * sizeof(double))
+    if s == NULL:
+        raise MemoryError()
+    try:
+        with nogil:
+            for i in range(count):
+                _system(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], &V[i, 0], s, &K[i, 0, 0],
+                        &r[i, 0, 0], kinds.shape[0], &kinds[0], &starts[0], &dims[0], free_damping, dual_damping)
+    finally:
+        free(s)
+    return systems, residuals
+
+
+def final_slacks(const double[:, :, ::1] A, const double[:, ::1] b, const double[:, ::1] X, const int[::1] kinds,
+                 const int[::1] starts, const int[::1] dims):
+    """S (count, m): b - A x of each form, 0 on zero-cone rows."""
+    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], i
+    out = np.empty((count, m))
+    cdef double[:, ::1] S = out
+    with nogil:
+        for i in range(count):
+            _final_slack(m, n, &A[i, 0, 0], &b[i, 0], &X[i, 0], &S[i, 0], kinds.shape[0], &kinds[0], &starts[0],
+                         &dims[0])
+    return out
 
 
 cdef inline double _peak(double peak, double value) noexcept nogil:

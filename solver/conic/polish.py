@@ -35,17 +35,14 @@ and both stages of max_margin, the best margin (a unique value, though its x is 
 x as along free directions) and the least-squares force that holds it, which is unique again. A full form's round
 is one step (FULL_FORM_POLISH_STEPS): its system is the width of all its forces and rows.
 
-A form whose system is up to COMPILED_MAX_WIDTH wide (Fig. 2's is 12, Fig. 3's 24) takes its steps in the compiled kernel
-(conic._kkt.newton_steps: the system assembled from the cones' arrow structure and solved by Gaussian elimination
-with partial pivoting, form after form). A wider one (20 fingertips' full form: 126) takes them here in numpy, stacked over forms of
-one structure, where LAPACK's blocked LU is the faster. Either way a form alone is a stack of one that runs the same
-operations as in a batch, so the batch path and a single request get the same bits.
+The steps' systems are assembled by the compiled kernel (conic._kkt: from the cones' arrow structure, form after
+form). A system up to COMPILED_MAX_WIDTH wide (Fig. 2's is 12, Fig. 3's 24) is solved there too, by Gaussian
+elimination with partial pivoting (newton_steps); a wider one (20 fingertips' full form: 126) by LAPACK's blocked LU,
+numpy's gesv over the stack (newton_systems), which is the faster there. Either way a form alone is a stack of one
+that runs the same operations as in a batch, so the batch path and a single request get the same bits.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -81,35 +78,6 @@ DUAL_DAMPING = 1e-9
 #: The widest Newton system (variables plus rows) the compiled kernel solves: its unblocked LU takes 3 us at 24 wide
 #: against numpy's 6 (plus some forty calls of numpy's around it), and 250 us at 126 against LAPACK's 110.
 COMPILED_MAX_WIDTH = 64
-
-
-@dataclass(frozen=True, eq=False)
-class _Arrows:
-    """The cones' arrow matrices as entries Arw(v)[rows[k], cols[k]] = v[sources[k]], and the zero cones' rows."""
-
-    rows: np.ndarray
-    cols: np.ndarray
-    sources: np.ndarray
-    zero: np.ndarray
-
-
-@lru_cache(maxsize=256)
-def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
-    entries, zero = [], []
-    start = 0
-    for kind, dim in cones:
-        if kind == "zero":
-            zero.extend(range(start, start + dim))
-        elif kind == "nonneg" or dim == 1:
-            entries.extend((row, row, row) for row in range(start, start + dim))
-        else:  # head row (v0, v1'); tail row j: v_j against the head, v0 on the diagonal
-            entries.extend((start, k, k) for k in range(start, start + dim))
-            for j in range(start + 1, start + dim):
-                entries.extend(((j, start, j), (j, j, start)))
-        start += dim
-    rows, cols, sources = (np.array(v, dtype=np.intp).reshape(-1) for v in zip(*entries)) if entries else \
-        (np.zeros(0, np.intp),) * 3
-    return _Arrows(rows, cols, sources, np.array(zero, dtype=np.intp))
 
 
 def polishable(form: ConicForm, result: ConicResult) -> bool:
@@ -160,78 +128,28 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
     return out
 
 
-@dataclass(frozen=True, eq=False)
-class _Plan:
-    """Where a step writes into the flattened K (n + m, n + m) and the flattened arrow matrix C (m, m) of z, for a
-    form of n variables and m rows: Arw(z)'s entries in C (C holds the identity on zero-cone rows), Arw(s)'s in K's
-    lower right block with the damping they carry (DUAL_DAMPING on the diagonal), the diagonal entries of that block
-    without arrow entries (zero-cone rows, damped once), and the x block's diagonal (FREE_DIRECTION_DAMPING)."""
-
-    arrow_in_C: np.ndarray
-    arrow_in_K: np.ndarray
-    arrow_damping: np.ndarray  # DUAL_DAMPING on the entries on K's diagonal, else 0
-    damped_once: np.ndarray
-    zero_identity: np.ndarray
-    x_diagonal: np.ndarray
-
-
-@lru_cache(maxsize=256)
-def _plan(arrows: _Arrows, n: int, m: int) -> _Plan:
-    size = n + m
-    return _Plan(arrow_in_C=arrows.rows * m + arrows.cols,
-                 arrow_in_K=(n + arrows.rows) * size + n + arrows.cols,
-                 arrow_damping=np.where(arrows.rows == arrows.cols, DUAL_DAMPING, 0.0),
-                 damped_once=(n + arrows.zero) * (size + 1),
-                 zero_identity=arrows.zero * (m + 1),
-                 x_diagonal=np.arange(n) * (size + 1))
-
-
 def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = POLISH_STEPS) -> list[ConicResult]:
     """The answers after ``steps`` Newton steps (forms of one structure; NaN where a step's system is singular, which
-    fails the certificate)."""
+    fails the certificate): the compiled kernel's steps up to COMPILED_MAX_WIDTH, beyond it the kernel's systems
+    solved by LAPACK's gesv (one call for the stack, each matrix as alone)."""
     first = forms[0]
-    count, (m, n) = len(forms), first.A_dense.shape
+    m, n = first.A_dense.shape
     free_damping = FREE_DIRECTION_DAMPING if first.free_directions or not first.quadratic else 0.0
+    stack, cones = contiguous_stack, cone_plan(tuple(first.cones))
+    A, P = stack([f.A_dense for f in forms]), stack([f.P_dense for f in forms])
+    q, b = stack([f.q for f in forms]), stack([f.b for f in forms])
     if n + m <= COMPILED_MAX_WIDTH:
-        stack = contiguous_stack
-        X, S, Z = _kkt.newton_steps(stack([f.A_dense for f in forms]), stack([f.P_dense for f in forms]),
-                                    stack([f.q for f in forms]), stack([f.b for f in forms]),
-                                    stack([r.x for r in results]), stack([r.z for r in results]),
-                                    *cone_plan(tuple(first.cones)), steps, free_damping, DUAL_DAMPING)
+        X, S, Z = _kkt.newton_steps(A, P, q, b, stack([r.x for r in results]), stack([r.z for r in results]), *cones,
+                                    steps, free_damping, DUAL_DAMPING)
         return _answers(results, X, S, Z)
-    arrows = _arrows(tuple(first.cones))
-    plan, sources, zero = _plan(arrows, n, m), arrows.sources, arrows.zero
-    A = contiguous_stack([f.A_dense for f in forms])
-    minus_A = -A
-    # vectors as (count, rows, 1) columns: the products are matmuls of the stack without reshapes around them
-    q, b = contiguous_stack([f.q for f in forms])[:, :, None], contiguous_stack([f.b for f in forms])[:, :, None]
-    V = contiguous_stack([np.concatenate((r.x, r.z)) for r in results])[:, :, None]  # (x, z)
-    P = contiguous_stack([f.P_dense for f in forms])
-    K = np.zeros((count, n + m, n + m))
-    AT = A.transpose(0, 2, 1)
-    K[:, :n, :n], K[:, :n, n:] = P, AT
-    flat_K = K.reshape(count, -1)
-    if free_damping:  # P singular along directions only inactive cones see
-        flat_K[:, plan.x_diagonal] += free_damping
-    flat_K[:, plan.damped_once] = DUAL_DAMPING
-    arrow_z = np.zeros((count, m, m))  # Arw(z), and the identity on zero-cone rows: C A is then -K's lower left
-    flat_C = arrow_z.reshape(count, -1)
-    flat_C[:, plan.zero_identity] = 1.0
+    V = np.array([np.concatenate((r.x, r.z)) for r in results], dtype=float)
     # a diverging step (NaN where a system is singular) fails its certificate
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         for _ in range(steps):
-            X, Z = V[:, :n], V[:, n:]
-            S = b - np.matmul(A, X)
-            flat_C[:, plan.arrow_in_C] = Z[:, sources, 0]
-            np.matmul(arrow_z, minus_A, out=K[:, n:, :n])  # -Arw(z) A; on zero-cone rows -A (s_r = 0)
-            flat_K[:, plan.arrow_in_K] = S[:, sources, 0] + plan.arrow_damping  # Arw(s) + d I
-            # the dual residual, and s o z = Arw(z) s (s_r itself on zero-cone rows, where C is the identity)
-            residual = np.concatenate((np.matmul(P, X) + np.matmul(AT, Z) + q, np.matmul(arrow_z, S)), axis=1)
-            V = V - solve_squares_unguarded(K, residual)
-        X, Z = V[:, :n, 0], V[:, n:, 0]
-        S = (b - np.matmul(A, V[:, :n]))[:, :, 0]
-        S[:, zero] = 0.0
-    return _answers(results, X, S, Z)
+            K, residual = _kkt.newton_systems(A, P, q, b, V, *cones, free_damping, DUAL_DAMPING)
+            V = V - solve_squares_unguarded(K, residual)[:, :, 0]
+    X, Z = np.ascontiguousarray(V[:, :n]), np.ascontiguousarray(V[:, n:])
+    return _answers(results, X, _kkt.final_slacks(A, b, X, *cones), Z)
 
 
 def _answers(results: list[ConicResult], X: np.ndarray, S: np.ndarray, Z: np.ndarray) -> list[ConicResult]:

@@ -1,11 +1,13 @@
 """The compiled KKT kernels (conic._kkt): the Newton steps of the polish against numpy's statement of the same steps
-(the stacked LAPACK path that wider forms take), and the certificate's residuals against a plain statement of the
-KKT conditions written here, on answers at the optimum and on points moved off it, outside their cones and
-diverged."""
+written here (the arrow matrices as dense products, LAPACK's LU), for the compiled LU and for the wide forms' path
+(the kernel's systems solved by LAPACK), and the certificate's residuals against a plain statement of the KKT
+conditions written here, on answers at the optimum and on points moved off it, outside their cones and diverged."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import pytest
@@ -14,9 +16,110 @@ from bench.targets import service_forms
 from graspforce.solver.conic import certificate, polish
 from graspforce.solver.conic.certificate import GAP_FLOOR, certificate_many
 from graspforce.solver.conic.polish import certified_answers
-from tests.solver.test_polish import KINDS, _lines, _solved
+from graspforce.solver.linalg import contiguous_stack, solve_squares_unguarded
+from bench.datasets import dataset
+from tests.solver.test_polish import KINDS, _solved
 
 OBJECTIVES = ("min_torque", "min_force", "max_margin")
+
+
+@dataclass(frozen=True, eq=False)
+class _Arrows:
+    """The cones' arrow matrices as entries Arw(v)[rows[k], cols[k]] = v[sources[k]], and the zero cones' rows."""
+
+    rows: np.ndarray
+    cols: np.ndarray
+    sources: np.ndarray
+    zero: np.ndarray
+
+
+@lru_cache(maxsize=256)
+def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
+    entries, zero = [], []
+    start = 0
+    for kind, dim in cones:
+        if kind == "zero":
+            zero.extend(range(start, start + dim))
+        elif kind == "nonneg" or dim == 1:
+            entries.extend((row, row, row) for row in range(start, start + dim))
+        else:  # head row (v0, v1'); tail row j: v_j against the head, v0 on the diagonal
+            entries.extend((start, k, k) for k in range(start, start + dim))
+            for j in range(start + 1, start + dim):
+                entries.extend(((j, start, j), (j, j, start)))
+        start += dim
+    rows, cols, sources = (np.array(v, dtype=np.intp).reshape(-1) for v in zip(*entries)) if entries else \
+        (np.zeros(0, np.intp),) * 3
+    return _Arrows(rows, cols, sources, np.array(zero, dtype=np.intp))
+
+
+
+
+@dataclass(frozen=True, eq=False)
+class _Plan:
+    """Where a step writes into the flattened K (n + m, n + m) and the flattened arrow matrix C (m, m) of z, for a
+    form of n variables and m rows: Arw(z)'s entries in C (C holds the identity on zero-cone rows), Arw(s)'s in K's
+    lower right block with the damping they carry (polish.DUAL_DAMPING on the diagonal), the diagonal entries of that block
+    without arrow entries (zero-cone rows, damped once), and the x block's diagonal (polish.FREE_DIRECTION_DAMPING)."""
+
+    arrow_in_C: np.ndarray
+    arrow_in_K: np.ndarray
+    arrow_damping: np.ndarray  # polish.DUAL_DAMPING on the entries on K's diagonal, else 0
+    damped_once: np.ndarray
+    zero_identity: np.ndarray
+    x_diagonal: np.ndarray
+
+
+@lru_cache(maxsize=256)
+def _plan(arrows: _Arrows, n: int, m: int) -> _Plan:
+    size = n + m
+    return _Plan(arrow_in_C=arrows.rows * m + arrows.cols,
+                 arrow_in_K=(n + arrows.rows) * size + n + arrows.cols,
+                 arrow_damping=np.where(arrows.rows == arrows.cols, polish.DUAL_DAMPING, 0.0),
+                 damped_once=(n + arrows.zero) * (size + 1),
+                 zero_identity=arrows.zero * (m + 1),
+                 x_diagonal=np.arange(n) * (size + 1))
+
+
+
+def _numpy_polished(forms, results, steps):
+    """conic.polish._polished in numpy's own operations: K assembled from the arrow matrices as dense products
+    (Arw(z) A a matmul), solved by LAPACK's gesv."""
+    first = forms[0]
+    count, (m, n) = len(forms), first.A_dense.shape
+    free_damping = polish.FREE_DIRECTION_DAMPING if first.free_directions or not first.quadratic else 0.0
+    arrows = _arrows(tuple(first.cones))
+    plan, sources, zero = _plan(arrows, n, m), arrows.sources, arrows.zero
+    A = contiguous_stack([f.A_dense for f in forms])
+    minus_A = -A
+    # vectors as (count, rows, 1) columns: the products are matmuls of the stack without reshapes around them
+    q, b = contiguous_stack([f.q for f in forms])[:, :, None], contiguous_stack([f.b for f in forms])[:, :, None]
+    V = contiguous_stack([np.concatenate((r.x, r.z)) for r in results])[:, :, None]  # (x, z)
+    P = contiguous_stack([f.P_dense for f in forms])
+    K = np.zeros((count, n + m, n + m))
+    AT = A.transpose(0, 2, 1)
+    K[:, :n, :n], K[:, :n, n:] = P, AT
+    flat_K = K.reshape(count, -1)
+    if free_damping:  # P singular along directions only inactive cones see
+        flat_K[:, plan.x_diagonal] += free_damping
+    flat_K[:, plan.damped_once] = polish.DUAL_DAMPING
+    arrow_z = np.zeros((count, m, m))  # Arw(z), and the identity on zero-cone rows: C A is then -K's lower left
+    flat_C = arrow_z.reshape(count, -1)
+    flat_C[:, plan.zero_identity] = 1.0
+    # a diverging step (NaN where a system is singular) fails its certificate
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
+        for _ in range(steps):
+            X, Z = V[:, :n], V[:, n:]
+            S = b - np.matmul(A, X)
+            flat_C[:, plan.arrow_in_C] = Z[:, sources, 0]
+            np.matmul(arrow_z, minus_A, out=K[:, n:, :n])  # -Arw(z) A; on zero-cone rows -A (s_r = 0)
+            flat_K[:, plan.arrow_in_K] = S[:, sources, 0] + plan.arrow_damping  # Arw(s) + d I
+            # the dual residual, and s o z = Arw(z) s (s_r itself on zero-cone rows, where C is the identity)
+            residual = np.concatenate((np.matmul(P, X) + np.matmul(AT, Z) + q, np.matmul(arrow_z, S)), axis=1)
+            V = V - solve_squares_unguarded(K, residual)
+        X, Z = V[:, :n, 0], V[:, n:, 0]
+        S = (b - np.matmul(A, V[:, :n]))[:, :, 0]
+        S[:, zero] = 0.0
+    return polish._answers(results, X, S, Z)
 
 
 def _plain_residuals(form, x, s, z) -> dict[str, float]:
@@ -42,12 +145,39 @@ def _plain_residuals(form, x, s, z) -> dict[str, float]:
     return {"primal_residual": primal, "dual_residual": dual, "duality_gap": gap, "cone_residual": cone}
 
 
-@pytest.mark.parametrize("objective", OBJECTIVES)
-@pytest.mark.parametrize("kind", sorted(KINDS))
-def test_compiled_newton_steps_reach_numpys_optimum(kind, objective, monkeypatch):
-    forms, results = _solved(kind, objective)
+#: The compiled kernel's LU (forms up to polish.COMPILED_MAX_WIDTH wide), and the wide forms' path: the kernel's
+#: systems solved by LAPACK (every form, with the width set to 0).
+PATHS = {"compiled_lu": None, "systems_and_lapack": 0}
+
+
+def _with_path(monkeypatch, path: str) -> None:
+    if PATHS[path] is not None:
+        monkeypatch.setattr(polish, "COMPILED_MAX_WIDTH", PATHS[path])
+
+
+def _fingertips_full(objective: str = "min_torque"):
+    """20-fingertip grasps: full forms 126 wide (beyond COMPILED_MAX_WIDTH)."""
+    from graspforce.schemas.examples import fingertip_grasp
+    from graspforce.solver.conic import solve_conic
+    docs = [json.loads(line) for line in dataset(lambda: fingertip_grasp(20), 6, seed=9)]
+    for doc in docs:
+        doc["options"] = {"objective": objective, **({"max_normal_force": 30.0} if objective == "max_margin" else {})}
+    forms = service_forms([json.dumps(doc).encode() for doc in docs])
+    assert forms[0].formulation == "full" and sum(forms[0].A_dense.shape) > polish.COMPILED_MAX_WIDTH
+    return forms, [solve_conic(form, 10.0) for form in forms]
+
+
+#: Every objective, on the reduced kinds and on the full forms.
+CASES = [(kind, objective) for kind in sorted(KINDS) + ["fingertips_full"] for objective in OBJECTIVES]
+
+
+@pytest.mark.parametrize("path", sorted(PATHS))
+@pytest.mark.parametrize(("kind", "objective"), CASES)
+def test_the_polish_reaches_numpys_optimum(kind, objective, path, monkeypatch):
+    forms, results = _fingertips_full(objective) if kind == "fingertips_full" else _solved(kind, objective)
+    _with_path(monkeypatch, path)
     compiled = certified_answers(forms, results)
-    monkeypatch.setattr(polish, "COMPILED_MAX_WIDTH", 0)  # every form by numpy's stacked LAPACK steps
+    monkeypatch.setattr(polish, "_polished", _numpy_polished)
     stacked = certified_answers(forms, results)
     polished = 0
     for form, (mine, (_, failure)), (theirs, (_, their_failure)) in zip(forms, compiled, stacked):
@@ -68,20 +198,17 @@ def test_compiled_newton_steps_reach_numpys_optimum(kind, objective, monkeypatch
     assert polished >= len(forms) // 2
 
 
-def test_one_compiled_step_is_numpys_step():
+@pytest.mark.parametrize("path", sorted(PATHS))
+@pytest.mark.parametrize("kind", ["fig2", "fingertips_full"])
+def test_one_step_is_numpys_step(kind, path, monkeypatch):
     """Far from the optimum, where a step's bits show any difference in the system: one step from Clarabel's answer
-    moved by 1e-3 (Fig. 2's forms: no lifted variables, whose damped directions would amplify rounding)."""
-    forms, results = _solved("fig2")
+    moved by 1e-3 (forms without lifted variables, whose damped directions would amplify rounding)."""
+    forms, results = _solved(kind) if kind == "fig2" else _fingertips_full()
     rng = np.random.default_rng(3)
     moved = [type(r)(r.kind, r.x + 1e-3 * rng.standard_normal(r.x.size), r.s, r.z * (1 + 1e-3 * rng.random(r.z.size)),
                      r.iterations, r.solve_time, r.message) for r in results]
-    compiled = polish._polished(forms, moved, 1)
-    polish_width, polish.COMPILED_MAX_WIDTH = polish.COMPILED_MAX_WIDTH, 0
-    try:
-        stacked = polish._polished(forms, moved, 1)
-    finally:
-        polish.COMPILED_MAX_WIDTH = polish_width
-    for mine, theirs, start in zip(compiled, stacked, moved):
+    _with_path(monkeypatch, path)
+    for mine, theirs, start in zip(polish._polished(forms, moved, 1), _numpy_polished(forms, moved, 1), moved):
         assert np.abs(mine.x - start.x).max() > 1e-6  # the step moved
         np.testing.assert_allclose(mine.x, theirs.x, rtol=0, atol=1e-11)
         np.testing.assert_allclose(mine.z, theirs.z, rtol=0, atol=1e-11)

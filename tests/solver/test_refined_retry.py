@@ -6,11 +6,13 @@ Since the polish takes up to POLISH_ROUNDS rounds (conic.polish), hardly a line 
 `make batch-check`'s generator at seed 12, none in as many at seeds 20 and 21 (before, 160 at seed 12).
 tests/data/refined_retry.jsonl holds that line and three more that reach them: max_margin on four fingertips with
 soft rolling, point and plane contacts under a torque limit or a normal-force cap, whose least-squares stage holds
-every margin within 3e-5 N of the best one, so that the cones leave the feasible set thin. The first is certified at
-the refined attempt; the other three (the grasps of seed 12 and 20 lines with their contacts in reverse order) stop
-short at every attempt, and their first optimum stands, reported as such. Each answer is either optimal and its
-objective equal to the independent cvxpy statement of the same problem, or solver_error: never an uncertified
-optimum.
+every margin within 3e-5 N of the best one, so that the cones leave the feasible set thin. The first was certified
+at the refined attempt; since the compiled KKT kernels its best margin differs in the last bits and its
+least-squares stage is certified at the first attempt (REACHES_THEM_NO_MORE). The other three (the grasps of seed
+12 and 20 lines with their contacts in reverse order) stop short at every attempt, and their first optimum stands,
+reported as such. Each answer is either optimal and its objective equal to the independent cvxpy statement of the
+same problem, or solver_error: never an uncertified optimum. No line of the generator's is now certified at the
+refined attempt, so the attempts before it are made to fail to show that it certifies.
 """
 
 from __future__ import annotations
@@ -42,20 +44,48 @@ def _attempts(answer: dict) -> str:
     return "; ".join(answer["solver"]["attempts"])
 
 
+#: The line that reached the careful attempts until the compiled KKT kernels (certified at the refined one), whose
+#: least-squares stage is now certified at its first attempt.
+REACHES_THEM_NO_MORE = 0
+
+
 def test_the_careful_attempts_are_made_where_the_quick_ones_stop_short():
     answers = [graspforce.optimize(line) for line in LINES]
-    certified_refined = 0
-    for answer in answers:
+    for index, answer in enumerate(answers):
         attempts = _attempts(answer)
+        if index == REACHES_THEM_NO_MORE:
+            assert REFINED not in attempts and answer["status"] == "optimal", attempts
+            continue
         assert REFINED in attempts
-        if REFINED + "optimal" in attempts:
-            certified_refined += 1
-            assert FINE not in attempts
-        else:  # the refined attempt stopped short too: the fine regularization's is the last
+        if REFINED + "optimal" not in attempts:  # the refined attempt stopped short too: the fine one is the last
             assert FINE in attempts
             assert "the first optimum stands" in attempts
+        else:
+            assert FINE not in attempts
         assert answer["status"] in ("optimal", "solver_error")
-    assert certified_refined >= 1
+
+
+def test_the_refined_attempt_certifies_what_the_quick_ones_did_not(monkeypatch):
+    """The quick reduced solve and the full formulation are made to stop short: the refined attempt's answer is then
+    the optimum the quick attempt finds (both polished to rounding), and the fine regularization is not tried."""
+    doc = fingertip_grasp(4, models=["soft_finger", "point_friction", "line", "plane"])
+    doc["options"] = {"objective": "min_torque"}
+    expected = graspforce.optimize(doc)
+    assert expected["status"] == "optimal" and len(expected["solver"]["attempts"]) == 1
+    solve = clarabel_module.solve_conic
+
+    def only_the_careful_ones_finish(form, time_limit, careful=False, fine=False):
+        if careful:
+            return solve(form, time_limit, careful, fine)
+        return ConicResult("error", None, None, None, 0, 0.0, "NumericalError")
+
+    monkeypatch.setattr(clarabel_module, "solve_conic", only_the_careful_ones_finish)
+    answer = graspforce.optimize(doc)
+    attempts = answer["solver"]["attempts"]
+    assert [a.split(": ")[0] for a in attempts] == ["clarabel/reduced", "clarabel/full", "clarabel/reduced (refined)"]
+    assert attempts[-1] == REFINED + "optimal" and answer["status"] == "optimal"
+    scale = np.abs(expected["contact_forces"]).max()
+    np.testing.assert_allclose(answer["contact_forces"], expected["contact_forces"], rtol=0, atol=1e-9 * scale)
 
 
 @pytest.mark.parametrize("index", range(len(LINES)))

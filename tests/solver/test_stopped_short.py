@@ -58,12 +58,19 @@ def test_each_stage_is_certified_at_its_first_attempt(index):
     assert _certified_at_first_attempts(index, answer), answer["solver"]["attempts"]
 
 
+#: The line whose first round reaches rounding since the compiled kernel assembles its Newton systems (its form is
+#: wider than polish.COMPILED_MAX_WIDTH: LAPACK solves the kernel's systems, where numpy's assembly left it short).
+ONE_ROUND_SUFFICES = {13}
+
+
 def test_one_round_of_the_polish_leaves_them_short(monkeypatch):
-    """Without the later rounds every one of these lines takes the retries (or max_margin's first optimum stands)."""
+    """Without the later rounds every other one of these lines takes the retries (or max_margin's first optimum
+    stands)."""
     monkeypatch.setattr(polish, "POLISH_ROUNDS", 1)
     for index, line in enumerate(LINES):
         answer = graspforce.optimize(json.loads(line))
-        assert not _certified_at_first_attempts(index, answer), answer["solver"]["attempts"]
+        assert _certified_at_first_attempts(index, answer) == (index in ONE_ROUND_SUFFICES), \
+            answer["solver"]["attempts"]
 
 
 @pytest.mark.parametrize("index", range(len(LINES)))
