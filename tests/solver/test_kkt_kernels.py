@@ -58,8 +58,8 @@ def _arrows(cones: tuple[tuple[str, int], ...]) -> _Arrows:
 class _Plan:
     """Where a step writes into the flattened K (n + m, n + m) and the flattened arrow matrix C (m, m) of z, for a
     form of n variables and m rows: Arw(z)'s entries in C (C holds the identity on zero-cone rows), Arw(s)'s in K's
-    lower right block with the damping they carry (polish.DUAL_DAMPING on the diagonal), the diagonal entries of that block
-    without arrow entries (zero-cone rows, damped once), and the x block's diagonal (polish.FREE_DIRECTION_DAMPING)."""
+    lower right block with the damping they carry (polish.DUAL_DAMPING on the diagonal), the diagonal entries of that
+    block without arrow entries (zero-cone rows, damped once), and the x block's diagonal (the free directions')."""
 
     arrow_in_C: np.ndarray
     arrow_in_K: np.ndarray

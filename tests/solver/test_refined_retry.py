@@ -10,9 +10,10 @@ every margin within 3e-5 N of the best one, so that the cones leave the feasible
 at the refined attempt; since the compiled KKT kernels its best margin differs in the last bits and its
 least-squares stage is certified at the first attempt (REACHES_THEM_NO_MORE). The other three (the grasps of seed
 12 and 20 lines with their contacts in reverse order) stop short at every attempt, and their first optimum stands,
-reported as such. Each answer is either optimal and its objective equal to the independent cvxpy statement of the
-same problem, or solver_error: never an uncertified optimum. No line of the generator's is now certified at the
-refined attempt, so the attempts before it are made to fail to show that it certifies.
+reported as such. The fifth is seed 12's line that reaches them now (line 46,151 of 116,640), certified at the
+refined attempt. Each answer is either optimal and its objective equal to the independent cvxpy statement of the
+same problem, or solver_error: never an uncertified optimum. Which line reaches which attempt moves with the last
+bits of an answer, so the attempts before the refined one are also made to fail, to show that it certifies.
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ def test_the_careful_attempts_are_made_where_the_quick_ones_stop_short():
         else:
             assert FINE not in attempts
         assert answer["status"] in ("optimal", "solver_error")
+    assert REFINED + "optimal" in _attempts(answers[-1])
 
 
 def test_the_refined_attempt_certifies_what_the_quick_ones_did_not(monkeypatch):
