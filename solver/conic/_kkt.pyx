@@ -1,6 +1,7 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 """The KKT kernels of conic.polish and conic.certificate, compiled: Newton steps on the KKT equations of a stack of
-dense conic forms, and the residuals of their certificates.
+dense conic forms (newton_steps; newton_systems and final_slacks for a caller that solves the systems with LAPACK),
+and the residuals of their certificates (certificate_terms).
 
 A Fig. 2 form is 3 variables and 9 rows: its Newton system is 12 wide, a few hundred floating-point operations. In
 numpy each of the forty array operations of a step costs 1-3 us of call overhead, whatever the size, so a form alone
@@ -8,10 +9,10 @@ took about 150 us to polish and certify; here it takes a few. Every form of a st
 a form alone, so a batch and a single request get the same bits by construction.
 
 The forms are min 1/2 x'Px + q'x s.t. Ax + s = b, s in K (see conic.polish and conic.certificate for the math),
-given as C-ordered stacks: A (count, m, n), P (count, n, n), q (count, n), b (count, m). The cones are described row
-by row: ``kinds[k]`` (ZERO, ORTHANT or SOC; a one-row second-order cone is an orthant), ``starts[k]`` and ``dims[k]``.
-Sums run in index order, and no floating-point contraction is compiled (pyproject.toml's extra-compile-args:
--ffp-contract=off).
+given as C-ordered stacks: A (count, m, n), P (count, n, n), q (count, n), b (count, m). The cones are described cone
+by cone: ``kinds[k]`` (ZERO, ORTHANT or SOC; a one-row second-order cone is an orthant), ``starts[k]`` (its first
+row) and ``dims[k]`` (its rows). Sums run in index order, and no floating-point contraction is compiled
+(pyproject.toml's extra-compile-args: -ffp-contract=off).
 """
 
 from libc.math cimport INFINITY, NAN, fabs, sqrt

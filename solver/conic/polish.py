@@ -75,8 +75,8 @@ FREE_DIRECTION_DAMPING = 1e-9
 #: Added to Arw(s)'s diagonal in every step: where more constraints are active than the variables they hold (a
 #: pyramid's apex, whose facets all meet there) the multipliers z are not unique and the undamped system singular.
 DUAL_DAMPING = 1e-9
-#: The widest Newton system (variables plus rows) the compiled kernel solves: its unblocked LU takes 3 us at 24 wide
-#: against numpy's 6 (plus some forty calls of numpy's around it), and 250 us at 126 against LAPACK's 110.
+#: The widest Newton system (variables plus rows) the compiled kernel's own LU solves (LAPACK's solves the wider): the
+#: unblocked LU takes 3 us at 24 wide against LAPACK's 6 through numpy, and 250 us at 126 against 110.
 COMPILED_MAX_WIDTH = 64
 
 
