@@ -194,9 +194,10 @@ def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const dou
     out_s = np.empty((count, m))
     out_z = np.empty((count, m))
     cdef double[:, ::1] vx = out_x, vs = out_s, vz = out_z
-    cdef double* K = <double*> malloc(size * size * sizeof(double))
-    cdef double* r = <double*> malloc(size * sizeof(double))
-    cdef double* v = <double*> malloc(size * sizeof(double))
+    # at least one entry each: malloc(0) may return NULL, which is not out of memory
+    cdef double* K = <double*> malloc((size * size if size else 1) * sizeof(double))
+    cdef double* r = <double*> malloc((size if size else 1) * sizeof(double))
+    cdef double* v = <double*> malloc((size if size else 1) * sizeof(double))
     if K == NULL or r == NULL or v == NULL:
         free(K)
         free(r)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from bench.targets import service_forms
-from graspforce.solver.conic import certificate, polish
+from graspforce.solver.conic import _kkt, certificate, polish
 from graspforce.solver.conic.certificate import GAP_FLOOR, certificate_many
 from graspforce.solver.conic.polish import certified_answers
 from graspforce.solver.linalg import contiguous_stack, solve_squares_unguarded
@@ -260,3 +260,42 @@ def test_a_nan_or_a_diverged_answer_fails_its_certificate():
     assert failure and not residuals["dual_residual"] <= 1e-7
     residuals, failure = certificate(form, r.x, r.s * 1e200, r.z)
     assert failure.startswith("the dual or slack diverged") and residuals["primal_residual"] == np.inf
+
+
+def _ball_program():
+    """min 1/2 ||x||^2 - 2 x1 over the unit disc, as s = b - A x = (1, x1, x2) in a second-order cone: the
+    unconstrained optimum (2, 0) lies outside, so the optimum is x = (1, 0) on the boundary, with s = (1, 1, 0) and,
+    from P x + q + A'z = 0 and s o z = 0, the multiplier z = (1, -1, 0)."""
+    A = np.array([[0.0, 0.0], [-1.0, 0.0], [0.0, -1.0]])
+    P, q, b = np.eye(2), np.array([-2.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    cones = tuple(np.array(v, dtype=np.int32) for v in ([_kkt.KIND_SOC], [0], [3]))
+    return A, P, q, b, cones
+
+
+def test_newton_steps_reach_a_hand_solved_optimum():
+    A, P, q, b, cones = _ball_program()
+    X, Z = np.array([[0.97, 0.02]]), np.array([[0.95, -0.9, 0.03]])
+    x, s, z = _kkt.newton_steps(A[None], P[None], q[None], b[None], X, Z, *cones, 8, 0.0, polish.DUAL_DAMPING)
+    np.testing.assert_allclose(x[0], [1.0, 0.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(z[0], [1.0, -1.0, 0.0], rtol=0, atol=1e-8)  # the damping moves z by about its size
+    np.testing.assert_allclose(s[0], [1.0, 1.0, 0.0], rtol=0, atol=1e-12)
+    # its residuals vanish there; off the disc by 0.1 the cone residual is 0.1 over the largest entry of (z, s)
+    exact = [np.array([[1.0, 0.0]]), np.array([[1.0, 1.0, 0.0]]), np.array([[1.0, -1.0, 0.0]])]
+    terms = _kkt.certificate_terms(A[None], P[None], q[None], b[None], *exact, *cones, GAP_FLOOR)
+    assert terms[0].tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]
+    outside = [np.array([[1.1, 0.0]]), np.array([[1.0, 1.1, 0.0]]), np.array([[1.0, -1.0, 0.0]])]
+    peak, primal, dual, gap, cone = _kkt.certificate_terms(A[None], P[None], q[None], b[None], *outside, *cones,
+                                                           GAP_FLOOR)[0]
+    assert peak == 1.1 and primal == 0.0 and cone == pytest.approx(0.1, rel=1e-12)
+    assert dual == pytest.approx(0.1 / 2.0, rel=1e-12)  # P x + q + A'z = (0.1, 0) over max(1, |q|, |Px|, |A'z|)
+
+
+def test_an_empty_stack_and_a_singular_system():
+    A, P, q, b, cones = _ball_program()
+    x, s, z = _kkt.newton_steps(np.zeros((0, 3, 2)), np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros((0, 3)),
+                                np.zeros((0, 2)), np.zeros((0, 3)), *cones, 2, 0.0, polish.DUAL_DAMPING)
+    assert x.shape == (0, 2) and s.shape == (0, 3) and z.shape == (0, 3)
+    # A = 0, P = 0, z = 0 and no damping: the system is zero, singular, and the step NaN throughout
+    x, s, z = _kkt.newton_steps(np.zeros((1, 3, 2)), np.zeros((1, 2, 2)), q[None], b[None], np.zeros((1, 2)),
+                                np.zeros((1, 3)), *cones, 1, 0.0, 0.0)
+    assert np.isnan(x).all() and np.isnan(s).all() and np.isnan(z).all()
