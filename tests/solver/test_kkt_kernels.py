@@ -12,12 +12,12 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
+from bench.datasets import dataset
 from bench.targets import service_forms
 from graspforce.solver.conic import _kkt, certificate, polish
 from graspforce.solver.conic.certificate import GAP_FLOOR, certificate_many
 from graspforce.solver.conic.polish import certified_answers
 from graspforce.solver.linalg import contiguous_stack, solve_squares_unguarded
-from bench.datasets import dataset
 from tests.solver.test_polish import KINDS, _solved
 
 OBJECTIVES = ("min_torque", "min_force", "max_margin")
