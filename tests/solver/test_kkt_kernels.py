@@ -14,7 +14,8 @@ import pytest
 
 from bench.datasets import dataset
 from bench.targets import service_forms
-from graspforce.solver.conic import _kkt, certificate, polish
+from graspforce.schemas.examples import fingertip_grasp
+from graspforce.solver.conic import _kkt, certificate, polish, solve_conic
 from graspforce.solver.conic.certificate import GAP_FLOOR, certificate_many
 from graspforce.solver.conic.polish import certified_answers
 from graspforce.solver.linalg import contiguous_stack, solve_squares_unguarded
@@ -157,8 +158,6 @@ def _with_path(monkeypatch, path: str) -> None:
 
 def _fingertips_full(objective: str = "min_torque"):
     """20-fingertip grasps: full forms 126 wide (beyond COMPILED_MAX_WIDTH)."""
-    from graspforce.schemas.examples import fingertip_grasp
-    from graspforce.solver.conic import solve_conic
     docs = [json.loads(line) for line in dataset(lambda: fingertip_grasp(20), 6, seed=9)]
     for doc in docs:
         doc["options"] = {"objective": objective, **({"max_normal_force": 30.0} if objective == "max_margin" else {})}
@@ -228,9 +227,7 @@ def _points(forms, results, rng):
 def test_compiled_certificate_is_the_kkt_conditions(kind):
     rng = np.random.default_rng(7)
     if kind == "fingertips_full":  # the full formulation with a zero cone (the equilibrium rows)
-        from graspforce.schemas.examples import fingertip_grasp
         forms = service_forms([json.dumps(fingertip_grasp(8)).encode()] * 2)
-        from graspforce.solver.conic import solve_conic
         results = [solve_conic(form, 10.0) for form in forms]
     else:
         forms, results = _solved(kind)

@@ -67,29 +67,6 @@ def test_the_careful_attempts_are_made_where_the_quick_ones_stop_short():
     assert REFINED + "optimal" in _attempts(answers[-1])
 
 
-def test_the_refined_attempt_certifies_what_the_quick_ones_did_not(monkeypatch):
-    """The quick reduced solve and the full formulation are made to stop short: the refined attempt's answer is then
-    the optimum the quick attempt finds (both polished to rounding), and the fine regularization is not tried."""
-    doc = fingertip_grasp(4, models=["soft_finger", "point_friction", "line", "plane"])
-    doc["options"] = {"objective": "min_torque"}
-    expected = graspforce.optimize(doc)
-    assert expected["status"] == "optimal" and len(expected["solver"]["attempts"]) == 1
-    solve = clarabel_module.solve_conic
-
-    def only_the_careful_ones_finish(form, time_limit, careful=False, fine=False):
-        if careful:
-            return solve(form, time_limit, careful, fine)
-        return ConicResult("error", None, None, None, 0, 0.0, "NumericalError")
-
-    monkeypatch.setattr(clarabel_module, "solve_conic", only_the_careful_ones_finish)
-    answer = graspforce.optimize(doc)
-    attempts = answer["solver"]["attempts"]
-    assert [a.split(": ")[0] for a in attempts] == ["clarabel/reduced", "clarabel/full", "clarabel/reduced (refined)"]
-    assert attempts[-1] == REFINED + "optimal" and answer["status"] == "optimal"
-    scale = np.abs(expected["contact_forces"]).max()
-    np.testing.assert_allclose(answer["contact_forces"], expected["contact_forces"], rtol=0, atol=1e-9 * scale)
-
-
 @pytest.mark.parametrize("index", range(len(LINES)))
 def test_a_careful_optimum_is_the_reference_optimum(index):
     assert_reference_optimum(json.loads(LINES[index]))
@@ -114,25 +91,36 @@ def assert_reference_optimum(doc: dict) -> None:
                                                                                           value)
 
 
-def test_the_fine_regularization_certifies_what_the_refined_attempt_did_not(monkeypatch):
-    """No line of the generator's reaches the last attempt and is certified there, so the attempts before it are made
-    to fail: its answer is then the optimum the quick attempt finds (both polished to rounding)."""
+#: Which careful attempt is let finish (the attempts before it are made to stop short), and the attempts made then.
+CAREFUL_ATTEMPTS = {
+    "refined": (lambda careful, fine: careful, ["clarabel/reduced", "clarabel/full", "clarabel/reduced (refined)"],
+                REFINED),
+    "fine": (lambda careful, fine: fine, ["clarabel/reduced", "clarabel/full", "clarabel/reduced (refined)",
+                                          "clarabel/reduced (refined, fine regularization)"], FINE),
+}
+
+
+@pytest.mark.parametrize("finishing", sorted(CAREFUL_ATTEMPTS))
+def test_a_careful_attempt_certifies_what_the_attempts_before_it_did_not(finishing, monkeypatch):
+    """Which line of the generator's reaches which careful attempt moves with an answer's last bits (none reaches the
+    fine regularization and is certified there), so the attempts before the one tested are made to fail: its answer
+    is then the optimum the quick attempt finds (both polished to rounding), and no later attempt is made."""
+    finishes, expected_attempts, label = CAREFUL_ATTEMPTS[finishing]
     doc = fingertip_grasp(4, models=["soft_finger", "point_friction", "line", "plane"])
     doc["options"] = {"objective": "min_torque"}
     expected = graspforce.optimize(doc)
     assert expected["status"] == "optimal" and len(expected["solver"]["attempts"]) == 1
     solve = clarabel_module.solve_conic
 
-    def only_the_fine_one_finishes(form, time_limit, careful=False, fine=False):
-        if fine:
+    def only_it_finishes(form, time_limit, careful=False, fine=False):
+        if finishes(careful, fine):
             return solve(form, time_limit, careful, fine)
         return ConicResult("error", None, None, None, 0, 0.0, "NumericalError")
 
-    monkeypatch.setattr(clarabel_module, "solve_conic", only_the_fine_one_finishes)
+    monkeypatch.setattr(clarabel_module, "solve_conic", only_it_finishes)
     answer = graspforce.optimize(doc)
     attempts = answer["solver"]["attempts"]
-    assert [a.split(": ")[0] for a in attempts] == ["clarabel/reduced", "clarabel/full", "clarabel/reduced (refined)",
-                                                    "clarabel/reduced (refined, fine regularization)"]
-    assert attempts[-1] == FINE + "optimal" and answer["status"] == "optimal"
+    assert [a.split(": ")[0] for a in attempts] == expected_attempts
+    assert attempts[-1] == label + "optimal" and answer["status"] == "optimal"
     scale = np.abs(expected["contact_forces"]).max()
     np.testing.assert_allclose(answer["contact_forces"], expected["contact_forces"], rtol=0, atol=1e-9 * scale)
