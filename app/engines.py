@@ -13,7 +13,7 @@ import os
 import signal
 from collections import deque
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
 from concurrent.futures import TimeoutError as FutureTimeout
@@ -86,9 +86,17 @@ class LocalEngine:
         while pending:
             yield self._result(operation, pending)
 
-    def _submit(self, operation: str, start: int, lines: list[bytes]):
-        return self._pool.submit(encoded_chunk, operation, start, lines, self._timings, self._shape, self._gzip_level,
-                                 self._spill_dir)
+    def _submit(self, operation: str, start: int, lines: list[bytes]) -> Future:
+        """The chunk's future; a pool found broken while chunks are handed out (a worker killed since the last
+        result was taken) gives a future failed as a broken pool's are, so the chunk is answered by the fresh pool
+        that _result starts, like the chunks the break caught in flight."""
+        try:
+            return self._pool.submit(encoded_chunk, operation, start, lines, self._timings, self._shape,
+                                     self._gzip_level, self._spill_dir)
+        except BrokenProcessPool as exc:
+            failed: Future = Future()
+            failed.set_exception(exc)
+            return failed
 
     def _result(self, operation: str, pending: deque) -> EncodedChunk:
         start, lines, future = pending.popleft()

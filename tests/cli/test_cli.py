@@ -175,6 +175,35 @@ def test_a_killed_worker_loses_nothing(dataset, reference_output):
     assert out.read_bytes() == reference_output
 
 
+def test_a_pool_found_broken_while_chunks_are_handed_out_is_replaced(dataset, reference_output):
+    """The killed worker above, at the moment that a run met once in CI: the pool is found broken when the next
+    chunk is submitted, before any result shows the break. That chunk, and every one after it, is answered by a
+    fresh pool, the same bytes as a run that lost no worker."""
+    from graspforce.app.engines import LocalEngine
+
+    lines = dataset[1].read_bytes().splitlines()[:60]
+    chunks = [(start, lines[start:start + 5]) for start in range(0, len(lines), 5)]
+    engine = LocalEngine(workers=2)
+    broken_at = []
+
+    def handed_out():
+        for i, chunk in enumerate(chunks):
+            if i == 5:  # four chunks in flight and one result taken: kill a worker, and wait until the pool knows
+                os.kill(next(iter(engine._pool._processes)), signal.SIGKILL)
+                deadline = time.monotonic() + 60
+                while not engine._pool._broken and time.monotonic() < deadline:
+                    time.sleep(0.01)
+                broken_at.append(bool(engine._pool._broken))
+            yield chunk
+
+    try:
+        answered = b"".join(chunk.data for chunk in engine.map_ordered("optimize", handed_out()))
+    finally:
+        engine.close()
+    assert broken_at == [True]
+    assert answered == b"".join(reference_output.splitlines(keepends=True)[:60])
+
+
 def test_gzip_in_and_out_and_resume_of_a_cut_gzip_file(dataset, reference_output):
     folder, path, _, _ = dataset
     gz_in, gz_out = folder / "grasps.jsonl.gz", folder / "answers.jsonl.gz"
