@@ -34,6 +34,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import _grasp_kernels
 from .choices import as_choice
 from .errors import InvalidGraspError
 from .linalg import cross3
@@ -42,8 +43,6 @@ from .linalg import cross3
 PARALLEL_SINE_TOLERANCE = 1e-9
 #: Normals, directions and axes shorter than this are "zero" (they only set a direction, any unit will do).
 MIN_VECTOR_NORM = 1e-150
-#: Up to this many contacts, frames are computed per contact on Python floats; above it, in one numpy pass.
-FRAMES_LOOP_MAX_CONTACTS = 20
 #: Physically meaningful ranges of contact parameters: mu [-], torsion, length and half extents [m]
 #: (a 5e-324 m line is not a line; such values would only produce overflow downstream).
 MU_RANGE = (1e-9, 1e6)
@@ -313,13 +312,6 @@ def make_contact(name: str, model: ContactModel | str, position, normal, directi
                    length=length_v, half_extents=extents_v, finger=finger, link=link)
 
 
-def dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
-    """a . b for 3-vectors, summed as numpy's einsum sums them (from 0.0, then terms 0, 2, 1: the start makes a sum
-    of negative zeros +0.0), so that frames keep their last bits, signed zeros included, whichever way they are
-    computed."""
-    return ((0.0 + a0 * b0) + a2 * b2) + a1 * b1
-
-
 def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray, *,
                    field: str = "contacts") -> np.ndarray:
     """Frames (k, 3, 3), rows n, t1, t2, for all contacts at once.
@@ -328,46 +320,30 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
     elsewhere t1 comes from the world axis least aligned with n (deterministic). Errors name
     ``{field}[i].normal`` or ``{field}[i].direction`` (every normal is checked before any direction).
 
-    Up to FRAMES_LOOP_MAX_CONTACTS contacts the frames are written per contact on Python floats: a frame is a few
-    dozen flops, and numpy's per-call cost on 3-vectors (~2 us a call, some thirty calls) is more than the loop.
-    Above it, one numpy pass over all contacts (flat ~0.12 ms against ~5.6 us a contact for the loop). Both sum
-    in the same order, so the frames are the same to the last bit either way.
+    A frame is a few dozen flops: the compiled loop (solver._grasp_kernels) writes them in under a microsecond for a
+    fingertip grasp, where numpy's per-call cost on 3-vectors (~2 us a call, some thirty calls) made 15 us. It
+    performs _frames_vectorized's operations in the same order, so a grasp alone and a stack of grasps
+    (solver.grasp_stack, which takes the numpy pass) get the same frames to the last bit.
     """
-    if len(normals) > FRAMES_LOOP_MAX_CONTACTS:
-        return _frames_vectorized(np.asarray(normals, dtype=float), np.asarray(directions, dtype=float),
-                                  np.asarray(has_direction, dtype=bool), field)
-    units = []
-    for i, (n0, n1, n2) in enumerate(np.asarray(normals, dtype=float).tolist()):
-        norm = math.sqrt(dot3(n0, n1, n2, n0, n1, n2))
-        if not (norm >= MIN_VECTOR_NORM and math.isfinite(norm)):  # NaN fails the first test
-            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].normal")
-        units.append((n0 / norm, n1 / norm, n2 / norm))
-    frames = []
-    given = np.asarray(has_direction, dtype=bool).tolist()
-    for i, ((n0, n1, n2), d, has) in enumerate(zip(units, np.asarray(directions, dtype=float).tolist(), given)):
-        if has:
-            d0, d1, d2 = d
-        else:  # the world axis least aligned with n (the first one on a tie)
-            weakest = min(range(3), key=lambda j: abs((n0, n1, n2)[j]))
-            d0, d1, d2 = (1.0 if j == weakest else 0.0 for j in range(3))
-        norm = math.sqrt(dot3(d0, d1, d2, d0, d1, d2))
-        if not (norm >= MIN_VECTOR_NORM and math.isfinite(norm)):
-            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].direction")
-        d0, d1, d2 = d0 / norm, d1 / norm, d2 / norm
-        along = dot3(d0, d1, d2, n0, n1, n2)
-        p0, p1, p2 = d0 - along * n0, d1 - along * n1, d2 - along * n2  # d projected on the tangent plane
-        sine = math.sqrt(dot3(p0, p1, p2, p0, p1, p2))
-        if not sine >= PARALLEL_SINE_TOLERANCE:
-            raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{i}].direction")
-        u0, u1, u2 = p0 / sine, p1 / sine, p2 / sine
-        frames.append(((n0, n1, n2), (u0, u1, u2), (n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0)))
-    return np.array(frames, dtype=float).reshape(len(units), 3, 3)
+    normals = np.ascontiguousarray(normals, dtype=float).reshape(-1, 3)
+    frames = np.empty((normals.shape[0], 3, 3))
+    code, index = _grasp_kernels.contact_frames(
+        normals, np.ascontiguousarray(directions, dtype=float).reshape(-1, 3),
+        np.ascontiguousarray(has_direction, dtype=bool).view(np.uint8), frames, MIN_VECTOR_NORM,
+        PARALLEL_SINE_TOLERANCE)
+    if code == _grasp_kernels.FRAMES_BAD_NORMAL:
+        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{index}].normal")
+    if code == _grasp_kernels.FRAMES_BAD_DIRECTION:
+        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{index}].direction")
+    if code == _grasp_kernels.FRAMES_PARALLEL:
+        raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{index}].direction")
+    return frames
 
 
 def _frames_vectorized(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
                        field: str) -> np.ndarray:
-    """contact_frames over all contacts at once; the same operations, in the same order, as the per-contact loop,
-    and the same error for the same input (every normal before any direction; per contact, its direction's
+    """contact_frames over all contacts at once, in numpy (a stack's: solver.grasp_stack); the same operations, in
+    the same order, as the compiled per-contact loop, and the same error for the same input (every normal before any direction; per contact, its direction's
     length before its parallelism)."""
     k = normals.shape[0]
     norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))

@@ -16,13 +16,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .contacts import Contact, ContactModel, contact_frames, dot3
+from . import _grasp_kernels
+from .contacts import Contact, ContactModel, contact_frames
 from .couplings import Couplings
 from .errors import InvalidGraspError
 from .grasp_matrix import grasp_matrix
-from .hand_jacobian import LOOP_MAX_JOINTS, Finger, JointType, hand_jacobian, joint_twists
+from .hand_jacobian import Finger, JointType, hand_jacobian, joint_twists
 from .lazy import cached_property
-from .linalg import amax, amin
 from .structure import ContactSlice, ContactStructure, FrictionLayout, chain_moves, contact_structure
 
 
@@ -273,25 +273,13 @@ class Grasp:
 
 
 def _unit_axes(joint_axes: np.ndarray) -> tuple[np.ndarray, int | None]:
-    """(axes / |axes| (m, 3), None), or (the axes as given, index of the first zero or non-finite axis).
-
-    Up to LOOP_MAX_JOINTS joints on Python floats, summed in the order numpy's einsum uses (the same bits as the
-    vectorized pass above it)."""
-    m = joint_axes.shape[0]
-    if not joint_axes.size:
-        return joint_axes.reshape(0, 3), None
-    if m <= LOOP_MAX_JOINTS:
-        units = []
-        for i, (a0, a1, a2) in enumerate(np.asarray(joint_axes, dtype=float).tolist()):
-            norm = math.sqrt(dot3(a0, a1, a2, a0, a1, a2))
-            if not (norm > 0 and math.isfinite(norm)):
-                return joint_axes, i
-            units.append((a0 / norm, a1 / norm, a2 / norm))
-        return np.array(units, dtype=float), None
-    axis_norms = np.sqrt(np.einsum("ij,ij->i", joint_axes, joint_axes))
-    if not (amin(axis_norms) > 0 and math.isfinite(amax(axis_norms))):
-        return joint_axes, int(np.flatnonzero(~(axis_norms > 0) | ~np.isfinite(axis_norms))[0])
-    return joint_axes / axis_norms[:, None], None
+    """(axes / |axes| (m, 3), None), or (the axes as given, index of the first zero or non-finite axis): the
+    compiled loop (solver._grasp_kernels), each norm summed in the order numpy's einsum uses (the same bits as a
+    stack's numpy pass, solver.grasp_stack)."""
+    axes = np.ascontiguousarray(joint_axes, dtype=float).reshape(-1, 3)
+    units = np.empty_like(axes)
+    bad = _grasp_kernels.unit_axes(axes, units)
+    return (joint_axes, bad) if bad >= 0 else (units, None)
 
 
 def _sums_finite(*arrays: np.ndarray) -> bool:

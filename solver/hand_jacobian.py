@@ -18,10 +18,10 @@ from enum import Enum
 
 import numpy as np
 
+from . import _grasp_kernels
 from .contacts import normalize
 from .choices import as_choice
 from .errors import InvalidGraspError
-from .linalg import cross3
 
 
 class JointType(str, Enum):
@@ -50,41 +50,18 @@ class Finger:
     joints: tuple[Joint, ...]
 
 
-#: Up to this many joints the twists are written joint by joint on Python floats (numpy's calls cost more there).
-LOOP_MAX_JOINTS = 24
-
-
 def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, origin: np.ndarray) -> np.ndarray:
     """T: (6, m) twists [v_o; omega] per unit joint rate, referred to ``origin``; axes (m, 3) unit, points (m, 3).
 
-    Revolute: [a x (o - q); a] for axis a through point q; prismatic: [a; 0]. Small hands take a loop on Python
-    floats, larger ones one vectorized pass: the same products, so the same T to the last bit."""
-    m = axes.shape[0]
-    if 0 < m <= LOOP_MAX_JOINTS:
-        return _joint_twists_loop(axes, points, prismatic, origin)
-    T = np.empty((6, m))
-    if m == 0:
-        return T
-    T[:3] = cross3(axes, origin - points).T  # a x (o - o_j)
-    T[3:] = axes.T
-    if np.count_nonzero(prismatic):
-        T[:3, prismatic] = axes[prismatic].T
-        T[3:, prismatic] = 0.0
+    Revolute: [a x (o - q); a] for axis a through point q; prismatic: [a; 0]. Written by the compiled loop
+    (solver._grasp_kernels): the products of a stack's numpy pass (solver.grasp_stack), so the same T to the last
+    bit."""
+    axes = np.ascontiguousarray(axes, dtype=float).reshape(-1, 3)
+    T = np.empty((6, axes.shape[0]))
+    _grasp_kernels.joint_twists(axes, np.ascontiguousarray(points, dtype=float).reshape(-1, 3),
+                                np.ascontiguousarray(prismatic, dtype=bool).view(np.uint8),
+                                np.ascontiguousarray(origin, dtype=float), T)
     return T
-
-
-def _joint_twists_loop(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    o0, o1, o2 = np.asarray(origin, dtype=float).tolist()
-    columns = []
-    for (a0, a1, a2), (q0, q1, q2), slides in zip(np.asarray(axes, dtype=float).tolist(),
-                                                   np.asarray(points, dtype=float).tolist(),
-                                                   np.asarray(prismatic, dtype=bool).tolist()):
-        if slides:
-            columns.append((a0, a1, a2, 0.0, 0.0, 0.0))
-        else:
-            b0, b1, b2 = o0 - q0, o1 - q1, o2 - q2
-            columns.append((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0, a0, a1, a2))
-    return np.array(list(zip(*columns)), dtype=float)  # (6, m), rows contiguous as the vectorized build's
 
 
 def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, moves: np.ndarray) -> np.ndarray:

@@ -65,59 +65,6 @@ def test_frames_match_the_vectorized_definition():
         assert np.all(np.linalg.det(frames) > 0.999999)
 
 
-def test_frames_per_contact_and_vectorized_are_the_same_bits_and_errors(monkeypatch):
-    """Few contacts take the Python-float loop, many the numpy pass: both give the same frames to the last bit and
-    the same error for the same input."""
-    import graspforce.solver.contacts as contacts
-
-    def both(normals, directions, has):
-        out = []
-        for limit in (10**6, 0):  # every grasp through the loop, then every grasp through numpy
-            monkeypatch.setattr(contacts, "FRAMES_LOOP_MAX_CONTACTS", limit)
-            try:
-                out.append(contacts.contact_frames(normals, directions, has))
-            except InvalidGraspError as exc:
-                out.append(str(exc))
-        return out
-
-    rng = np.random.default_rng(11)
-    for trial in range(300):
-        k = int(rng.integers(1, 60))
-        normals = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-2, 3, size=(k, 1))
-        directions = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-2, 2, size=(k, 1))
-        has = rng.random(k) < 0.5
-        if trial % 4 == 1:  # axis-aligned normals: ties for the default tangent axis
-            normals = np.round(normals / np.abs(normals).max(axis=1, keepdims=True))
-            normals[~normals.any(axis=1), 2] = 1.0
-        if trial % 4 == 3:  # axis-aligned normals and directions with signed zeros (d . n a sum of -0.0 terms)
-            normals = np.where(rng.random((k, 3)) < 0.6, np.copysign(0.0, rng.normal(size=(k, 3))),
-                               np.sign(rng.normal(size=(k, 3))))
-            normals[~normals.any(axis=1), 2] = -1.0
-            directions = np.where(normals != 0.0, np.copysign(0.0, rng.normal(size=(k, 3))),
-                                  rng.normal(size=(k, 3)))
-            directions[~directions.any(axis=1)] = 1.0
-        if trial % 5 == 2:  # broken contacts: a zero or NaN normal, a zero, infinite or parallel direction
-            for i in rng.choice(k, size=min(k, 3), replace=False):
-                kind = int(rng.integers(5))
-                has[i] = kind >= 2
-                if kind == 0:
-                    normals[i] = 0.0
-                elif kind == 1:
-                    normals[i, 1] = np.nan
-                elif kind == 2:
-                    directions[i] = 0.0
-                elif kind == 3:
-                    directions[i, 0] = np.inf
-                else:
-                    directions[i] = -2.5 * normals[i]
-        loop, vectorized = both(normals, directions, has)
-        if isinstance(loop, str):
-            assert loop == vectorized
-        else:
-            assert not isinstance(vectorized, str), vectorized
-            assert _bitwise_equal(loop, vectorized)
-
-
 def test_frames_default_axis_and_errors_name_the_contact():
     # n along z: x is the first least-aligned axis, so t1 = x and t2 = z x x = y
     frame = contact_frames(np.array([[0.0, 0.0, 2.0]]), np.zeros((1, 3)), np.array([False]))[0]
@@ -520,48 +467,6 @@ def test_block_null_space_is_the_per_block_definition(seed):
     assert rank == n - expected.shape[1]
     assert got.shape == expected.shape and _bitwise_equal(got, expected)
     assert np.linalg.norm(J.T @ got) < 1e-12 * np.linalg.norm(J)
-
-
-def test_small_grasp_loops_are_the_vectorized_geometry_to_the_last_bit(monkeypatch):
-    """W, the joint twists and the unit joint axes of small grasps are written on Python floats: against the
-    vectorized statements (forced by a zero loop limit) on random hands, moments, prismatic joints and bad axes."""
-    import graspforce.solver.grasp as grasp_module
-    import graspforce.solver.grasp_matrix as grasp_matrix_module
-    import graspforce.solver.hand_jacobian as jacobian_module
-
-    def both(call):
-        out = []
-        for limit in (10**6, 0):
-            monkeypatch.setattr(grasp_matrix_module, "LOOP_MAX_COMPONENTS", limit)
-            monkeypatch.setattr(jacobian_module, "LOOP_MAX_JOINTS", limit)
-            monkeypatch.setattr(grasp_module, "LOOP_MAX_JOINTS", limit)
-            out.append(call())
-        return out
-
-    rng = np.random.default_rng(17)
-    for trial in range(200):
-        k = int(rng.integers(1, 9))
-        models = [MODELS[i] for i in rng.integers(0, len(MODELS), size=k)]
-        structure = contact_structure(tuple((f"c{i}", ContactModel(mdl), 0.5, 0.01, 0.02, (0.01, 0.02))
-                                            for i, mdl in enumerate(models)))
-        positions = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 1)
-        origin = rng.normal(size=3) * 0.1
-        frames = contact_frames(rng.normal(size=(k, 3)), rng.normal(size=(k, 3)), rng.random(k) < 0.5)
-        loop, vectorized = both(lambda: grasp_matrix_module.grasp_matrix(origin, positions, frames, structure))
-        assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
-
-        m = int(rng.integers(1, 12))
-        axes = rng.normal(size=(m, 3)) * 10.0 ** rng.uniform(-2, 2, size=(m, 1))
-        points = rng.normal(size=(m, 3)) * 0.1
-        prismatic = rng.random(m) < 0.3
-        if trial % 7 == 3:  # a zero or NaN axis: the same joint named either way
-            axes[int(rng.integers(m)), :] = 0.0 if trial % 2 else np.nan
-        (units, bad), (units_v, bad_v) = both(lambda: grasp_module._unit_axes(axes))
-        assert bad == bad_v
-        if bad is None:
-            assert _bitwise_equal(units, units_v)
-            loop, vectorized = both(lambda: jacobian_module.joint_twists(units, points, prismatic, origin))
-            assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
 
 
 def test_normal_check_loop_is_the_vectorized_pass_to_the_last_bit(monkeypatch):
