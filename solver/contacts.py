@@ -37,7 +37,6 @@ import numpy as np
 from . import _grasp_kernels
 from .choices import as_choice
 from .errors import InvalidGraspError
-from .linalg import cross3
 
 #: A direction is "parallel" to the normal below this sine of the angle between them.
 PARALLEL_SINE_TOLERANCE = 1e-9
@@ -321,9 +320,8 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
     ``{field}[i].normal`` or ``{field}[i].direction`` (every normal is checked before any direction).
 
     A frame is a few dozen flops: the compiled loop (solver._grasp_kernels) writes them in under a microsecond for a
-    fingertip grasp, where numpy's per-call cost on 3-vectors (~2 us a call, some thirty calls) made 15 us. It
-    performs _frames_vectorized's operations in the same order, so a grasp alone and a stack of grasps
-    (solver.grasp_stack, which takes the numpy pass) get the same frames to the last bit.
+    fingertip grasp, where numpy's per-call cost on 3-vectors (~2 us a call, some thirty calls) made 15 us. A stack
+    of grasps (solver.grasp_stack) takes the same loop over all its contacts.
     """
     normals = np.ascontiguousarray(normals, dtype=float).reshape(-1, 3)
     frames = np.empty((normals.shape[0], 3, 3))
@@ -337,41 +335,4 @@ def contact_frames(normals: np.ndarray, directions: np.ndarray, has_direction: n
         raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{index}].direction")
     if code == _grasp_kernels.FRAMES_PARALLEL:
         raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{index}].direction")
-    return frames
-
-
-def _frames_vectorized(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
-                       field: str) -> np.ndarray:
-    """contact_frames over all contacts at once, in numpy (a stack's: solver.grasp_stack); the same operations, in
-    the same order, as the compiled per-contact loop, and the same error for the same input (every normal before any direction; per contact, its direction's
-    length before its parallelism)."""
-    k = normals.shape[0]
-    norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
-    bad = ~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms)  # NaN fails the first test
-    if bad.any():
-        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{int(np.argmax(bad))}].normal")
-    n = normals / norms[:, None]
-    d = directions.copy()
-    defaults = np.flatnonzero(~has_direction)
-    if defaults.size:  # the world axis least aligned with n (the first one on a tie)
-        d[defaults] = 0.0
-        d[defaults, np.argmin(np.abs(n[defaults]), axis=1)] = 1.0
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # bad rows are reported below, not used
-        d_norms = np.sqrt(np.einsum("ij,ij->i", d, d))
-        d = d / d_norms[:, None]
-        projected = d - np.einsum("ij,ij->i", d, n)[:, None] * n  # d projected on the tangent plane
-        sines = np.sqrt(np.einsum("ij,ij->i", projected, projected))
-        t1 = projected / sines[:, None]
-    bad_direction = ~(d_norms >= MIN_VECTOR_NORM) | ~np.isfinite(d_norms)
-    parallel = ~(sines >= PARALLEL_SINE_TOLERANCE)
-    failing = bad_direction | parallel
-    if failing.any():
-        i = int(np.argmax(failing))
-        if bad_direction[i]:
-            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].direction")
-        raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{i}].direction")
-    frames = np.empty((k, 3, 3))
-    frames[:, 0] = n
-    frames[:, 1] = t1
-    frames[:, 2] = cross3(n, t1)
     return frames

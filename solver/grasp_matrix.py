@@ -20,12 +20,12 @@ def grasp_matrix(origin: np.ndarray, positions: np.ndarray, frames: np.ndarray, 
     """W: (6, n) for contacts at ``positions`` (k, 3) [m] with ``frames`` (k, 3, 3) whose rows are n, t1, t2, laid out
     by ``structure`` (which component is which frame axis of which contact, and which are moments).
 
-    Written column by column by the compiled loop (solver._grasp_kernels): the products and differences of a stack's
-    numpy pass (solver.grasp_stack), so the same W to the last bit (tests/solver/test_grasp_kernels.py)."""
-    W = np.empty((6, structure.n))
-    _grasp_kernels.grasp_matrix(np.ascontiguousarray(origin, dtype=float),
-                                np.ascontiguousarray(positions, dtype=float).reshape(-1, 3),
-                                np.ascontiguousarray(frames, dtype=float).reshape(-1, 3, 3),
+    Written column by column by the compiled loop (solver._grasp_kernels) that also writes a stack's
+    (solver.grasp_stack), so the same W to the last bit."""
+    W = np.empty((1, 6, structure.n))
+    _grasp_kernels.grasp_matrix(np.ascontiguousarray(origin, dtype=float).reshape(1, 3),
+                                np.ascontiguousarray(positions, dtype=float).reshape(1, -1, 3),
+                                np.ascontiguousarray(frames, dtype=float).reshape(1, -1, 3, 3),
                                 structure.component_contact, structure.component_axis,
                                 structure.moment_mask.view(np.uint8), W)
-    return W
+    return W[0]

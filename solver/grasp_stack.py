@@ -1,11 +1,11 @@
 """Joint-chain grasps of one structure assembled together: the frames, twists, W (6, n) and J (n, m) of a stack of
-grasps in a few numpy passes over (B, ...) arrays, where one grasp at a time pays some thirty small calls.
+grasps in a few passes over (B, ...) arrays, where one grasp at a time pays some thirty small calls.
 
 Grasps share a structure when they agree in everything but their numbers: contact names, models and parameters,
 which finger and link each contact touches, the fingers' joint counts and which joints are prismatic (a dataset's
 grasps of one hand). Each stacked grasp is the grasp :meth:`Grasp.from_arrays` builds for it alone, to the last bit:
-the frames, axes and twists take the vectorized passes that the single path's loops are written to match, W and J
-the same products (elementwise, and one matmul per grasp inside numpy's stacked matmul), and the lengths the same
+the frames, axes, twists and W come from the compiled loops a grasp alone takes (solver._grasp_kernels), J from the
+same products (elementwise, and one matmul per grasp inside numpy's stacked matmul), and the lengths the same
 reductions per row (tests/solver/test_stacks.py compares every array). A stack with anything wrong in it (a zero
 normal, an overflow) is built again grasp by grasp, so each grasp gets its own error, naming its own field (the
 grouping, the checks and that fallback are grasp_spec.build_grasps').
@@ -23,9 +23,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .contacts import ContactModel, _frames_vectorized
+from . import _grasp_kernels
+from .contacts import ContactModel, contact_frames
 from .grasp import Grasp, _sums_finite
-from .linalg import cross3
 from .structure import chain_moves, contact_structure
 
 #: Below this, a sum of W's or J's entries cannot overflow in any order (the overflow threshold is ~1.8e308).
@@ -99,35 +99,26 @@ def _stacked(first: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
     B, k, m = len(arrays.origins), len(first.names), len(first.joint_names)
     Grasp._check_chain_links(first.contact_finger, first.contact_link, first.finger_sizes)
     has_direction = np.tile(np.asarray(first.has_direction, dtype=bool), B)  # which contacts give one: structural
-    frames = _frames_vectorized(arrays.normals.reshape(B * k, 3), arrays.directions.reshape(B * k, 3), has_direction,
-                                "contacts").reshape(B, k, 3, 3)
-    axes = arrays.joint_axes.reshape(B * m, 3)
-    axis_norms = np.sqrt(np.einsum("ij,ij->i", axes, axes))
-    if not (np.all(axis_norms > 0) and np.all(np.isfinite(axis_norms))):
+    frames = contact_frames(arrays.normals.reshape(B * k, 3), arrays.directions.reshape(B * k, 3),
+                            has_direction).reshape(B, k, 3, 3)
+    axes = np.empty((B * m, 3))
+    if _grasp_kernels.unit_axes(np.ascontiguousarray(arrays.joint_axes, dtype=float).reshape(B * m, 3), axes) >= 0:
         raise ValueError("a zero or non-finite joint axis")  # built alone: it names the joint
-    axes = (axes / axis_norms[:, None]).reshape(B, m, 3)
-    points, origins, positions = arrays.joint_points, arrays.origins, arrays.positions
+    axes = axes.reshape(B, m, 3)
+    points = np.ascontiguousarray(arrays.joint_points, dtype=float)
+    origins = np.ascontiguousarray(arrays.origins, dtype=float)
+    positions = np.ascontiguousarray(arrays.positions, dtype=float)
     prismatic = np.asarray(first.prismatic, dtype=bool)
-
     twists = np.empty((B, 6, m))  # [a x (o - q); a] revolute, [a; 0] prismatic
-    twists[:, :3] = cross3(axes, origins[:, None, :] - points).transpose(0, 2, 1)
-    twists[:, 3:] = axes.transpose(0, 2, 1)
-    if np.count_nonzero(prismatic):
-        twists[:, :3, prismatic] = axes[:, prismatic].transpose(0, 2, 1)
-        twists[:, 3:, prismatic] = 0.0
+    _grasp_kernels.joint_twists(axes, points, prismatic.view(np.uint8), origins, twists)
 
     parameters = tuple(first.parameters)
     structure = contact_structure(tuple((name, model, *p) for name, model, p in zip(first.names, first.models,
                                                                                     parameters)))
     contact = structure.component_contact
-    directions = frames[:, contact, structure.component_axis]  # (B, n, 3): each component's unit direction
-    W = np.empty((B, 6, structure.n))
-    W[:, :3] = directions.transpose(0, 2, 1)
-    W[:, 3:] = cross3(positions[:, contact] - origins[:, None, :], directions).transpose(0, 2, 1)  # (p - o) x d
-    if structure.has_moments:
-        moments = structure.moment_columns
-        W[:, :3, moments] = 0.0
-        W[:, 3:, moments] = directions[:, moments].transpose(0, 2, 1)
+    W = np.empty((B, 6, structure.n))  # [d; (p - o) x d] for a force, [0; e] for a moment
+    _grasp_kernels.grasp_matrix(origins, positions, frames, contact, structure.component_axis,
+                                structure.moment_mask.view(np.uint8), W)
     moves = chain_moves(tuple(first.finger_sizes), tuple(int(f) for f in first.contact_finger),
                         tuple(int(c) for c in first.contact_link))
     J = np.matmul(W.transpose(0, 2, 1), twists) * moves[contact]

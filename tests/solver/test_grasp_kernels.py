@@ -1,5 +1,5 @@
 """The compiled grasp geometry (solver._grasp_kernels): contact frames, unit joint axes, joint twists and W of a grasp
-alone, against numpy's statements of the same operations (what a stack of grasps takes, solver.grasp_stack) to the
+alone and of a stack, against numpy's statements of the same operations (the passes a stack took before them) to the
 last bit, and against frames, twists and columns worked out by hand."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from graspforce.solver import contacts
-from graspforce.solver.contacts import ContactModel, contact_frames
+from graspforce.solver.contacts import MIN_VECTOR_NORM, PARALLEL_SINE_TOLERANCE, ContactModel, contact_frames
 from graspforce.solver.errors import InvalidGraspError
 from graspforce.solver.grasp import _unit_axes
 from graspforce.solver.grasp_matrix import grasp_matrix
@@ -22,6 +22,43 @@ MODELS = ["point_frictionless", "point_friction", "soft_finger", "line", "plane"
 def _bitwise_equal(a: np.ndarray, b: np.ndarray) -> bool:
     """Same shape, same values, same signs of zero (NaN never occurs in these arrays)."""
     return a.shape == b.shape and np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+def numpy_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
+                 field: str = "contacts") -> np.ndarray:
+    """contact_frames over all contacts at once, in numpy (the pass a stack took before the kernels); the same
+    operations, in the same order, as the compiled per-contact loop, and the same error for the same input (every normal before any direction; per contact, its direction's
+    length before its parallelism)."""
+    k = normals.shape[0]
+    norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    bad = ~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms)  # NaN fails the first test
+    if bad.any():
+        raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{int(np.argmax(bad))}].normal")
+    n = normals / norms[:, None]
+    d = directions.copy()
+    defaults = np.flatnonzero(~has_direction)
+    if defaults.size:  # the world axis least aligned with n (the first one on a tie)
+        d[defaults] = 0.0
+        d[defaults, np.argmin(np.abs(n[defaults]), axis=1)] = 1.0
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # bad rows are reported below, not used
+        d_norms = np.sqrt(np.einsum("ij,ij->i", d, d))
+        d = d / d_norms[:, None]
+        projected = d - np.einsum("ij,ij->i", d, n)[:, None] * n  # d projected on the tangent plane
+        sines = np.sqrt(np.einsum("ij,ij->i", projected, projected))
+        t1 = projected / sines[:, None]
+    bad_direction = ~(d_norms >= MIN_VECTOR_NORM) | ~np.isfinite(d_norms)
+    parallel = ~(sines >= PARALLEL_SINE_TOLERANCE)
+    failing = bad_direction | parallel
+    if failing.any():
+        i = int(np.argmax(failing))
+        if bad_direction[i]:
+            raise InvalidGraspError("must be a non-zero finite vector", field=f"{field}[{i}].direction")
+        raise InvalidGraspError("must not be parallel to the contact normal", field=f"{field}[{i}].direction")
+    frames = np.empty((k, 3, 3))
+    frames[:, 0] = n
+    frames[:, 1] = t1
+    frames[:, 2] = cross3(n, t1)
+    return frames
 
 
 def numpy_grasp_matrix(origin, positions, frames, structure) -> np.ndarray:
@@ -60,7 +97,7 @@ def test_compiled_frames_are_the_numpy_pass_to_the_last_bit_with_the_same_errors
 
     def both(normals, directions, has):
         out = []
-        for frames in (contacts.contact_frames, lambda *a: contacts._frames_vectorized(*a, "contacts")):
+        for frames in (contacts.contact_frames, numpy_frames):
             try:
                 out.append(frames(normals, directions, has))
             except InvalidGraspError as exc:
@@ -167,7 +204,7 @@ def test_the_kernels_take_any_layout_and_nothing():
     normals = rng.normal(size=(3, 6))[:, ::2]  # a strided view
     directions = np.asfortranarray(rng.normal(size=(3, 3)))
     has = [True, False, True]
-    expected = contacts._frames_vectorized(np.array(normals), np.array(directions), np.array(has), "contacts")
+    expected = numpy_frames(np.array(normals), np.array(directions), np.array(has))
     assert _bitwise_equal(contact_frames(normals, directions, has), expected)
     assert contact_frames(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool)).shape == (0, 3, 3)
     assert joint_twists(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool), np.zeros(3)).shape == (6, 0)
