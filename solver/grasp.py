@@ -274,8 +274,8 @@ class Grasp:
 
 def _unit_axes(joint_axes: np.ndarray) -> tuple[np.ndarray, int | None]:
     """(axes / |axes| (m, 3), None), or (the axes as given, index of the first zero or non-finite axis): the
-    compiled loop (solver._grasp_kernels), each norm summed in the order numpy's einsum uses (the same bits as a
-    stack's numpy pass, solver.grasp_stack)."""
+    compiled loop (solver._grasp_kernels) a stack's axes take too (solver.grasp_stack), each norm summed in the
+    order numpy's einsum uses."""
     axes = np.ascontiguousarray(joint_axes, dtype=float).reshape(-1, 3)
     units = np.empty_like(axes)
     bad = _grasp_kernels.unit_axes(axes, units)

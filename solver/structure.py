@@ -109,8 +109,6 @@ class ContactStructure:
     moment_columns: np.ndarray
     starts: np.ndarray
     friction: FrictionLayout
-    #: (contact, frame axis, is_moment) per component as Python values, for the per-component loops of small grasps
-    components: tuple[tuple[int, int, bool], ...]
     #: (name, model name, start, stop, size) per contact as Python values, for the answer documents
     contact_rows: tuple[tuple[str, str, int, int, int], ...]
 
@@ -156,7 +154,6 @@ def contact_structure(contacts: tuple[ContactKey, ...]) -> ContactStructure:
         slices=slices, component_contact=np.array(contact, dtype=np.intp), component_axis=np.array(axis, dtype=np.intp),
         moment_mask=moment_mask, force_columns=np.flatnonzero(~moment_mask), moment_columns=np.flatnonzero(moment_mask),
         starts=np.array([s.start for s in slices], dtype=np.intp), friction=friction_layout(slices),
-        components=tuple(zip(contact, axis, moment)),
         contact_rows=tuple((s.name, s.model.value, s.start, s.stop, s.size) for s in slices))
     _freeze(out.component_contact, out.component_axis, out.moment_mask, out.force_columns, out.moment_columns,
             out.starts, *(v for v in vars(out.friction).values() if isinstance(v, np.ndarray)))
