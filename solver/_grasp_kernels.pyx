@@ -86,47 +86,75 @@ def unit_axes(const double[:, ::1] axes, double[:, ::1] units):
     return -1
 
 
-def joint_twists(const double[:, :, ::1] axes, const double[:, :, ::1] points, const unsigned char[::1] prismatic,
-                 const double[:, ::1] origins, double[:, :, ::1] twists):
-    """T (6, m) of each grasp b of a stack into ``twists[b]`` (hand_jacobian.joint_twists): [a x (o - q); a] for a
-    revolute joint of unit axis a through q, [a; 0] for a prismatic one; o the grasp's object origin. axes, points:
-    (B, m, 3); origins (B, 3)."""
-    cdef Py_ssize_t count = axes.shape[0], m = axes.shape[1], g, j
-    cdef double a0, a1, a2, b0, b1, b2, o0, o1, o2
-    for g in range(count):
-        o0, o1, o2 = origins[g, 0], origins[g, 1], origins[g, 2]
-        for j in range(m):
-            a0, a1, a2 = axes[g, j, 0], axes[g, j, 1], axes[g, j, 2]
-            if prismatic[j]:
-                twists[g, 0, j], twists[g, 1, j], twists[g, 2, j] = a0, a1, a2
-                twists[g, 3, j] = twists[g, 4, j] = twists[g, 5, j] = 0.0
-            else:
-                b0, b1, b2 = o0 - points[g, j, 0], o1 - points[g, j, 1], o2 - points[g, j, 2]
-                twists[g, 0, j] = a1 * b2 - a2 * b1
-                twists[g, 1, j] = a2 * b0 - a0 * b2
-                twists[g, 2, j] = a0 * b1 - a1 * b0
-                twists[g, 3, j], twists[g, 4, j], twists[g, 5, j] = a0, a1, a2
+cdef void _twists(const double[:, ::1] axes, const double[:, ::1] points, const unsigned char[::1] prismatic,
+                  const double[::1] origin, double[:, ::1] twists) noexcept:
+    """T (6, m) of one grasp into ``twists``: [a x (o - q); a] for a revolute joint of unit axis a through q, [a; 0]
+    for a prismatic one; o the object origin."""
+    cdef Py_ssize_t m = axes.shape[0], j
+    cdef double a0, a1, a2, b0, b1, b2
+    cdef double o0 = origin[0], o1 = origin[1], o2 = origin[2]
+    for j in range(m):
+        a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        if prismatic[j]:
+            twists[0, j], twists[1, j], twists[2, j] = a0, a1, a2
+            twists[3, j] = twists[4, j] = twists[5, j] = 0.0
+        else:
+            b0, b1, b2 = o0 - points[j, 0], o1 - points[j, 1], o2 - points[j, 2]
+            twists[0, j] = a1 * b2 - a2 * b1
+            twists[1, j] = a2 * b0 - a0 * b2
+            twists[2, j] = a0 * b1 - a1 * b0
+            twists[3, j], twists[4, j], twists[5, j] = a0, a1, a2
 
 
-def grasp_matrix(const double[:, ::1] origins, const double[:, :, ::1] positions, const double[:, :, :, ::1] frames,
+def joint_twists(const double[:, ::1] axes, const double[:, ::1] points, const unsigned char[::1] prismatic,
+                 const double[::1] origin, double[:, ::1] twists):
+    """T (6, m) into ``twists`` (hand_jacobian.joint_twists); axes, points (m, 3), origin (3,)."""
+    _twists(axes, points, prismatic, origin, twists)
+
+
+def joint_twists_stack(const double[:, :, ::1] axes, const double[:, :, ::1] points,
+                       const unsigned char[::1] prismatic, const double[:, ::1] origins, double[:, :, ::1] twists):
+    """joint_twists of each grasp b of a stack into ``twists[b]`` (solver.grasp_stack), by the same loop: axes,
+    points (B, m, 3), origins (B, 3)."""
+    cdef Py_ssize_t g
+    for g in range(axes.shape[0]):
+        _twists(axes[g], points[g], prismatic, origins[g], twists[g])
+
+
+cdef void _grasp_matrix(const double[::1] origin, const double[:, ::1] positions, const double[:, :, ::1] frames,
+                        const Py_ssize_t[::1] component_contact, const Py_ssize_t[::1] component_axis,
+                        const unsigned char[::1] moment, double[:, ::1] W) noexcept:
+    """W (6, n) of one grasp into ``W``: [d; (p - o) x d] for a force component along the frame axis d of a contact
+    at p, [0; e] for a moment component about e."""
+    cdef Py_ssize_t n = component_contact.shape[0], c, i, axis
+    cdef double d0, d1, d2, r0, r1, r2
+    cdef double o0 = origin[0], o1 = origin[1], o2 = origin[2]
+    for c in range(n):
+        i, axis = component_contact[c], component_axis[c]
+        d0, d1, d2 = frames[i, axis, 0], frames[i, axis, 1], frames[i, axis, 2]
+        if moment[c]:
+            W[0, c] = W[1, c] = W[2, c] = 0.0
+            W[3, c], W[4, c], W[5, c] = d0, d1, d2
+        else:
+            r0, r1, r2 = positions[i, 0] - o0, positions[i, 1] - o1, positions[i, 2] - o2
+            W[0, c], W[1, c], W[2, c] = d0, d1, d2
+            W[3, c] = r1 * d2 - r2 * d1
+            W[4, c] = r2 * d0 - r0 * d2
+            W[5, c] = r0 * d1 - r1 * d0
+
+
+def grasp_matrix(const double[::1] origin, const double[:, ::1] positions, const double[:, :, ::1] frames,
                  const Py_ssize_t[::1] component_contact, const Py_ssize_t[::1] component_axis,
-                 const unsigned char[::1] moment, double[:, :, ::1] W):
-    """W (6, n) of each grasp b of a stack into ``W[b]`` (grasp_matrix.grasp_matrix): [d; (p - o) x d] for a force
-    component along the frame axis d of a contact at p, [0; e] for a moment component about e. origins (B, 3),
+                 const unsigned char[::1] moment, double[:, ::1] W):
+    """W (6, n) into ``W`` (grasp_matrix.grasp_matrix); positions (k, 3), frames (k, 3, 3), origin (3,)."""
+    _grasp_matrix(origin, positions, frames, component_contact, component_axis, moment, W)
+
+
+def grasp_matrix_stack(const double[:, ::1] origins, const double[:, :, ::1] positions,
+                       const double[:, :, :, ::1] frames, const Py_ssize_t[::1] component_contact,
+                       const Py_ssize_t[::1] component_axis, const unsigned char[::1] moment, double[:, :, ::1] W):
+    """grasp_matrix of each grasp b of a stack into ``W[b]`` (solver.grasp_stack), by the same loop: origins (B, 3),
     positions (B, k, 3), frames (B, k, 3, 3)."""
-    cdef Py_ssize_t count = positions.shape[0], n = component_contact.shape[0], g, c, i, axis
-    cdef double d0, d1, d2, r0, r1, r2, o0, o1, o2
-    for g in range(count):
-        o0, o1, o2 = origins[g, 0], origins[g, 1], origins[g, 2]
-        for c in range(n):
-            i, axis = component_contact[c], component_axis[c]
-            d0, d1, d2 = frames[g, i, axis, 0], frames[g, i, axis, 1], frames[g, i, axis, 2]
-            if moment[c]:
-                W[g, 0, c] = W[g, 1, c] = W[g, 2, c] = 0.0
-                W[g, 3, c], W[g, 4, c], W[g, 5, c] = d0, d1, d2
-            else:
-                r0, r1, r2 = positions[g, i, 0] - o0, positions[g, i, 1] - o1, positions[g, i, 2] - o2
-                W[g, 0, c], W[g, 1, c], W[g, 2, c] = d0, d1, d2
-                W[g, 3, c] = r1 * d2 - r2 * d1
-                W[g, 4, c] = r2 * d0 - r0 * d2
-                W[g, 5, c] = r0 * d1 - r1 * d0
+    cdef Py_ssize_t g
+    for g in range(positions.shape[0]):
+        _grasp_matrix(origins[g], positions[g], frames[g], component_contact, component_axis, moment, W[g])

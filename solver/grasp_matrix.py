@@ -22,10 +22,10 @@ def grasp_matrix(origin: np.ndarray, positions: np.ndarray, frames: np.ndarray, 
 
     Written column by column by the compiled loop (solver._grasp_kernels) that also writes a stack's
     (solver.grasp_stack), so the same W to the last bit."""
-    W = np.empty((1, 6, structure.n))
-    _grasp_kernels.grasp_matrix(np.ascontiguousarray(origin, dtype=float).reshape(1, 3),
-                                np.ascontiguousarray(positions, dtype=float).reshape(1, -1, 3),
-                                np.ascontiguousarray(frames, dtype=float).reshape(1, -1, 3, 3),
+    W = np.empty((6, structure.n))
+    _grasp_kernels.grasp_matrix(np.ascontiguousarray(origin, dtype=float),
+                                np.ascontiguousarray(positions, dtype=float).reshape(-1, 3),
+                                np.ascontiguousarray(frames, dtype=float).reshape(-1, 3, 3),
                                 structure.component_contact, structure.component_axis,
                                 structure.moment_mask.view(np.uint8), W)
-    return W[0]
+    return W

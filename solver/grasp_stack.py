@@ -110,15 +110,15 @@ def _stacked(first: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
     positions = np.ascontiguousarray(arrays.positions, dtype=float)
     prismatic = np.asarray(first.prismatic, dtype=bool)
     twists = np.empty((B, 6, m))  # [a x (o - q); a] revolute, [a; 0] prismatic
-    _grasp_kernels.joint_twists(axes, points, prismatic.view(np.uint8), origins, twists)
+    _grasp_kernels.joint_twists_stack(axes, points, prismatic.view(np.uint8), origins, twists)
 
     parameters = tuple(first.parameters)
     structure = contact_structure(tuple((name, model, *p) for name, model, p in zip(first.names, first.models,
                                                                                     parameters)))
     contact = structure.component_contact
     W = np.empty((B, 6, structure.n))  # [d; (p - o) x d] for a force, [0; e] for a moment
-    _grasp_kernels.grasp_matrix(origins, positions, frames, contact, structure.component_axis,
-                                structure.moment_mask.view(np.uint8), W)
+    _grasp_kernels.grasp_matrix_stack(origins, positions, frames, contact, structure.component_axis,
+                                      structure.moment_mask.view(np.uint8), W)
     moves = chain_moves(tuple(first.finger_sizes), tuple(int(f) for f in first.contact_finger),
                         tuple(int(c) for c in first.contact_link))
     J = np.matmul(W.transpose(0, 2, 1), twists) * moves[contact]

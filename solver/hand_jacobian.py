@@ -55,12 +55,12 @@ def joint_twists(axes: np.ndarray, points: np.ndarray, prismatic: np.ndarray, or
 
     Revolute: [a x (o - q); a] for axis a through point q; prismatic: [a; 0]. Written by the compiled loop
     (solver._grasp_kernels) that also writes a stack's (solver.grasp_stack), so the same T to the last bit."""
-    axes = np.ascontiguousarray(axes, dtype=float).reshape(1, -1, 3)
-    T = np.empty((1, 6, axes.shape[1]))
-    _grasp_kernels.joint_twists(axes, np.ascontiguousarray(points, dtype=float).reshape(1, -1, 3),
+    axes = np.ascontiguousarray(axes, dtype=float).reshape(-1, 3)
+    T = np.empty((6, axes.shape[0]))
+    _grasp_kernels.joint_twists(axes, np.ascontiguousarray(points, dtype=float).reshape(-1, 3),
                                 np.ascontiguousarray(prismatic, dtype=bool).view(np.uint8),
-                                np.ascontiguousarray(origin, dtype=float).reshape(1, 3), T)
-    return T[0]
+                                np.ascontiguousarray(origin, dtype=float), T)
+    return T
 
 
 def hand_jacobian(W: np.ndarray, component_contact: np.ndarray, twists: np.ndarray, moves: np.ndarray) -> np.ndarray:
