@@ -25,7 +25,8 @@ FRAMES_PARALLEL = 3
 
 
 cdef inline double _dot3(double a0, double a1, double a2, double b0, double b1, double b2) noexcept nogil:
-    """a . b summed as numpy's einsum sums a 3-vector's products (contacts.dot3)."""
+    """a . b summed as numpy's einsum sums a 3-vector's products: from 0.0 (a sum of negative zeros is +0.0), then
+    terms 0, 2, 1."""
     return ((0.0 + a0 * b0) + a2 * b2) + a1 * b1
 
 
