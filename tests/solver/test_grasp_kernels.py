@@ -27,8 +27,8 @@ def _bitwise_equal(a: np.ndarray, b: np.ndarray) -> bool:
 def numpy_frames(normals: np.ndarray, directions: np.ndarray, has_direction: np.ndarray,
                  field: str = "contacts") -> np.ndarray:
     """contact_frames over all contacts at once, in numpy (the pass a stack took before the kernels); the same
-    operations, in the same order, as the compiled per-contact loop, and the same error for the same input (every normal before any direction; per contact, its direction's
-    length before its parallelism)."""
+    operations, in the same order, as the compiled per-contact loop, and the same error for the same input (every
+    normal before any direction; per contact, its direction's length before its parallelism)."""
     k = normals.shape[0]
     norms = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     bad = ~(norms >= MIN_VECTOR_NORM) | ~np.isfinite(norms)  # NaN fails the first test
@@ -92,8 +92,8 @@ def numpy_joint_twists(axes, points, prismatic, origin) -> np.ndarray:
 
 
 def test_compiled_frames_are_the_numpy_pass_to_the_last_bit_with_the_same_errors():
-    """A grasp alone takes the compiled loop, a stack numpy's pass (solver.grasp_stack): the same frames to the last
-    bit, signed zeros included, and the same error for the same input."""
+    """The compiled loop against numpy's pass over all contacts: the same frames to the last bit, signed zeros
+    included, and the same error for the same input."""
 
     def both(normals, directions, has):
         out = []
@@ -134,12 +134,12 @@ def test_compiled_frames_are_the_numpy_pass_to_the_last_bit_with_the_same_errors
                     directions[i, 0] = np.inf
                 else:
                     directions[i] = -2.5 * normals[i]
-        loop, vectorized = both(normals, directions, has)
-        if isinstance(loop, str):
-            assert loop == vectorized
+        compiled, vectorized = both(normals, directions, has)
+        if isinstance(compiled, str):
+            assert compiled == vectorized
         else:
             assert not isinstance(vectorized, str), vectorized
-            assert _bitwise_equal(loop, vectorized)
+            assert _bitwise_equal(compiled, vectorized)
 
 
 
@@ -156,8 +156,9 @@ def test_compiled_geometry_is_the_numpy_statement_to_the_last_bit():
         positions = rng.normal(size=(k, 3)) * 10.0 ** rng.uniform(-3, 1)
         origin = rng.normal(size=3) * 0.1
         frames = contact_frames(rng.normal(size=(k, 3)), rng.normal(size=(k, 3)), rng.random(k) < 0.5)
-        loop, vectorized = grasp_matrix(origin, positions, frames, structure), numpy_grasp_matrix(origin, positions, frames, structure)
-        assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
+        compiled = grasp_matrix(origin, positions, frames, structure)
+        assert _bitwise_equal(compiled, numpy_grasp_matrix(origin, positions, frames, structure))
+        assert compiled.flags.c_contiguous
 
         m = int(rng.integers(1, 12))
         axes = rng.normal(size=(m, 3)) * 10.0 ** rng.uniform(-2, 2, size=(m, 1))
@@ -169,8 +170,9 @@ def test_compiled_geometry_is_the_numpy_statement_to_the_last_bit():
         assert bad == bad_v
         if bad is None:
             assert _bitwise_equal(units, units_v)
-            loop, vectorized = joint_twists(units, points, prismatic, origin), numpy_joint_twists(units, points, prismatic, origin)
-            assert _bitwise_equal(loop, vectorized) and loop.flags.c_contiguous
+            compiled = joint_twists(units, points, prismatic, origin)
+            assert _bitwise_equal(compiled, numpy_joint_twists(units, points, prismatic, origin))
+            assert compiled.flags.c_contiguous
 
 
 def test_a_frame_twist_and_columns_worked_out_by_hand():
