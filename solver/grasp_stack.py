@@ -25,7 +25,7 @@ import numpy as np
 
 from . import _grasp_kernels
 from .contacts import ContactModel, contact_frames
-from .grasp import Grasp, _sums_finite
+from .grasp import Grasp, _sums_finite, _unit_axes
 from .structure import chain_moves, contact_structure
 
 #: Below this, a sum of W's or J's entries cannot overflow in any order (the overflow threshold is ~1.8e308).
@@ -101,10 +101,10 @@ def _stacked(first: ChainGeometry, arrays: ChainArrays) -> list[Grasp | None]:
     has_direction = np.tile(np.asarray(first.has_direction, dtype=bool), B)  # which contacts give one: structural
     frames = contact_frames(arrays.normals.reshape(B * k, 3), arrays.directions.reshape(B * k, 3),
                             has_direction).reshape(B, k, 3, 3)
-    axes = np.empty((B * m, 3))
-    if _grasp_kernels.unit_axes(np.ascontiguousarray(arrays.joint_axes, dtype=float).reshape(B * m, 3), axes) >= 0:
+    units, bad = _unit_axes(arrays.joint_axes.reshape(B * m, 3))
+    if bad is not None:
         raise ValueError("a zero or non-finite joint axis")  # built alone: it names the joint
-    axes = axes.reshape(B, m, 3)
+    axes = units.reshape(B, m, 3)
     points = np.ascontiguousarray(arrays.joint_points, dtype=float)
     origins = np.ascontiguousarray(arrays.origins, dtype=float)
     positions = np.ascontiguousarray(arrays.positions, dtype=float)
