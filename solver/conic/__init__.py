@@ -5,6 +5,7 @@
     add_friction_rows, pyramid_facets   friction_rows.py: contact forces kept in their friction sets (or pyramids)
     solve_conic -> ConicResult          clarabel_.py: the call (settings, per-thread solver reuse)
     unconstrained_optimum(s)            unconstrained.py: the optimum where no constraint is active, no iteration
+    interior_point_many                 interior_point.py: small dense force programs, graspforce's own solve
     certificate                         certificate.py: optimality from (x, s, z), relative KKT residuals
 """
 

@@ -22,11 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..conic import ConicForm, ConicResult
+from ..conic.interior_point import INTERIOR_POINT, interior_point_many, takes_interior_point
 from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optima
 from ..errors import SolverFailureError
 from ..subspaces import Analysis
-from .clarabel_ import ClarabelBackend, has_candidate
+from .clarabel_ import ClarabelBackend, has_candidate, judged, passed
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, OptimizeOptions, SolverInfo, Status
 from .solve import _without_loose_cap, answer_from, optimize, solve_problem
 from .form_stack import build_conic_forms
@@ -71,19 +72,25 @@ def optimize_many(requests: Sequence[tuple[Analysis, np.ndarray, OptimizeOptions
         except Exception as exc:  # noqa: BLE001 - the item's own error, as optimize raises it
             out[index] = exc
     forms = build_conic_forms([problem for _, problem, _ in entering])
-    for (index, problem, start), form, unconstrained in zip(entering, forms, _unconstrained(entering, forms)):
+    unconstrained = _unconstrained(entering, forms)
+    for (index, problem, start), form, optimum, interior in zip(entering, forms, unconstrained,
+                                                                _interior(forms, unconstrained)):
         try:
             if isinstance(form, Exception):
                 raise form
-            form, answer, info = backend.run(problem, None, form=form, unconstrained=unconstrained)
+            form, answer, info = backend.run(problem, None, form=form, unconstrained=optimum, interior=interior)
             lane.append(_Pending(index, problem, start, start + problem.options.time_limit, form, answer, info))
         except SolverFailureError:  # Clarabel raised on it: alone it is retried (solve._backend_result), so here too
             out[index] = _alone(problem)
         except Exception as exc:  # noqa: BLE001
             out[index] = exc
     _certify(lane)
-    verifications = _verify([p for p in lane if p.result.status is Status.OPTIMAL and p.result.f is not None])
+    verifications = _verify([p for p in lane if p.result is not None and p.result.status is Status.OPTIMAL
+                             and p.result.f is not None])
     for pending in lane:
+        if pending.result is None:
+            out[pending.index] = _alone(pending.problem)
+            continue
         try:
             out[pending.index] = answer_from(pending.problem, backend, pending.result, pending.start,
                                              pending.deadline, verifications.get(pending.index))
@@ -124,9 +131,26 @@ def _unconstrained(entering: list[tuple[int, ForceProblem, float]], forms: list)
     return out
 
 
+def _interior(forms: list, unconstrained: list[tuple | None]) -> list[tuple | None]:
+    """(the interior-point answer or None,) of each form whose first solve looked for its unconstrained optimum and
+    found none, and that takes one (conic.interior_point: forms of one structure in one compiled call); (None,) for
+    the other forms that looked; None for the rest (and for a form that failed to build)."""
+    out: list[tuple | None] = [None if looked is None else (None,) for looked in unconstrained]
+    asked = [k for k, looked in enumerate(unconstrained) if looked is not None and looked[0] is None
+             and takes_interior_point(forms[k])]
+    try:
+        found = interior_point_many([forms[k] for k in asked])
+    except Exception:  # noqa: BLE001 - an extreme item: each form looks on its own (run does)
+        return [None] * len(forms)
+    for k, answer in zip(asked, found):
+        out[k] = (answer,)
+    return out
+
+
 def _certify(lane: list[_Pending]) -> None:
     """Each lane problem's backend result: its candidate polished and certified with the others of its structure
-    (conic.polish)."""
+    (conic.polish); an interior-point answer whose certificate fails is replaced by Clarabel's, judged alone, as
+    ClarabelBackend.solve does for a single problem."""
     candidates = [p for p in lane if has_candidate(p.answer)]
     try:
         certified = certified_answers([p.form for p in candidates], [p.answer for p in candidates])
@@ -135,8 +159,18 @@ def _certify(lane: list[_Pending]) -> None:
     by_index = {}
     for p, (answer, certificate) in zip(candidates, certified):
         p.answer, by_index[p.index] = answer, certificate
+    backend = ClarabelBackend()
     for p in lane:
-        p.result = ClarabelBackend.result(p.form, p.answer, p.info, by_index.get(p.index))
+        certificate = by_index.get(p.index)
+        if p.info.name == INTERIOR_POINT and not passed(certificate):
+            try:
+                p.form, p.answer, p.info = backend.run(p.problem, None, form=p.form, unconstrained=(None,),
+                                                       interior=(None,))
+            except SolverFailureError:  # Clarabel raised on it: answered alone, as optimize_many's first solves
+                p.result = None
+                continue
+            p.answer, certificate = judged(p.form, p.answer)
+        p.result = ClarabelBackend.result(p.form, p.answer, p.info, certificate)
 
 
 def _verify(optimal: list[_Pending]) -> dict[int, tuple]:

@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from ..conic import ConicForm, ConicResult, solve_conic
+from ..conic.interior_point import INTERIOR_POINT, interior_point_many, takes_interior_point
 from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optimum
 from .problem import BackendResult, ForceProblem, SolverInfo, Status
@@ -20,34 +21,49 @@ class ClarabelBackend:
     """Exact friction cones (SOCP) through Clarabel's own API, reduced or full formulation; with ``pyramid_edges``
     the same on the inscribed-pyramid QP (the certified reference a QP backend's optimum is checked against). For
     solver "auto" a first attempt takes the form's unconstrained optimum instead, where no constraint is active there
-    (conic.unconstrained): Clarabel is not called."""
+    (conic.unconstrained), and else, for a small dense form, graspforce's own interior-point solve
+    (conic.interior_point): Clarabel is called only where neither gives a certified answer."""
 
     name = "clarabel"
     cone_types = ("exact",)
 
+    def __init__(self, interior_point: bool = True) -> None:
+        #: whether a first attempt may take the interior-point answer (False: a retry's or a reference's Clarabel)
+        self.interior_point = interior_point
+
     def solve(self, problem: ForceProblem, formulation: str | None = None,
               pyramid_edges: int | None = None, careful: bool = False, fine: bool = False) -> BackendResult:
         form, answer, info = self.run(problem, formulation, pyramid_edges, careful=careful, fine=fine)
-        if not has_candidate(answer):
-            return self.result(form, answer, info, None)
-        answer, certified = certified_answers([form], [answer])[0]
+        answer, certified = judged(form, answer)
+        if info.name == INTERIOR_POINT and not passed(certified):
+            form, answer, info = self.run(problem, formulation, pyramid_edges, form=form, careful=careful, fine=fine,
+                                          unconstrained=(None,), interior=(None,))
+            answer, certified = judged(form, answer)
         return self.result(form, answer, info, certified)
 
     def run(self, problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
             form: ConicForm | None = None, careful: bool = False, fine: bool = False,
-            unconstrained: tuple[ConicResult | None] | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
+            unconstrained: tuple[ConicResult | None] | None = None,
+            interior: tuple[ConicResult | None] | None = None) -> tuple[ConicForm, ConicResult, SolverInfo]:
         """The form (``form``: built already) and its answer, not yet judged (:meth:`result` does, with the answer's
-        certificate): for solver "auto" and a first attempt, :func:`first_solve`'s; else Clarabel's
-        (``careful``, ``fine``: see conic.solve_conic). ``unconstrained``: (the form's unconstrained optimum or
-        None,) when it was looked for already (the batch's stacked pass, conic.unconstrained_optima)."""
+        certificate): for solver "auto" and a first attempt, the unconstrained optimum or else (a backend made with
+        ``interior_point``) the interior-point answer where the form takes one (:meth:`solve` and the batch call
+        Clarabel when that answer's certificate fails); else Clarabel's (``careful``, ``fine``: see conic.solve_conic). ``unconstrained``, ``interior``: (the
+        form's unconstrained optimum or None,) and (its interior-point answer or None,) when they were looked for
+        already (the batch's stacked passes; (None,) each for Clarabel's answer)."""
         if form is None:
             form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
+        first = self.tries_unconstrained(problem, careful or fine)
         if unconstrained is None:
-            unconstrained = (unconstrained_optimum(form) if self.tries_unconstrained(problem, careful or fine)
-                             else None,)
+            unconstrained = (unconstrained_optimum(form) if first else None,)
+        if interior is None:
+            interior = (interior_point_many([form])[0] if first and self.interior_point and pyramid_edges is None
+                        and unconstrained[0] is None and takes_interior_point(form) else None,)
         if unconstrained[0] is not None:
             r, name = unconstrained[0], UNCONSTRAINED
+        elif interior[0] is not None:
+            r, name = interior[0], INTERIOR_POINT
         else:
             r, name = solve_conic(form, problem.options.time_limit, careful, fine), self.name
         label = form.formulation if pyramid_edges is None else f"pyramid-{form.formulation}"
@@ -62,7 +78,7 @@ class ClarabelBackend:
     @staticmethod
     def tries_unconstrained(problem: ForceProblem, careful: bool = False) -> bool:
         """A first quick attempt of solver "auto" (exact cones or pyramids): it looks for the unconstrained optimum
-        first."""
+        first, and then (a form that takes one) for the interior-point answer."""
         return not careful and problem.options.solver.lower() == "auto"
 
     @staticmethod
@@ -88,14 +104,31 @@ class ClarabelBackend:
 
 def first_solve(form: ConicForm, time_limit: float) -> tuple[ConicResult, str]:
     """The first solve of a form for solver "auto", and the name of what answered: the objective's
-    unconstrained minimizer when it meets every constraint (conic.unconstrained: exact, no iteration), else Clarabel
-    with its quick settings."""
+    unconstrained minimizer when it meets every constraint (conic.unconstrained: exact, no iteration), else the
+    interior-point answer where the form takes one and it converged, else Clarabel with its quick settings."""
     r = unconstrained_optimum(form)
     if r is not None:
         return r, UNCONSTRAINED
+    if takes_interior_point(form):
+        r = interior_point_many([form])[0]
+        if r.kind == "solved":
+            return r, INTERIOR_POINT
     return solve_conic(form, time_limit), ClarabelBackend.name
 
 
 def has_candidate(r: ConicResult) -> bool:
     """A solved or unfinished answer with a finite x: what the certificate judges."""
     return r.kind in ("solved", "error") and r.x is not None and bool(np.logical_and.reduce(np.isfinite(r.x), axis=None))
+
+
+def judged(form: ConicForm, r: ConicResult) -> tuple[ConicResult, tuple[dict[str, float], str] | None]:
+    """(the answer, polished where it is polishable, and its certificate), or (``r``, None) when it is no candidate
+    (:func:`has_candidate`)."""
+    if not has_candidate(r):
+        return r, None
+    return certified_answers([form], [r])[0]
+
+
+def passed(certified: tuple[dict[str, float], str] | None) -> bool:
+    """Whether a certificate (residuals, '' or what fails) is there and passed."""
+    return certified is not None and not certified[1]

@@ -68,13 +68,13 @@ def resolve_backend(name: str, cone: FrictionCone):
 def _fallback(primary, result: BackendResult):
     """The second opinion after a failed answer, on the same problem: the other Clarabel formulation; for a QP
     backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct."""
-    if isinstance(primary, ClarabelBackend):
-        return ClarabelBackend(), other_formulation(result.info.formulation)
+    if isinstance(primary, ClarabelBackend):  # Clarabel's own answer, not the interior-point method's
+        return ClarabelBackend(interior_point=False), other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.ClarabelPyramidBackend):
         return primary, other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.QpsolversBackend):
         return qpsolvers_.ClarabelPyramidBackend(), other_formulation(result.info.formulation)
-    return ClarabelBackend(), None
+    return ClarabelBackend(interior_point=False), None
 
 
 def objective_value(objective: Objective, f: np.ndarray, tau: np.ndarray, margins: np.ndarray) -> float:
@@ -345,7 +345,7 @@ def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSol
     if problem.options.friction_cone is FrictionCone.PYRAMID:
         reference = qpsolvers_.certified_pyramid(problem)
     else:
-        reference = ClarabelBackend().solve(problem, None)
+        reference = ClarabelBackend(interior_point=False).solve(problem, None)
     if reference.status is not Status.OPTIMAL or reference.f is None:
         solution.residuals["objective_gap"] = float("nan")
         return solution  # nothing certified to compare with: the verified answer stands

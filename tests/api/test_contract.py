@@ -76,8 +76,11 @@ def test_optimize_fields_match_solver(client, name):
         assert c["name"] == s.name and np.allclose(c["force"], f[s.start:s.stop]) and c["friction_margin"] >= -1e-9
     parts = np.array(list(body["components"].values()))
     assert np.allclose(parts.sum(axis=0), f, atol=1e-9)
-    solver = body["solver"]  # Clarabel's iterations, or none where no constraint is active (conic.unconstrained)
-    assert (solver["name"], solver["iterations"] > 0) in (("clarabel", True), ("unconstrained", False))
+    # an interior-point method's iterations (graspforce's own or Clarabel's), or none where no constraint is active
+    # (conic.unconstrained)
+    solver = body["solver"]
+    assert (solver["name"], solver["iterations"] > 0) in (("interior-point", True), ("clarabel", True),
+                                                          ("unconstrained", False))
     assert solver["solve_time_ms"] > 0
 
 

@@ -203,11 +203,19 @@ def test_a_qp_backend_that_raises_is_retried_on_clarabels_pyramids(monkeypatch):
 
 
 def test_a_clarabel_panic_is_retried_alone_and_in_a_batch_alike(monkeypatch):
-    """Clarabel raising (a PanicException, wrapped as SolverFailureError) on the first form: the single path and the
-    batch lane both take the retry, and give the same answer."""
+    """Clarabel raising (a PanicException, wrapped as SolverFailureError) on the first form, where the interior-point
+    method gave no answer: the single path and the batch lane both take the retry, and give the same answer."""
+    import graspforce.solver.optimize.batch as batch_module
     import graspforce.solver.optimize.clarabel_ as clarabel_module
+    from graspforce.solver.conic import ConicResult
     from graspforce.solver.errors import SolverFailureError
     from graspforce.solver.optimize.batch import optimize_many
+
+    def no_answer(forms):
+        return [ConicResult("error", None, None, None, 0, 0.0, "failed") for _ in forms]
+
+    monkeypatch.setattr(clarabel_module, "interior_point_many", no_answer)
+    monkeypatch.setattr(batch_module, "interior_point_many", no_answer)
 
     original = clarabel_module.solve_conic
 
