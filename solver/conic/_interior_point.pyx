@@ -110,6 +110,7 @@ cdef void _lu_apply(Py_ssize_t size, const double* K, const Py_ssize_t* pivots, 
 
 cdef struct Cones:
     Py_ssize_t count
+    Py_ssize_t rows
     const int* kinds
     const int* starts
     const int* dims
@@ -160,8 +161,9 @@ cdef double _j_norm(const double* v, Py_ssize_t dim) noexcept nogil:
 
 
 cdef int _scaling(const double* s, const double* z, double* w, double* eta, double* lam, Cones cones) noexcept nogil:
-    """The Nesterov-Todd scaling at (s, z): w (an orthant row: sqrt(s/z); a second-order cone: (a, v) at its rows),
-    eta per cone, and lambda = W z. 1 where a point is not inside its cone, else 0."""
+    """The Nesterov-Todd scaling at (s, z): w (an orthant row: sqrt(s/z), its reciprocal at w[m + r]; a second-order
+    cone: (a, v) at its rows), per cone k eta[k], 1 / eta[count + k] and 1 / (1 + a) at eta[2 count + k], and
+    lambda = W z. 1 where a point is not inside its cone, else 0."""
     cdef Py_ssize_t k, r, head, dim
     cdef double sn, zn, dot, gamma
     for k in range(cones.count):
@@ -171,6 +173,7 @@ cdef int _scaling(const double* s, const double* z, double* w, double* eta, doub
                 if not (s[r] > 0.0 and z[r] > 0.0):
                     return 1
                 w[r] = sqrt(s[r] / z[r])
+                w[cones.rows + r] = 1.0 / w[r]
                 lam[r] = sqrt(s[r] * z[r])
         elif cones.kinds[k] == SOC:
             sn = _j_norm(s + head, dim)
@@ -185,6 +188,8 @@ cdef int _scaling(const double* s, const double* z, double* w, double* eta, doub
             for r in range(head + 1, head + dim):
                 w[r] = (s[r] / sn - z[r] / zn) / (2.0 * gamma)
             eta[k] = sqrt(sn / zn)
+            eta[cones.count + k] = 1.0 / eta[k]
+            eta[2 * cones.count + k] = 1.0 / (1.0 + w[head])
     _scale(z, lam, w, eta, cones, 0)
     return 0
 
@@ -193,26 +198,55 @@ cdef void _scale(const double* v, double* out, const double* w, const double* et
                  int inverse) noexcept nogil:
     """out = W v (``inverse``: W^-1 v) over the cone rows; out and v distinct."""
     cdef Py_ssize_t k, r, head, dim
-    cdef double a, tail, shift
+    cdef double a, tail, shift, factor
     for k in range(cones.count):
         head, dim = cones.starts[k], cones.dims[k]
         if cones.kinds[k] == ORTHANT:
             for r in range(head, head + dim):
-                out[r] = v[r] / w[r] if inverse else v[r] * w[r]
+                out[r] = v[r] * w[cones.rows + r] if inverse else v[r] * w[r]
         elif cones.kinds[k] == SOC:
             a = w[head]
             tail = 0.0
             for r in range(head + 1, head + dim):
                 tail += w[r] * v[r]
-            shift = tail / (1.0 + a)
+            shift = tail * eta[2 * cones.count + k]
             if inverse:
-                out[head] = (a * v[head] - tail) / eta[k]
+                factor = eta[cones.count + k]
+                out[head] = (a * v[head] - tail) * factor
                 for r in range(head + 1, head + dim):
-                    out[r] = (v[r] - w[r] * v[head] + w[r] * shift) / eta[k]
+                    out[r] = (v[r] - w[r] * v[head] + w[r] * shift) * factor
             else:
                 out[head] = eta[k] * (a * v[head] + tail)
                 for r in range(head + 1, head + dim):
                     out[r] = eta[k] * (v[r] + w[r] * v[head] + w[r] * shift)
+
+
+cdef void _scale_rows(Py_ssize_t m, Py_ssize_t n, const double* A, double* out, const double* w, const double* eta,
+                      double* tail, Cones cones) noexcept nogil:
+    """out = W^-1 A (m x n, row-major) on the cone rows, every column at once (tail: n entries of work)."""
+    cdef Py_ssize_t k, r, j, head, dim
+    cdef double a, factor
+    for k in range(cones.count):
+        head, dim = cones.starts[k], cones.dims[k]
+        if cones.kinds[k] == ORTHANT:
+            for r in range(head, head + dim):
+                factor = w[cones.rows + r]
+                for j in range(n):
+                    out[r * n + j] = A[r * n + j] * factor
+        elif cones.kinds[k] == SOC:
+            a = w[head]
+            for j in range(n):
+                tail[j] = 0.0
+            for r in range(head + 1, head + dim):
+                for j in range(n):
+                    tail[j] += w[r] * A[r * n + j]
+            factor = eta[cones.count + k]
+            for j in range(n):
+                out[head * n + j] = (a * A[head * n + j] - tail[j]) * factor
+                tail[j] = tail[j] * eta[2 * cones.count + k]
+            for r in range(head + 1, head + dim):
+                for j in range(n):
+                    out[r * n + j] = (A[r * n + j] - w[r] * A[head * n + j] + w[r] * tail[j]) * factor
 
 
 cdef void _jordan(const double* u, const double* v, double* out, Cones cones) noexcept nogil:
@@ -311,6 +345,7 @@ cdef struct Work:
     double* dsa
     double* tmp
     double* tmp2
+    double* tail    # n entries of work for _scale_rows
     double* saved   # x, s, z before a step
     Py_ssize_t* equalities
 
@@ -326,12 +361,13 @@ cdef void _direction(Py_ssize_t m, Py_ssize_t n, Py_ssize_t me, const double* A,
             for r in range(cones.starts[k], cones.starts[k] + cones.dims[k]):
                 wk.t[r] += u[r]
     for i in range(n):
-        acc = 0.0
-        for k in range(cones.count):
-            if cones.kinds[k] != ZERO:
-                for r in range(cones.starts[k], cones.starts[k] + cones.dims[k]):
-                    acc += wk.Wt[r * n + i] * wk.t[r]
-        wk.rhs[i] = -wk.rx[i] - acc
+        wk.rhs[i] = -wk.rx[i]
+    for k in range(cones.count):
+        if cones.kinds[k] != ZERO:
+            for r in range(cones.starts[k], cones.starts[k] + cones.dims[k]):
+                acc = wk.t[r]
+                for i in range(n):
+                    wk.rhs[i] -= wk.Wt[r * n + i] * acc
     for e in range(me):
         wk.rhs[n + e] = -wk.rp[wk.equalities[e]]
     _lu_apply(size, wk.K, wk.pivots, wk.rhs)
@@ -428,9 +464,11 @@ cdef int _solve_one(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P
             for j in range(n):
                 acc += P[i * n + j] * x[j]
             cost += x[i] * (0.5 * acc + q[i])
-            for r in range(m):
-                acc += A[r * n + i] * z[r]
             wk.rx[i] = acc + q[i]
+        for r in range(m):
+            acc = z[r]
+            for i in range(n):
+                wk.rx[i] += A[r * n + i] * acc
         dual = 0.0
         for i in range(n):
             if fabs(wk.rx[i]) > dual:
@@ -456,22 +494,23 @@ cdef int _solve_one(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P
         # the scaling and the reduced system [[P + G~'G~, A_eq'], [A_eq, 0]]
         if _scaling(s, z, wk.w, wk.eta, wk.lam, cones):
             return STALLED_
-        for j in range(n):
-            for r in range(m):
-                wk.tmp[r] = A[r * n + j]
-            _scale(wk.tmp, wk.tmp2, wk.w, wk.eta, cones, 1)
-            for r in range(m):
-                wk.Wt[r * n + j] = wk.tmp2[r]
+        _scale_rows(m, n, A, wk.Wt, wk.w, wk.eta, wk.tail, cones)
         for i in range(size * size):
             wk.K[i] = 0.0
         for i in range(n):
-            for j in range(n):
-                acc = P[i * n + j]
-                for k in range(cones.count):
-                    if cones.kinds[k] != ZERO:
-                        for r in range(cones.starts[k], cones.starts[k] + cones.dims[k]):
-                            acc += wk.Wt[r * n + i] * wk.Wt[r * n + j]
-                wk.K[i * size + j] = acc
+            for j in range(i + 1):
+                wk.K[i * size + j] = P[i * n + j]
+        for k in range(cones.count):  # G~'G~ by rows: a rank-one update of the lower triangle per cone row
+            if cones.kinds[k] != ZERO:
+                for r in range(cones.starts[k], cones.starts[k] + cones.dims[k]):
+                    for i in range(n):
+                        acc = wk.Wt[r * n + i]
+                        if acc != 0.0:
+                            for j in range(i + 1):
+                                wk.K[i * size + j] += acc * wk.Wt[r * n + j]
+        for i in range(n):
+            for j in range(i):
+                wk.K[j * size + i] = wk.K[i * size + j]
         for e in range(me):
             for j in range(n):
                 wk.K[(n + e) * size + j] = A[wk.equalities[e] * n + j]
@@ -557,13 +596,14 @@ def solve_stack(const double[:, :, ::1] A, const double[:, :, ::1] P, const doub
     cdef int[::1] vi = out_iterations, vst = out_status
     cdef Cones cones
     cones.count = kinds.shape[0]
+    cones.rows = m
     cones.kinds = &kinds[0] if cones.count else NULL
     cones.starts = &starts[0] if cones.count else NULL
     cones.dims = &dims[0] if cones.count else NULL
     cdef Work wk
     # one block for every vector (at least one entry each: malloc(0) may return NULL)
     # zeroed: the equality rows of the cone-row vectors are never written, and never read either
-    cdef Py_ssize_t vectors = 6 * n + 20 * m + 8
+    cdef Py_ssize_t vectors = 6 * n + 24 * m + 12
     cdef double* block = <double*> calloc(vectors + m * n + width * width + 1, sizeof(double))
     cdef Py_ssize_t* indices = <Py_ssize_t*> malloc((width + m + 1) * sizeof(Py_ssize_t))
     if block == NULL or indices == NULL:
@@ -573,8 +613,8 @@ def solve_stack(const double[:, :, ::1] A, const double[:, :, ::1] P, const doub
     cdef double* cursor = block
     wk.rx = cursor; cursor += n
     wk.rp = cursor; cursor += m
-    wk.w = cursor; cursor += m
-    wk.eta = cursor; cursor += m + 1
+    wk.w = cursor; cursor += 2 * m
+    wk.eta = cursor; cursor += 3 * m + 3
     wk.lam = cursor; cursor += m
     wk.t = cursor; cursor += m
     wk.u = cursor; cursor += m
@@ -587,6 +627,7 @@ def solve_stack(const double[:, :, ::1] A, const double[:, :, ::1] P, const doub
     wk.dsa = cursor; cursor += m
     wk.tmp = cursor; cursor += m
     wk.tmp2 = cursor; cursor += m
+    wk.tail = cursor; cursor += n
     wk.saved = cursor; cursor += width + m
     wk.Wt = cursor; cursor += m * n
     wk.K = cursor
