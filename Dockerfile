@@ -1,7 +1,8 @@
 # graspforce service image: python:3.11-slim, dependencies in their own layer, non-root, healthcheck on /healthz.
 
-# The package's wheel, its compiled kernels (solver/conic/_kkt.pyx, solver/_grasp_kernels.pyx) built with Cython and
-# a C compiler that stay in this stage: the service image gets the wheel alone.
+# The package's wheel, its compiled kernels (solver/conic/_kkt.pyx, solver/conic/_interior_point.pyx,
+# solver/_grasp_kernels.pyx) built with Cython and a C compiler that stay in this stage: the service image gets the
+# wheel alone.
 FROM docker.io/library/python:3.11-slim AS wheel
 ENV PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
 RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \

@@ -16,8 +16,10 @@
 left out (--no-bases). "The Clarabel call alone" is building or updating the solver and solving, on the forms the
 service builds for the same requests (bench.targets.service_forms), as the service calls it (the per-grasp baselines
 leave out the service's look for an unconstrained optimum, which never applies to these sets: the baseline is
-Clarabel's alone). "The solve alone" is the solve the service makes on a form (bench.targets.solve_call,
-first_solve: the unconstrained optimum where no constraint is active, else Clarabel). Qhull alone is scipy's
+Clarabel's alone; the service itself answers the small forms of these sets with its own interior-point method, which
+is part of the per-grasp time). "The solve alone" is the solve the service makes on a form (bench.targets.solve_call,
+first_solve: the unconstrained optimum where no constraint is active, else the interior-point method on a small
+dense form, else Clarabel). Qhull alone is scipy's
 ConvexHull on the same primitive wrenches, the closure solve its conic program.
 
 Run: make bench-datasets  (or: python -m bench.datasets [--count N])
@@ -99,7 +101,8 @@ def clarabel_alone(lines: list[bytes]) -> float:
 
 
 def answered_by(lines: list[bytes]) -> str:
-    """What answers the service's first solve of the forms of ``lines`` (Clarabel, or the unconstrained optimum)."""
+    """What answers the service's first solve of the forms of ``lines`` (the unconstrained optimum, the interior-point
+    method or Clarabel)."""
     from graspforce.solver.optimize.clarabel_ import first_solve
 
     return " and ".join(sorted({first_solve(form, 1.0)[1] for form in service_forms(lines[:64])}))

@@ -10,8 +10,9 @@ than it); each run also prints the same targets scaled by this run's own naive t
 reads them on its own scale. The verdict stays the absolute one.
 
 Beside each in-process row stands the solve alone on the same bodies, as the service makes it
-(optimize.clarabel_.first_solve: the unconstrained optimum where no constraint is active, else the Clarabel call,
-building or updating the solver and solving): the part of the path that the rest of it cannot shorten. Where that
+(optimize.clarabel_.first_solve: the unconstrained optimum where no constraint is active, else for a small dense form
+graspforce's own interior-point method, else the Clarabel call, building or updating the solver and solving): the
+part of the path that the rest of it cannot shorten. Where that
 alone exceeds the target, the target cannot be met by the rest of the path.
 
 Run: make bench-targets  (or: python -m bench.targets [--seconds 10])
@@ -65,8 +66,9 @@ def service_forms(bodies: list[bytes]) -> list[ConicForm]:
 
 def solve_call(bodies: list[bytes]) -> float:
     """[s] median of the solve alone over ``bodies``: the service's conic forms of them, solved in turn by
-    first_solve as the optimizer calls it (the unconstrained optimum where no constraint is active; else a cached
-    Clarabel solver updated, or a new one when equilibrated)."""
+    first_solve as the optimizer calls it (the unconstrained optimum where no constraint is active; else the
+    interior-point method on a small dense form; else a cached Clarabel solver updated, or a new one when
+    equilibrated)."""
     settings = Settings()
     forms = service_forms(bodies)
     state = {"i": 0}

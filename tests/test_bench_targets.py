@@ -1,6 +1,7 @@
 """The request-path bench times the solve the service makes: its forms are the service's own, solved as the service
-solves them (the unconstrained optimum where no constraint is active, else Clarabel, whose answer the service then
-polishes: the polish is the service's cost, not the timed call's)."""
+solves them (the unconstrained optimum where no constraint is active, else the interior-point method on a small dense
+form, else Clarabel, whose answer the service then polishes: the polish is the service's cost, not the timed
+call's)."""
 
 import numpy as np
 import orjson
