@@ -38,8 +38,11 @@ INTERIOR_POINT = "interior-point"
 #: quadratically (its answers certify to rounding there); tighter only adds iterations that stall near the edge of
 #: double precision (1e-10: 62 of 200 Fig. 3 forms stalled, at 1e-9 3 of 200, all certified after the polish).
 INTERIOR_POINT_TOLERANCE = 1e-9
-#: Iterations at most (the forms here take 9-16; an answer still short after this many goes to Clarabel).
-INTERIOR_POINT_MAX_ITERATIONS = 50
+#: Iterations at most: the service's forms converge in 7-21, and an answer still short after this many goes to
+#: Clarabel (an infeasible form's iterations only delay Clarabel's verdict: 20 of the 92 infeasible lines of 4,000
+#: mixed ones took the method first, 17 iterations and 65 us on average, before Clarabel's 95 us; at 50 iterations
+#: 24 and 80 us).
+INTERIOR_POINT_MAX_ITERATIONS = 30
 #: The widest form (variables plus rows) solved here. Measured against Clarabel on fingertip grasps' forms: 15 + 21
 #: (7 fingertips, reduced) 97 us against 267; 24 + 30 (8 fingertips, full: its equality rows widen the system)
 #: 244 us against 176.

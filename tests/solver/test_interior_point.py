@@ -166,6 +166,23 @@ def test_a_form_in_a_stack_gets_the_bits_it_gets_alone():
             assert ours.tobytes() == theirs.tobytes()
 
 
+def test_programs_with_equality_rows_in_a_stack_get_the_bits_they_get_alone():
+    """Every vector of the kernel's workspace is shared by the forms of a stack: nothing of one form (its equality
+    rows included, which the cone-row vectors never write) reaches the next."""
+    rng = np.random.default_rng(3)
+    cones = [("zero", 2), ("nonneg", 2), ("soc", 3), ("soc", 4)]
+    programs = [_random_program(rng, 5, cones) for _ in range(6)]
+    plan = cone_plan(tuple(cones))
+    stacked = [np.ascontiguousarray(np.array([program[k] for program in programs])) for k in (2, 0, 1, 3)]
+    together = _interior_point.solve_stack(*stacked, *plan, 50, INTERIOR_POINT_TOLERANCE)
+    assert (together[4] == _interior_point.CONVERGED).all()
+    for i, (P, q, A, b) in enumerate(programs):
+        x, s, z, iterations, status = _solve(P, q, A, b, cones)
+        assert (iterations, status) == (together[3][i], together[4][i])
+        for alone, stack in ((x, together[0][i]), (s, together[1][i]), (z, together[2][i])):
+            assert alone.tobytes() == stack.tobytes()
+
+
 def test_an_infeasible_program_is_not_called_converged():
     """x0 <= -1 and x in Q: no point; the method stops without converging (Clarabel tells infeasibility)."""
     A = np.vstack(([1.0, 0.0, 0.0], -np.eye(3)))
