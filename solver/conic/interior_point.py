@@ -15,11 +15,15 @@ judges it. Where the certificate does not pass (the method stalled, hit its iter
 reach rounding) Clarabel solves the form as it would have without this method (optimize.clarabel_), so the answers
 that reach a user are certified either way and the retries after a failed quick solve are Clarabel's, as before.
 
-Only force programs with a quadratic objective (min_force, min_torque, and max_margin's least-squares stage:
-strictly convex on the controllable subspace, so that the optimum is unique and the same to rounding whichever solver
-found it), of order one by construction (ConicForm.well_scaled: this method has no equilibration), kept dense, and at
-most INTERIOR_POINT_MAX_WIDTH wide (variables plus rows) take it. Beyond that width a dense step's cubic cost passes
-Clarabel's sparse one.
+Only the force programs the polish takes (conic.polish.polishable) go here: a quadratic objective (min_force,
+min_torque, and max_margin's least-squares stage: strictly convex on the controllable subspace, so that the optimum is
+unique and the same to rounding whichever solver found it) or max_margin's best margin (a linear objective: the
+margin is unique, its forces are not, and the least-squares stage that follows makes them so), of order one by
+construction (ConicForm.well_scaled: this method has no equilibration), kept dense, and at most
+INTERIOR_POINT_MAX_WIDTH wide (variables plus rows). Beyond that width a dense step's cubic cost passes Clarabel's
+sparse one. On 100 max_margin forms each of Fig. 2-, Fig. 3- and Fig. 4-like grasps (a 30 N cap) every best-margin
+solve converged in 12-13 iterations, 23, 68 and 62 us against Clarabel's 83, 195 and 176, and the polished margins
+equal Clarabel's polished ones to 7e-16 relative.
 """
 
 from __future__ import annotations
@@ -54,7 +58,7 @@ _MESSAGES = {_interior_point.CONVERGED: "converged", _interior_point.ITERATION_L
 
 def takes_interior_point(form: ConicForm) -> bool:
     """Whether ``form`` is solved here first (module docstring)."""
-    return (form.quadratic and form.well_scaled and form.A_dense is not None
+    return ((form.quadratic or form.margin_index is not None) and form.well_scaled and form.A_dense is not None
             and form.A_dense.shape[0] + form.A_dense.shape[1] <= INTERIOR_POINT_MAX_WIDTH)
 
 

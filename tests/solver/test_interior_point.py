@@ -155,6 +155,24 @@ def test_the_service_forms_are_solved_and_polished_to_clarabels_optimum(make):
             np.testing.assert_allclose(f_ours, f_theirs, rtol=0, atol=1e-10 * np.abs(f_theirs).max())
 
 
+@pytest.mark.parametrize("make", [fig2_dexterous, fig3_intermediate], ids=["fig2", "fig3"])
+def test_max_margins_best_margin_is_clarabels(make):
+    """max_margin's first stage (a linear objective: the margin unique, its forces not) under a 30 N cap."""
+    lines = []
+    for line in dataset(make, 24, seed=5):
+        doc = json.loads(line)
+        doc["options"] = {**doc.get("options", {}), "objective": "max_margin", "max_normal_force": 30.0}
+        lines.append(json.dumps(doc).encode())
+    forms = [form for form in service_forms(lines) if takes_interior_point(form)]
+    assert len(forms) == 24 and all(form.margin_index is not None and not form.quadratic for form in forms)
+    for form, answer in zip(forms, interior_point_many(forms)):
+        assert answer.kind == "solved"
+        ours, (_, failure) = certified_answers([form], [answer])[0]
+        theirs, (_, their_failure) = certified_answers([form], [solve_conic(form, 1.0)])[0]
+        assert not failure and not their_failure
+        assert form.margin(ours.x) == pytest.approx(form.margin(theirs.x), rel=1e-12, abs=1e-12)
+
+
 def test_a_form_in_a_stack_gets_the_bits_it_gets_alone():
     forms = _forms(fig3_intermediate, 16) + _forms(fig2_dexterous, 16)  # two structures, interleaved below
     order = [k for pair in zip(range(16), range(16, 32)) for k in pair]
