@@ -70,8 +70,8 @@ def interior_point_many(forms: list[ConicForm]) -> list[ConicResult]:
     groups: dict[tuple, list[int]] = {}
     for index, form in enumerate(forms):
         groups.setdefault((form.A_dense.shape, tuple(form.cones)), []).append(index)
+    stack = contiguous_stack
     for (_, cones), members in groups.items():
-        stack = contiguous_stack
         started = time.perf_counter()
         X, S, Z, iterations, status = _interior_point.solve_stack(
             stack([forms[i].A_dense for i in members]), stack([forms[i].P_dense for i in members]),

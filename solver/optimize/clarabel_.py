@@ -48,9 +48,10 @@ class ClarabelBackend:
         """The form (``form``: built already) and its answer, not yet judged (:meth:`result` does, with the answer's
         certificate): for solver "auto" and a first attempt, the unconstrained optimum or else (a backend made with
         ``interior_point``) the interior-point answer where the form takes one (:meth:`solve` and the batch call
-        Clarabel when that answer's certificate fails); else Clarabel's (``careful``, ``fine``: see conic.solve_conic). ``unconstrained``, ``interior``: (the
-        form's unconstrained optimum or None,) and (its interior-point answer or None,) when they were looked for
-        already (the batch's stacked passes; (None,) each for Clarabel's answer)."""
+        Clarabel when that answer's certificate fails); else Clarabel's (``careful``, ``fine``: see
+        conic.solve_conic). ``unconstrained``, ``interior``: (the form's unconstrained optimum or None,) and (its
+        interior-point answer or None,) when they were looked for already (the batch's stacked passes; (None,) each
+        for Clarabel's answer)."""
         if form is None:
             form = build_conic_form(problem, formulation, pyramid_edges=pyramid_edges)
         t0 = time.perf_counter()
