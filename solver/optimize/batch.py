@@ -27,7 +27,7 @@ from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optima
 from ..errors import SolverFailureError
 from ..subspaces import Analysis
-from .clarabel_ import ClarabelBackend, has_candidate, judged, passed
+from .clarabel_ import ClarabelBackend, has_candidate, judged, passed, replaced_attempt
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, OptimizeOptions, SolverInfo, Status
 from .solve import _without_loose_cap, answer_from, optimize, solve_problem
 from .form_stack import build_conic_forms
@@ -163,12 +163,14 @@ def _certify(lane: list[_Pending]) -> None:
     for p in lane:
         certificate = by_index.get(p.index)
         if p.info.name == INTERIOR_POINT and not passed(certificate):
+            replaced = replaced_attempt(p.info, p.answer, certificate)
             try:
                 p.form, p.answer, p.info = backend.run(p.problem, None, form=p.form, unconstrained=(None,),
                                                        interior=(None,))
             except SolverFailureError:  # Clarabel raised on it: answered alone, as optimize_many's first solves
                 p.result = None
                 continue
+            p.info.replaced = replaced
             p.answer, certificate = judged(p.form, p.answer)
         p.result = ClarabelBackend.result(p.form, p.answer, p.info, certificate)
 

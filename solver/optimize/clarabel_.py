@@ -36,8 +36,10 @@ class ClarabelBackend:
         form, answer, info = self.run(problem, formulation, pyramid_edges, careful=careful, fine=fine)
         answer, certified = judged(form, answer)
         if info.name == INTERIOR_POINT and not passed(certified):
+            replaced = replaced_attempt(info, answer, certified)
             form, answer, info = self.run(problem, formulation, pyramid_edges, form=form, careful=careful, fine=fine,
                                           unconstrained=(None,), interior=(None,))
+            info.replaced = replaced
             answer, certified = judged(form, answer)
         return self.result(form, answer, info, certified)
 
@@ -133,3 +135,9 @@ def judged(form: ConicForm, r: ConicResult) -> tuple[ConicResult, tuple[dict[str
 def passed(certified: tuple[dict[str, float], str] | None) -> bool:
     """Whether a certificate (residuals, '' or what fails) is there and passed."""
     return certified is not None and not certified[1]
+
+
+def replaced_attempt(info: SolverInfo, r: ConicResult, certified: tuple[dict[str, float], str] | None) -> str:
+    """The attempts entry of an interior-point answer that Clarabel replaces: why it was not taken (what its
+    certificate failed, or the method's own status when it gave no candidate)."""
+    return f"{info.name}/{info.formulation}: not certified ({certified[1] if certified else r.message})"

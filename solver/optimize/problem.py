@@ -218,6 +218,9 @@ class SolverInfo:
     attempts: list[str] = field(default_factory=list)
     certificate: dict[str, float] = field(default_factory=dict)  # optimality residuals (relative), see solve.py
     maximized_margin: float | None = None  # max_margin: the margin t [N] the solver maximized (pyramids: theirs)
+    # the attempt this answer replaced within its solve, as an attempts entry: an interior-point answer whose
+    # certificate failed, which Clarabel then answered (optimize.clarabel_)
+    replaced: str = ""
 
 
 @dataclass

@@ -229,7 +229,8 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
     """_solved from the backend's first ``result``: accepted (with its ``verification``, (tau, verify's answer),
     when it was verified already), or retried: in the other formulation, then (a quick first solve) carefully."""
     solution = _accept(problem, result, backend, deadline, verification)
-    attempts = [_attempt(result, solution)]
+    attempts = [result.info.replaced] if result.info.replaced else []  # an interior-point answer Clarabel replaced
+    attempts.append(_attempt(result, solution))
     if solution is None or solution.status is Status.SOLVER_ERROR:
         remaining = _budgeted(problem, deadline)
         if remaining is None:

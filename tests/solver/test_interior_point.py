@@ -265,6 +265,8 @@ def test_an_answer_that_fails_its_certificate_goes_to_clarabel_alone_and_in_a_ba
     alone = [graspforce.optimize(doc) for doc in docs]
     for ours, batched, theirs in zip(alone, _batch(docs), reference):
         assert ours["solver"]["name"] == batched["solver"]["name"] == "clarabel"
-        assert ours["solver"]["attempts"] == batched["solver"]["attempts"] == ["clarabel/reduced: optimal"]
+        assert ours["solver"]["attempts"] == batched["solver"]["attempts"]
+        replaced, answered = ours["solver"]["attempts"]
+        assert replaced.startswith("interior-point/reduced: not certified (") and answered == "clarabel/reduced: optimal"
         assert np.asarray(ours["contact_forces"]).tobytes() == np.asarray(batched["contact_forces"]).tobytes() \
             == np.asarray(theirs["contact_forces"]).tobytes()
