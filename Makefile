@@ -27,7 +27,7 @@ $(THREE): app/static/package.json app/static/package-lock.json
 # What serving needs (the library, the server and the hand-model extras); the test tools, the extra solvers and Ray
 # come on top for `make test`. The viewer's three.js is installed first: it ships inside the package. The editable
 # install compiles the KKT kernels in place, so an edit of their source installs again.
-$(VENV)/.installed-serve: pyproject.toml solver/conic/_kkt.pyx solver/conic/_interior_point.pyx solver/_grasp_kernels.pyx $(THREE) | $(BIN)/python
+$(VENV)/.installed-serve: pyproject.toml solver/conic/_kkt.pyx solver/conic/_interior_point.pyx solver/conic/_dense_lu.pxi solver/_grasp_kernels.pyx $(THREE) | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[server,models]'
 	touch $@

@@ -52,60 +52,7 @@ CONVERGED, ITERATION_LIMIT, STALLED, FAILED = CONVERGED_, ITERATION_LIMIT_, STAL
 cdef double STEP_SHARE = 0.99
 
 
-cdef int _lu_factor(Py_ssize_t size, double* K, Py_ssize_t* pivots) noexcept nogil:
-    """K (row-major, size x size) overwritten by its LU factors with partial pivoting (rows swapped in place, the
-    swap of step k in pivots[k]); 1 when a pivot is zero or NaN, else 0."""
-    cdef Py_ssize_t k, i, j, p
-    cdef double best, v, t, inverse, factor
-    cdef double* row
-    cdef double* other
-    for k in range(size):
-        p = k
-        best = fabs(K[k * size + k])
-        for i in range(k + 1, size):
-            v = fabs(K[i * size + k])
-            if v > best:
-                best = v
-                p = i
-        if not best > 0.0:
-            return 1
-        pivots[k] = p
-        if p != k:
-            row, other = K + k * size, K + p * size
-            for j in range(size):
-                t = row[j]
-                row[j] = other[j]
-                other[j] = t
-        row = K + k * size
-        inverse = 1.0 / row[k]
-        for i in range(k + 1, size):
-            other = K + i * size
-            factor = other[k] * inverse
-            other[k] = factor
-            if factor != 0.0:
-                for j in range(k + 1, size):
-                    other[j] -= factor * row[j]
-    return 0
-
-
-cdef void _lu_apply(Py_ssize_t size, const double* K, const Py_ssize_t* pivots, double* r) noexcept nogil:
-    """r overwritten by the solution of K d = r, K factored by _lu_factor."""
-    cdef Py_ssize_t k, i, j
-    cdef double t, acc
-    for k in range(size):  # every swap first: the factors' rows are in their final order
-        if pivots[k] != k:
-            t = r[k]
-            r[k] = r[pivots[k]]
-            r[pivots[k]] = t
-    for k in range(size):
-        for i in range(k + 1, size):
-            if K[i * size + k] != 0.0:
-                r[i] -= K[i * size + k] * r[k]
-    for i in range(size - 1, -1, -1):
-        acc = r[i]
-        for j in range(i + 1, size):
-            acc -= K[i * size + j] * r[j]
-        r[i] = acc / K[i * size + i]
+include "_dense_lu.pxi"
 
 
 cdef struct Cones:
@@ -223,7 +170,10 @@ cdef void _scale(const double* v, double* out, const double* w, const double* et
 
 cdef void _scale_rows(Py_ssize_t m, Py_ssize_t n, const double* A, double* out, const double* w, const double* eta,
                       double* tail, Cones cones) noexcept nogil:
-    """out = W^-1 A (m x n, row-major) on the cone rows, every column at once (tail: n entries of work)."""
+    """out = W^-1 A (m x n, row-major) on the cone rows, every column at once (tail: n entries of work): _scale's
+    inverse, the same operations entry by entry, along rows. Not _scale's loop over columns: that was 46 us a Fig. 3
+    form against 35; nor one function for both: _scale's seven vector calls an iteration then cost a Fig. 2 form 20%
+    more instructions."""
     cdef Py_ssize_t k, r, j, head, dim
     cdef double a, factor
     for k in range(cones.count):

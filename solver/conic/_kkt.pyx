@@ -28,47 +28,15 @@ cdef enum:
 KIND_ZERO, KIND_ORTHANT, KIND_SOC = ZERO, ORTHANT, SOC
 
 
-cdef int _lu_solve(Py_ssize_t size, double* K, double* r) noexcept nogil:
-    """Solves K d = r in place (K row-major, size x size: overwritten by its LU factors; r by d), by Gaussian
-    elimination with partial pivoting; 1 when a pivot is zero (K singular to working precision), else 0."""
-    cdef Py_ssize_t k, i, j, p
-    cdef double best, v, t, inverse, factor, acc
-    cdef double* row
-    cdef double* other
-    for k in range(size):
-        p = k
-        best = fabs(K[k * size + k])
-        for i in range(k + 1, size):
-            v = fabs(K[i * size + k])
-            if v > best:
-                best = v
-                p = i
-        if not best > 0.0:  # zero or NaN: no pivot
-            return 1
-        if p != k:
-            row, other = K + k * size, K + p * size
-            for j in range(size):
-                t = row[j]
-                row[j] = other[j]
-                other[j] = t
-            t = r[k]
-            r[k] = r[p]
-            r[p] = t
-        row = K + k * size
-        inverse = 1.0 / row[k]
-        for i in range(k + 1, size):
-            other = K + i * size
-            factor = other[k] * inverse
-            if factor != 0.0:
-                for j in range(k + 1, size):
-                    other[j] -= factor * row[j]
-                r[i] -= factor * r[k]
-    for i in range(size - 1, -1, -1):
-        acc = r[i]
-        row = K + i * size
-        for j in range(i + 1, size):
-            acc -= row[j] * r[j]
-        r[i] = acc / row[i]
+include "_dense_lu.pxi"
+
+
+cdef int _lu_solve(Py_ssize_t size, double* K, double* r, Py_ssize_t* pivots) noexcept nogil:
+    """Solves K d = r in place (K row-major, size x size: overwritten by its LU factors; r by d; pivots: size
+    entries of work); 1 when a pivot is zero (K singular to working precision), else 0."""
+    if _lu_factor(size, K, pivots):
+        return 1
+    _lu_apply(size, K, pivots, r)
     return 0
 
 
@@ -164,15 +132,15 @@ cdef void _final_slack(Py_ssize_t m, Py_ssize_t n, const double* A, const double
 
 
 cdef void _newton(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P, const double* q, const double* b,
-                  double* v, double* s, double* K, double* r, Py_ssize_t cone_count, const int* kinds,
-                  const int* starts, const int* dims, int steps, double free_damping,
+                  double* v, double* s, double* K, double* r, Py_ssize_t* pivots, Py_ssize_t cone_count,
+                  const int* kinds, const int* starts, const int* dims, int steps, double free_damping,
                   double dual_damping) noexcept nogil:
     """``steps`` Newton steps from v = (x, z) (n + m), in place, each system solved by _lu_solve; s = b - A x
     after them (0 on zero-cone rows). NaN throughout v and s once a step's system is singular."""
     cdef Py_ssize_t size = n + m, i, step
     for step in range(steps):
         _system(m, n, A, P, q, b, v, s, K, r, cone_count, kinds, starts, dims, free_damping, dual_damping)
-        if _lu_solve(size, K, r):
+        if _lu_solve(size, K, r, pivots):
             for i in range(size):
                 v[i] = NAN
             for i in range(m):
@@ -198,10 +166,12 @@ def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const dou
     cdef double* K = <double*> malloc((size * size if size else 1) * sizeof(double))
     cdef double* r = <double*> malloc((size if size else 1) * sizeof(double))
     cdef double* v = <double*> malloc((size if size else 1) * sizeof(double))
-    if K == NULL or r == NULL or v == NULL:
+    cdef Py_ssize_t* pivots = <Py_ssize_t*> malloc((size if size else 1) * sizeof(Py_ssize_t))
+    if K == NULL or r == NULL or v == NULL or pivots == NULL:
         free(K)
         free(r)
         free(v)
+        free(pivots)
         raise MemoryError()
     try:
         with nogil:
@@ -210,7 +180,7 @@ def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const dou
                     v[k] = X[i, k]
                 for k in range(m):
                     v[n + k] = Z[i, k]
-                _newton(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, &vs[i, 0], K, r,
+                _newton(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, &vs[i, 0], K, r, pivots,
                         kinds.shape[0], &kinds[0], &starts[0], &dims[0], steps, free_damping, dual_damping)
                 for k in range(n):
                     vx[i, k] = v[k]
@@ -220,6 +190,7 @@ def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const dou
         free(K)
         free(r)
         free(v)
+        free(pivots)
     return out_x, out_s, out_z
 
 

@@ -27,7 +27,7 @@ from ..conic.polish import certified_answers
 from ..conic.unconstrained import unconstrained_optima
 from ..errors import SolverFailureError
 from ..subspaces import Analysis
-from .clarabel_ import ClarabelBackend, has_candidate, judged, passed, replaced_attempt
+from .clarabel_ import ClarabelBackend, has_candidate, passed
 from .problem import BackendResult, ForceProblem, ForceSolution, FrictionCone, OptimizeOptions, SolverInfo, Status
 from .solve import _without_loose_cap, answer_from, optimize, solve_problem
 from .form_stack import build_conic_forms
@@ -149,8 +149,8 @@ def _interior(forms: list, unconstrained: list[tuple | None]) -> list[tuple | No
 
 def _certify(lane: list[_Pending]) -> None:
     """Each lane problem's backend result: its candidate polished and certified with the others of its structure
-    (conic.polish); an interior-point answer whose certificate fails is replaced by Clarabel's, judged alone, as
-    ClarabelBackend.solve does for a single problem."""
+    (conic.polish); an interior-point answer whose certificate fails is replaced by Clarabel's, judged alone
+    (ClarabelBackend.clarabel_instead, as for a single problem)."""
     candidates = [p for p in lane if has_candidate(p.answer)]
     try:
         certified = certified_answers([p.form for p in candidates], [p.answer for p in candidates])
@@ -163,15 +163,12 @@ def _certify(lane: list[_Pending]) -> None:
     for p in lane:
         certificate = by_index.get(p.index)
         if p.info.name == INTERIOR_POINT and not passed(certificate):
-            replaced = replaced_attempt(p.info, p.answer, certificate)
             try:
-                p.form, p.answer, p.info = backend.run(p.problem, None, form=p.form, unconstrained=(None,),
-                                                       interior=(None,))
+                p.form, p.answer, p.info, certificate = backend.clarabel_instead(p.problem, p.form, p.answer, p.info,
+                                                                                 certificate)
             except SolverFailureError:  # Clarabel raised on it: answered alone, as optimize_many's first solves
                 p.result = None
                 continue
-            p.info.replaced = replaced
-            p.answer, certificate = judged(p.form, p.answer)
         p.result = ClarabelBackend.result(p.form, p.answer, p.info, certificate)
 
 

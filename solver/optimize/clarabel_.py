@@ -36,12 +36,23 @@ class ClarabelBackend:
         form, answer, info = self.run(problem, formulation, pyramid_edges, careful=careful, fine=fine)
         answer, certified = judged(form, answer)
         if info.name == INTERIOR_POINT and not passed(certified):
-            replaced = replaced_attempt(info, answer, certified)
-            form, answer, info = self.run(problem, formulation, pyramid_edges, form=form, careful=careful, fine=fine,
-                                          unconstrained=(None,), interior=(None,))
-            info.replaced = replaced
-            answer, certified = judged(form, answer)
+            form, answer, info, certified = self.clarabel_instead(problem, form, answer, info, certified, formulation,
+                                                                  pyramid_edges, careful, fine)
         return self.result(form, answer, info, certified)
+
+    def clarabel_instead(self, problem: ForceProblem, form: ConicForm, answer: ConicResult, info: SolverInfo,
+                         certified: tuple[dict[str, float], str] | None, formulation: str | None = None,
+                         pyramid_edges: int | None = None, careful: bool = False,
+                         fine: bool = False) -> tuple[ConicForm, ConicResult, SolverInfo, tuple | None]:
+        """(form, answer, info, certificate) of Clarabel's solve of ``form``, judged, in place of the interior-point
+        ``answer`` whose certificate failed (``certified``); its info lists the replaced attempt first
+        (:func:`replaced_attempt`). A single problem (:meth:`solve`) and a batch's (optimize.batch) both come here."""
+        replaced = replaced_attempt(info, answer, certified)
+        form, answer, info = self.run(problem, formulation, pyramid_edges, form=form, careful=careful, fine=fine,
+                                      unconstrained=(None,), interior=(None,))
+        info.replaced = replaced
+        answer, certified = judged(form, answer)
+        return form, answer, info, certified
 
     def run(self, problem: ForceProblem, formulation: str | None = None, pyramid_edges: int | None = None,
             form: ConicForm | None = None, careful: bool = False, fine: bool = False,
