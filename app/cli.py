@@ -39,7 +39,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .datasets import GZIP_LEVEL
+    from .datasets import CHUNK_LINES, GZIP_LEVEL
 
     parser = _Parser(prog="graspforce", description="Contact-force analysis and optimization for multifingered "
                      "robot hands.", epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -59,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--engine", choices=("local", "ray"), default="local")
     run.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start one for the run)")
     run.add_argument("--resume", action="store_true", help="continue after the complete lines already in OUTPUT")
-    run.add_argument("--chunk-size", type=int, default=64, help="lines per task (default 64)")
+    run.add_argument("--chunk-size", type=int, default=CHUNK_LINES, help=f"lines per task (default {CHUNK_LINES})")
     run.add_argument("--progress", action="store_true", help="show progress even when stderr is not a terminal")
     run.add_argument("--timings", action="store_true", help="keep the wall-clock fields of the answers (then two "
                      "runs of one input differ in those fields only)")

@@ -61,10 +61,23 @@ def run_chunk(operation: str, start: int, lines: list[bytes] | LineRange, timing
     out: list[bytes] = []
     # answered a slice at a time: a slice's grasps are analyzed together, and a large --chunk-size holds no more
     # than a slice's requests and answers as objects (the rest as encoded lines)
-    for first in range(0, len(lines), STACK_LINES):
+    for first, end in stack_slices(lines):
         with held_collection():
-            out += _answered_lines(operation, start + first, lines[first:first + STACK_LINES], settings, timings, shape)
+            out += _answered_lines(operation, start + first, lines[first:end], settings, timings, shape)
     return out
+
+
+def stack_slices(lines: list[bytes]) -> Iterator[tuple[int, int]]:
+    """(first, end) of the slices a chunk's lines are answered in: consecutive lines, at most STACK_LINES of them
+    and STACK_BYTES of input (a line longer than that alone). Answers do not depend on the slicing."""
+    first, size = 0, 0
+    for index, line in enumerate(lines):
+        if index > first and (index - first == STACK_LINES or size + len(line) > STACK_BYTES):
+            yield first, index
+            first, size = index, 0
+        size += len(line)
+    if first < len(lines):
+        yield first, len(lines)
 
 
 @dataclass(frozen=True)
@@ -125,8 +138,17 @@ def gzip_member(data: bytes, level: int | str) -> bytes:
     return gzip.compress(data, compresslevel=level, mtime=0)
 
 
-#: Lines answered together (their grasps analyzed in one stack per shape).
-STACK_LINES = 64
+#: Lines answered together (their grasps analyzed in one stack per shape), at most: a stack's numpy and LAPACK calls
+#: are paid once for its lines, so longer stacks cost less a line (10,000 Fig. 2-like lines, --workers 1: 2.55-2.59 s
+#: in slices of 256 against 2.67-2.72 s in slices of 64, alternated; Fig. 3-like 3% less) ...
+STACK_LINES = 256
+#: ... and input bytes at most: a slice's stacks outgrow the caches (2,000 20-fingertip lines of 18 kB each: 2.79-2.85
+#: s in slices of 256 against 2.68-2.75 s in slices of 64). 1 MB is 256 Fig. 2- or Fig. 3-like lines (2.9-3.0 kB)
+#: and 56 20-fingertip ones.
+STACK_BYTES = 1 << 20
+#: Lines a task answers by default (--chunk-size): one full slice. Larger only delays the last task's end (a run's
+#: workers wait on the slowest) and the answers a stopped run loses and does again on --resume.
+CHUNK_LINES = STACK_LINES
 
 
 def _answered_lines(operation: str, start: int, lines: list[bytes], settings, timings: bool,
@@ -478,7 +500,7 @@ def _spill_folder() -> tempfile.TemporaryDirectory | None:
         return None
 
 
-def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = 64,
+def run_dataset(operation: str, input_path: str, output_path: str, engine, *, chunk_size: int = CHUNK_LINES,
                 resume: bool = False, progress=None, timings: bool = False, shape: AnswerShape | None = None,
                 on_resume=None, gzip_level: int = GZIP_LEVEL) -> RunSummary:
     """Answer every line of INPUT into OUTPUT with ``engine`` (see app.engines); ``progress(done)`` is called after

@@ -44,7 +44,7 @@ from bench import bench_http
 from bench.timing import fmt_us, median_seconds
 from bench.targets import service_forms, solve_call
 from graspforce.app.config import Settings
-from graspforce.app.datasets import GZIP_LEVEL
+from graspforce.app.datasets import GZIP_LEVEL, STACK_LINES
 from graspforce.app.services import batch_documents, parse_request, request_analysis
 from graspforce.schemas.examples import fig2_dexterous, fig3_intermediate, fig4_power, fingertip_grasp
 from graspforce.solver.conic import solve_conic
@@ -221,18 +221,18 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     requests, seconds = mean(lambda line: parse_request("optimize", line), lines)
     rows.append(("parse and validate (services.parse_request)", seconds))
 
-    def chunked(fn, items):  # as a worker answers its lines: 64 at a time (app.datasets.STACK_LINES)
-        chunks = [items[i:i + 64] for i in range(0, len(items), 64)]
+    def chunked(fn, items):  # as a worker answers its lines: a slice at a time (app.datasets.stack_slices)
+        chunks = [items[i:i + STACK_LINES] for i in range(0, len(items), STACK_LINES)]
         out, seconds = mean(fn, chunks)
         return [x for chunk in out for x in chunk], seconds * len(chunks) / len(items)
 
     prepared, seconds = chunked(lambda chunk: prepare_many(chunk, limits), requests)
-    rows.append(("the grasp: spec, W, J, frames (chunks of 64)", seconds))
+    rows.append((f"the grasp: spec, W, J, frames (chunks of {STACK_LINES})", seconds))
     analyses, seconds = chunked(analyses_of, prepared)
-    rows.append(("the analysis: ranks, four bases (chunks of 64)", seconds))
+    rows.append((f"the analysis: ranks, four bases (chunks of {STACK_LINES})", seconds))
     pairs = list(zip(prepared, analyses))
     solutions, seconds = chunked(lambda chunk: optimize_many([optimization_of(p, a, limits) for p, a in chunk]), pairs)
-    rows.append(("optimize (chunks of 64, Clarabel calls included)", seconds))
+    rows.append((f"optimize (chunks of {STACK_LINES}, Clarabel calls included)", seconds))
     documents, seconds = mean(lambda pair: solution_document(pair[1], pair[2], include_bases=False, warnings=
                               grasp_warnings(pair[1]) + solution_warnings(pair[2])),
                               [(p, a, s) for (p, a), s in zip(pairs, solutions)])

@@ -535,7 +535,10 @@ def test_dataset_workers_collect_between_slices_not_inside_them():
     slice instead (app.collector.held_collection), at least once per slice."""
     from graspforce.app.engines import LocalEngine
 
-    lines = [orjson.dumps(PAPER_GRASPS["fig2_dexterous"]())] * 256  # four slices, well over 10,000 allocations each
+    from graspforce.app.datasets import STACK_LINES
+
+    lines = [orjson.dumps(PAPER_GRASPS["fig2_dexterous"]())] * (3 * STACK_LINES)  # three slices, each allocating
+    # well over 10,000 objects
     engine = LocalEngine(workers=1)
     pool = engine._new_pool("optimize")
     try:
@@ -543,7 +546,35 @@ def test_dataset_workers_collect_between_slices_not_inside_them():
     finally:
         pool.shutdown()
     assert inside == 0
-    assert after >= 4
+    assert after >= 3
+
+
+def test_stack_slices_hold_a_limited_count_and_size_of_lines_in_order():
+    from graspforce.app.datasets import STACK_BYTES, STACK_LINES, stack_slices
+
+    def slices(sizes):
+        lines = [b"x" * size for size in sizes]
+        found = list(stack_slices(lines))
+        # consecutive, in order, every line once
+        assert [first for first, _ in found] + [len(lines)] == [0] + [end for _, end in found]
+        for first, end in found:
+            assert end > first
+            # within both limits, or one line alone; and no room left for the next line
+            assert end - first == 1 or (end - first <= STACK_LINES and sum(sizes[first:end]) <= STACK_BYTES)
+            if end < len(lines):
+                assert end - first == STACK_LINES or sum(sizes[first:end + 1]) > STACK_BYTES
+        return [end - first for first, end in found]
+
+    assert slices([]) == []
+    assert slices([10] * (2 * STACK_LINES + 3)) == [STACK_LINES, STACK_LINES, 3]
+    third = STACK_BYTES // 3
+    assert slices([third] * 7) == [3, 3, 1]
+    assert slices([third + 1] * 5) == [2, 2, 1]
+    assert slices([10, STACK_BYTES + 1, 10, 10]) == [1, 1, 2]  # a line over the limit alone
+    assert slices([STACK_BYTES, 1, STACK_BYTES]) == [1, 1, 1]
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        slices(list(rng.integers(1, STACK_BYTES // 8, rng.integers(1, 600))))
 
 
 def _page_faults_over_chunks() -> int:
