@@ -22,6 +22,12 @@ _UNBOUNDED = {clarabel.SolverStatus.DualInfeasible, clarabel.SolverStatus.Almost
 #: Interior-point tolerances: tighter than Clarabel's defaults so that the verification (1e-7) has room.
 TOL_GAP = 1e-11
 TOL_FEAS = 1e-11
+#: Infeasibility tolerances (Clarabel's default is 1e-8): a primal infeasibility verdict is a Farkas certificate z
+#: (A'z = 0, b'z < 0, z in the dual cones) that holds to this, and such a z only rules out the points x with
+#: |x| < -b'z / |A'z|. At the default, a form whose feasible points lie 4e6 F_ref out (forces of 1.5e5 N against a
+#: minimum normal force of 0.06 N) was called infeasible by a certificate good to 1.6e6 F_ref; at 1e-12 Clarabel
+#: goes on to the optimum, and the infeasible forms' certificates, two iterations later, reach 1e9-1e11 F_ref.
+TOL_INFEASIBLE = 1e-12
 #: The same for forms of order one by construction (ConicForm.well_scaled), where an absolute 1e-10 is 1e-10 of the
 #: answer: 1e-11 there only adds iterations at the edge of double precision (Fig. 3's lifted form: 11 iterations
 #: ending AlmostSolved, against 9 Solved).
@@ -53,6 +59,7 @@ def _settings(time_limit: float, equilibrate: bool = True, regularization: float
     settings.tol_gap_abs = tolerance or TOL_GAP
     settings.tol_gap_rel = tolerance or TOL_GAP
     settings.tol_feas = tolerance or TOL_FEAS
+    settings.tol_infeas_abs = settings.tol_infeas_rel = TOL_INFEASIBLE
     settings.presolve_enable = False  # no redundant rows by construction; presolve would also forbid updates
     settings.input_sparse_dropzeros = False  # keep the dense pattern of reduced forms (see csc.dense_pattern_csc)
     if regularization is not None:
