@@ -333,7 +333,7 @@ def main() -> None:
     print(f"where a Fig. 2-like grasp's time goes in a worker (in-process, 2,000 lines; Clarabel alone "
           f"{fmt_us(alone['Fig. 2-like']).strip()}):")
     for name, seconds in breakdown:
-        print(f"  {name:44s} {fmt_us(seconds)}  {seconds / alone['Fig. 2-like']:5.2f}x Clarabel alone")
+        print(f"  {name:50s} {fmt_us(seconds)}  {seconds / alone['Fig. 2-like']:5.2f}x Clarabel alone")
 
 
 if __name__ == "__main__":
