@@ -26,7 +26,8 @@ TOL_FEAS = 1e-11
 #: (A'z = 0, b'z < 0, z in the dual cones) that holds to this, and such a z only rules out the points x with
 #: |x| < -b'z / |A'z|. At the default, a form whose feasible points lie 4e6 F_ref out (forces of 1.5e5 N against a
 #: minimum normal force of 0.06 N) was called infeasible by a certificate good to 1.6e6 F_ref; at 1e-12 Clarabel
-#: goes on to the optimum, and the infeasible forms' certificates, two iterations later, reach 1e9-1e11 F_ref.
+#: goes on to the optimum, and the certificates it calls exact (PrimalInfeasible) reach 2e9-2e11 F_ref one or two
+#: iterations later (docs/method.md: the approximate ones).
 TOL_INFEASIBLE = 1e-12
 #: The same for forms of order one by construction (ConicForm.well_scaled), where an absolute 1e-10 is 1e-10 of the
 #: answer: 1e-11 there only adds iterations at the edge of double precision (Fig. 3's lifted form: 11 iterations
