@@ -3,8 +3,9 @@
 Six grasp kinds (Fig. 2, 3 and 4, compliant Fig. 2, four fingertips of mixed contact models, six fingertips) under
 random rigid motions and loads, each under nine option variants (every objective, normal-force bounds, a loose cap, an
 infeasible minimum, a minimum margin, pyramids; torque limits on a fifth of the lines), shuffled and answered in
-chunks of app.datasets.STACK_LINES (services.run_items, as `graspforce run` does) and one line at a time. Prints how many differ (the
-wall-clock fields aside: they must all be equal), the statuses, and each uncertified answer (solver_error).
+chunks of app.datasets.STACK_LINES (services.run_items, as `graspforce run` does) and one line at a time. Prints how
+many differ (the wall-clock fields aside: they must all be equal), the statuses, and each uncertified answer
+(solver_error).
 
 Run: python -m bench.batch_check [--seed N] [--count N]
 """
@@ -70,7 +71,8 @@ def main() -> None:
     for item in alone:
         key = item["result"]["status"] if item["ok"] else f"error {item['error']['status']}"
         statuses[key] = statuses.get(key, 0) + 1
-    print(f"{len(lines)} lines (seed {args.seed}): {differ} differ between chunks of {STACK_LINES} and one at a time; {statuses}")
+    print(f"{len(lines)} lines (seed {args.seed}): {differ} differ between chunks of {STACK_LINES} and one at a time; "
+          f"{statuses}")
     for line, item in zip(lines, alone):
         if item["ok"] and item["result"]["status"] == "solver_error":
             doc = json.loads(line)
