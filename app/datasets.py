@@ -139,8 +139,8 @@ def gzip_member(data: bytes, level: int | str) -> bytes:
 
 
 #: Lines answered together (their grasps analyzed in one stack per shape), at most: a stack's numpy and LAPACK calls
-#: are paid once for its lines, so longer stacks cost less a line (10,000 Fig. 2-like lines, --workers 1: 2.55-2.59 s
-#: in slices of 256 against 2.67-2.72 s in slices of 64, alternated; Fig. 3-like 3% less) ...
+#: are paid once for its lines, so longer stacks cost less a line (10,000 Fig. 2-like lines, --workers 1: 2.60-2.78 s
+#: in slices of 256 against 2.73-3.02 s in slices of 64, four runs each, alternated; Fig. 3-like 3% less) ...
 STACK_LINES = 256
 #: ... and input bytes at most: a slice's stacks outgrow the caches (2,000 20-fingertip lines of 18 kB each: 2.79-2.85
 #: s in slices of 256 against 2.68-2.75 s in slices of 64). 1 MB is 256 Fig. 2- or Fig. 3-like lines (2.9-3.0 kB)
