@@ -99,7 +99,7 @@ class QpsolversBackend:
         if solution.found and solution.x is not None and np.all(np.isfinite(solution.x)):
             info.maximized_margin = form.margin(solution.x)
             return BackendResult(Status.OPTIMAL, form.force_map @ solution.x + form.force_offset, info)
-        info.message = str(getattr(info_obj, "status", "not found"))
+        info.message = str(getattr(info_obj, "status", None) or f"{self.name} found no solution")
         # backends report infeasibility in their own words: let Clarabel certify it on the same QP, within what
         # is left of the time limit
         remaining = problem.options.time_limit - elapsed
