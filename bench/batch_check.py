@@ -3,9 +3,9 @@
 Six grasp kinds (Fig. 2, 3 and 4, compliant Fig. 2, four fingertips of mixed contact models, six fingertips) under
 random rigid motions and loads, each under nine option variants (every objective, normal-force bounds, a loose cap, an
 infeasible minimum, a minimum margin, pyramids; torque limits on a fifth of the lines), shuffled and answered in
-chunks of app.datasets.STACK_LINES (services.run_items, as `graspforce run` does) and one line at a time. Prints how
-many differ (the wall-clock fields aside: they must all be equal), the statuses, and each uncertified answer
-(solver_error).
+a run's slices (app.datasets.stack_slices, services.run_items, as `graspforce run` does) and one line at a time.
+Prints how many differ (the wall-clock fields aside: they must all be equal), the statuses, and each uncertified
+answer (solver_error).
 
 Run: python -m bench.batch_check [--seed N] [--count N]
 """
@@ -20,7 +20,7 @@ import orjson
 
 from bench.datasets import dataset
 from graspforce.app.config import Settings
-from graspforce.app.datasets import STACK_LINES, strip_timings
+from graspforce.app.datasets import stack_slices, strip_timings
 from graspforce.app.services import run_items
 from graspforce.schemas.examples import fig2_compliant, fig2_dexterous, fig3_intermediate, fig4_power, fingertip_grasp
 
@@ -63,15 +63,15 @@ def main() -> None:
     lines = lines_of(args.seed, args.count)
     settings = Settings()
     together = []
-    for first in range(0, len(lines), STACK_LINES):
-        together += run_items("optimize", lines[first:first + STACK_LINES], settings, start=first)
+    for first, end in stack_slices(lines):
+        together += run_items("optimize", lines[first:end], settings, start=first)
     alone = [run_items("optimize", [line], settings, start=i)[0] for i, line in enumerate(lines)]
     differ = sum(_bytes(a) != _bytes(b) for a, b in zip(together, alone))
     statuses: dict[str, int] = {}
     for item in alone:
         key = item["result"]["status"] if item["ok"] else f"error {item['error']['status']}"
         statuses[key] = statuses.get(key, 0) + 1
-    print(f"{len(lines)} lines (seed {args.seed}): {differ} differ between chunks of {STACK_LINES} and one at a time; "
+    print(f"{len(lines)} lines (seed {args.seed}): {differ} differ between a run's slices and one at a time; "
           f"{statuses}")
     for line, item in zip(lines, alone):
         if item["ok"] and item["result"]["status"] == "solver_error":

@@ -44,7 +44,7 @@ from bench import bench_http
 from bench.timing import fmt_us, median_seconds
 from bench.targets import service_forms, solve_call
 from graspforce.app.config import Settings
-from graspforce.app.datasets import GZIP_LEVEL, STACK_LINES
+from graspforce.app.datasets import GZIP_LEVEL, STACK_LINES, stack_slices
 from graspforce.app.services import batch_documents, parse_request, request_analysis
 from graspforce.schemas.examples import fig2_dexterous, fig3_intermediate, fig4_power, fingertip_grasp
 from graspforce.solver.conic import solve_conic
@@ -221,8 +221,10 @@ def stages(lines: list[bytes]) -> list[tuple[str, float]]:
     requests, seconds = mean(lambda line: parse_request("optimize", line), lines)
     rows.append(("parse and validate (services.parse_request)", seconds))
 
-    def chunked(fn, items):  # as a worker answers its lines: a slice at a time (app.datasets.stack_slices)
-        chunks = [items[i:i + STACK_LINES] for i in range(0, len(items), STACK_LINES)]
+    slices = list(stack_slices(lines))
+
+    def chunked(fn, items):  # as a worker answers its lines: a slice at a time
+        chunks = [items[first:end] for first, end in slices]
         out, seconds = mean(fn, chunks)
         return [x for chunk in out for x in chunk], seconds * len(chunks) / len(items)
 

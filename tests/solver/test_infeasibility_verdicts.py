@@ -1,6 +1,7 @@
 """An "infeasible" answer is Clarabel's Farkas certificate, and a certificate held only to a tolerance rules out the
 points within a radius, not all of them (solver.conic.clarabel_.TOL_INFEASIBLE)."""
 
+import contextlib
 import copy
 
 import clarabel
@@ -40,10 +41,22 @@ def far_feasible():
     return doc, reference
 
 
-def _reset_clarabel(monkeypatch, tolerance: float) -> None:
-    monkeypatch.setattr(clarabel_, "TOL_INFEASIBLE", tolerance)
-    clarabel_._settings.cache_clear()
-    clarabel_._local.__dict__.clear()  # cached solvers carry the settings they were built with
+@contextlib.contextmanager
+def _infeasibility_tolerance(tolerance: float):
+    """Clarabel's solves at another infeasibility tolerance inside the block; the settings and the cached solvers,
+    which carry the settings they were built with, made anew on the way in and out."""
+    def fresh():
+        clarabel_._settings.cache_clear()
+        clarabel_._local.__dict__.clear()
+
+    saved = clarabel_.TOL_INFEASIBLE
+    clarabel_.TOL_INFEASIBLE = tolerance
+    fresh()
+    try:
+        yield
+    finally:
+        clarabel_.TOL_INFEASIBLE = saved
+        fresh()
 
 
 def test_a_program_feasible_only_far_out_is_answered_optimal(far_feasible):
@@ -62,17 +75,13 @@ def test_a_program_feasible_only_far_out_is_answered_optimal(far_feasible):
     assert abs(ours["objective_value"] - highs["objective_value"]) <= 1e-6 * highs["objective_value"]
 
 
-def test_at_clarabels_default_infeasibility_tolerance_the_same_program_is_called_infeasible(far_feasible, monkeypatch):
+def test_at_clarabels_default_infeasibility_tolerance_the_same_program_is_called_infeasible(far_feasible):
     """What the tolerance guards against: at Clarabel's default (1e-8) the certificate, good for no more than 1.6e6
     times the force scale, is taken for a proof and the answer is "infeasible"."""
     doc, _ = far_feasible
-    _reset_clarabel(monkeypatch, 1e-8)
-    try:
+    with _infeasibility_tolerance(1e-8):
         assert _answer(doc, "auto")["status"] == "infeasible"
-    finally:
-        monkeypatch.undo()
-        clarabel_._settings.cache_clear()
-        clarabel_._local.__dict__.clear()
+    assert _answer(doc, "auto")["status"] == "optimal"  # and back
 
 
 def test_an_infeasible_program_stays_infeasible_with_a_certificate_that_reaches_far():
