@@ -3,7 +3,8 @@
 It shares nothing with solver/optimize: friction sets are written from the contact-model definitions in the
 world frame (line and plane contacts as sums of end-point / corner forces), and "fh2 held at its nominal value"
 is written as C (f - fh2_nom) in R(W^T) + R(J) (f - fh2_nom C-orthogonal to Gamma_h2 = N([W; J^T]), C the
-metric: I by default, the contact compliance otherwise), with free multipliers, so no basis of the analysis is used.
+metric: I by default, the contact compliance otherwise), as Gamma^T C (f - fh2_nom) = 0 with Gamma scipy's orthonormal
+null space of [W; J^T], so no basis of the analysis is used.
 """
 
 from __future__ import annotations
@@ -13,8 +14,13 @@ import warnings
 
 import cvxpy as cp
 import numpy as np
+import scipy.linalg
 
 from graspforce.solver.contacts import ContactModel
+
+
+#: Clarabel's tolerances (gap and feasibility) for the statement, and for its one retry when those end inaccurate.
+TOLERANCE, RETRY_TOLERANCE = 1e-10, 1e-9
 
 
 def _cone(F, normal, mu):
@@ -61,7 +67,11 @@ def friction_constraints(grasp, f):
             torque = sum(cp.hstack([r[1] * F[2] - r[2] * F[1], r[2] * F[0] - r[0] * F[2], r[0] * F[1] - r[1] * F[0]])
                          for r, F in zip(offsets, forces))
             cons += [fi[0] == n_ @ total, fi[1] == t1 @ total, fi[2] == t2 @ total]
-            cons += [fi[3 + k] == e @ torque for k, e in enumerate(moment_axes)]
+            # each moment row divided by the lever: Clarabel's equality tolerance is absolute, and the moments of
+            # forces of 0.01 N about levers of 0.01 m, taken as they are, slipped by 2.5e-6 of themselves and
+            # raised the corner margins by 1e-5 (campaign seed 279994)
+            lever = max(float(np.linalg.norm(r)) for r in offsets)
+            cons += [fi[3 + k] / lever == (e @ torque) / lever for k, e in enumerate(moment_axes)]
             for F in forces:
                 fn, tangential, mu = _cone(F, n_, c.mu)
                 cons.append(tangential <= mu * fn)
@@ -77,6 +87,16 @@ def _metric_diagonal(n: int, compliance) -> np.ndarray:
     return C / np.max(C)
 
 
+def _fh2_held(grasp, C: np.ndarray, deviation) -> list:
+    """C (f - fh2_nom) in R(W^T) + R(J), written as Gamma^T C (f - fh2_nom) = 0 with Gamma an orthonormal basis of
+    N([W; J^T]) (scipy.linalg.null_space, its own rank rule): the same set as free multipliers a, b with
+    C (f - fh2_nom) = W^T a + J b, but rows of unit scale. Those multipliers, beside forces of 0.01 N and a compliance
+    metric spanning 1e3, left cvxpy's Clarabel 5e-8 off the condition and 1.3e-5 below the optimum (campaign seed
+    279994)."""
+    gamma = scipy.linalg.null_space(np.vstack((grasp.W, grasp.J_act.T)) if grasp.z else grasp.W)
+    return [gamma.T @ cp.multiply(C, deviation) == 0] if gamma.shape[1] else []
+
+
 def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, max_normal=None, torque_limits=None,
                     fh2_nominal=None, solver="CLARABEL", compliance=None, hold_fh2=True,
                     min_margin=0.0, objective_scale=1.0, strict=False):
@@ -84,16 +104,14 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force);
     ``objective_scale`` divides the quadratic objectives (the caller's choice of units; the value returned is not
     divided); ``strict`` keeps cvxpy's "optimal_inaccurate" (otherwise read as optimal)."""
-    n, m = grasp.n, grasp.z
+    n = grasp.n
     J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
     C = _metric_diagonal(n, compliance)
     f = cp.Variable(n)
-    a, b = cp.Variable(6), cp.Variable(m) if m else None
     nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
-    rhs = grasp.W.T @ a + (J @ b if m else 0)
     cons = [grasp.W @ f + wrench == 0]
     if hold_fh2:
-        cons.append(cp.multiply(C, f - nominal) == rhs)
+        cons += _fh2_held(grasp, C, f - nominal)
     t = cp.Variable()
     friction, margins = friction_constraints(grasp, f)
     cons += friction
@@ -116,7 +134,7 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     if min_margin > 0 and objective != "max_margin":
         cons += [mg >= min_margin for mg in margins]
     problem = cp.Problem(goal, cons)
-    kwargs = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10} if solver == "CLARABEL" else {}
+    kwargs = dict.fromkeys(("tol_gap_abs", "tol_gap_rel", "tol_feas"), TOLERANCE) if solver == "CLARABEL" else {}
     try:
         problem.solve(solver=solver, **kwargs)
         # the iteration limit, with no verdict (seen: Clarabel diverging to 1e117 on an infeasible grasp with a
@@ -127,6 +145,11 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     # Clarabel could not finish (thin feasible sets: max_margin's least-squares stage): ECOS's verdict where it
     # finishes, else none
     inaccurate = not stopped and problem.status == "optimal_inaccurate" and strict and solver != "ECOS"
+    if inaccurate and solver == "CLARABEL":
+        # 1e-10 can lie at the edge of double precision (campaign seeds 280615, 280675: the rows of unit scale reach
+        # 1e-9 and not 1e-10); 1e-9 is still a thousandth of what the campaign compares
+        problem.solve(solver=solver, **dict.fromkeys(kwargs, RETRY_TOLERANCE))
+        inaccurate = problem.status != "optimal"
     if stopped or inaccurate:
         problem.solve(solver="ECOS", abstol=1e-10, reltol=1e-10, feastol=1e-10, max_iters=500)
         if inaccurate and problem.status != "optimal":

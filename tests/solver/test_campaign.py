@@ -29,12 +29,40 @@ def test_seeds_the_campaign_found_wrong_agree_now(seed):
     assert kind.startswith("compared") and not problems
 
 
-def test_a_loose_cap_that_misleads_the_reference_is_told_apart(monkeypatch):
-    """Seed 173413: with its 5.8e5 N max_normal_force over forces of about 1 N, the independent statement stops 3.9e-6
-    below the optimum (6.8e-7 N off the fh2 condition) with status optimal; without the cap, which no optimum comes
-    near, it reaches ours to 6e-10. That is the reference's shortfall; a claim 1.5e-4 above it still disagrees."""
+def _reference_failing(monkeypatch, change, when=lambda kwargs: True):
+    """The campaign's reference_solve with its result changed by ``change`` on the calls whose keywords ``when``
+    accepts: a statement failing as the cvxpy statement did on the seeds below, before its fh2 condition had rows of
+    unit scale (tests.reference_socp._fh2_held); the calls the excuses make stay the real statement's."""
     import tests.campaign as campaign
 
+    real = campaign.reference_solve
+
+    def reference(*args, **kwargs):
+        result = real(*args, **kwargs)
+        return change(result) if when(kwargs) else result
+
+    monkeypatch.setattr(campaign, "reference_solve", reference)
+
+
+def test_a_reference_of_unit_rows_reaches_an_optimum_of_small_forces():
+    """Seed 279994: no load, a minimum friction margin of 1.4e-3 N, contact stiffness spanning 1e3 and line and plane
+    contacts with levers of 1 cm; the optimum holds forces of 0.01 N. The statement with free multipliers for the fh2
+    condition and moment rows as they are stopped 2.4e-5 below our certified optimum, its forces 1e-7 off the fh2
+    condition and their margins 1.6e-5 short; of unit rows (tests.reference_socp) it agrees to 3e-8, its optimum
+    above ours."""
+    assert check(279994, Settings()) == ("compared (optimal)", [])
+
+
+def test_a_loose_cap_that_misleads_the_reference_is_told_apart(monkeypatch):
+    """Seed 173413: with its 5.8e5 N max_normal_force over forces of about 1 N, the statement with free multipliers
+    stopped 3.9e-6 below the optimum (6.8e-7 N off the fh2 condition) with status optimal; without the cap, which no
+    optimum comes near, it reached ours to 6e-10. The statement of unit rows reaches ours with the cap. A reference
+    failing as the old one did is told apart (the statement without the cap reaches ours); a claim 1.5e-4 above
+    ours still disagrees."""
+    import tests.campaign as campaign
+
+    assert check(173413, Settings()) == ("compared (optimal)", [])
+    _reference_failing(monkeypatch, lambda r: (r[0], r[1] * (1 - 3.9e-6), r[2]), when=lambda kw: "max_normal" in kw)
     assert check(173413, Settings()) == ("reference inaccurate", [])
     answer = campaign.run_item
 
@@ -50,13 +78,17 @@ def test_a_loose_cap_that_misleads_the_reference_is_told_apart(monkeypatch):
 
 def test_a_reference_above_forces_it_accepts_is_told_apart(monkeypatch):
     """Seed 222756: three contacts (soft finger, line, point) at one point, held by forces of 4,400 N against a load of
-    0.7 N; cvxpy's Clarabel stops at a min_torque of 933437.06 with status optimal, where our forces, which satisfy
-    every constraint of the independent statement, give 933331.28 (SCS reaches 933331.09). Forces that break a
-    friction set or the fh2 condition, claiming the same lower optimum, still disagree."""
+    0.7 N; cvxpy's Clarabel, on the statement with free multipliers, stopped at a min_torque of 933437.06 with status
+    optimal, where our forces, which satisfy every constraint of the independent statement, give 933331.28 (SCS
+    reached 933331.09). The statement of unit rows reaches ours. A reference stopping as high as the old one did is
+    told apart; forces that break a friction set or the fh2 condition, claiming the same lower optimum, still
+    disagree."""
     import numpy as np
 
     import tests.campaign as campaign
 
+    assert check(222756, Settings()) == ("compared (optimal)", [])
+    _reference_failing(monkeypatch, lambda r: (r[0], r[1] * 933437.06 / 933331.28, r[2]))
     assert check(222756, Settings()) == ("reference inaccurate", [])
     answer = campaign.run_item
     for part in ("friction", "fh2"):
@@ -76,13 +108,16 @@ def test_a_reference_above_forces_it_accepts_is_told_apart(monkeypatch):
 
 
 def test_a_reference_calling_a_feasible_statement_infeasible_is_told_apart(monkeypatch):
-    """Seed 241390: cvxpy's Clarabel (and ECOS) call the statement infeasible where our optimal forces satisfy every
-    one of its constraints to 6e-13 (SCS reaches our optimum). Forces that break a friction set, claimed optimal,
-    still disagree."""
+    """Seed 241390: cvxpy's Clarabel (and ECOS) called the statement infeasible where our optimal forces satisfy every
+    one of its constraints to 6e-13 (SCS reached our optimum); that was the statement with free multipliers, and the
+    statement of unit rows reaches ours. A reference calling it infeasible as the old one did is told apart; forces
+    that break a friction set, claimed optimal, still disagree."""
     import numpy as np
 
     import tests.campaign as campaign
 
+    assert check(241390, Settings()) == ("compared (optimal)", [])
+    _reference_failing(monkeypatch, lambda r: ("infeasible", None, None))
     assert check(241390, Settings()) == ("reference inaccurate", [])
     answer = campaign.run_item
 
