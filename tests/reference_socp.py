@@ -196,10 +196,17 @@ def violation_at(grasp, wrench, f, *, fh2_nominal=None, compliance=None, hold_fh
     cons = [c for c in cons if c.variables()]
     t = cp.Variable()
     problem = cp.Problem(cp.Maximize(t), cons + [m >= t for m in margins])
-    for tolerances in ({"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}, {}):  # tight, else Clarabel's
+    # Clarabel tight, else at its default tolerances, else ECOS: margins of 4e-8 of the forces (campaign seed 294541:
+    # forces of 1.7e6 N held at a minimum margin of 0.077 N) leave Clarabel inaccurate at both
+    attempts = (("CLARABEL", {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}), ("CLARABEL", {}),
+                ("ECOS", {}))
+    for solver, tolerances in attempts:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # an inaccurate tight solve is taken again at the default tolerances
-            problem.solve(solver="CLARABEL", **tolerances)
+            warnings.simplefilter("ignore")  # an inaccurate solve is taken again by the next attempt
+            try:
+                problem.solve(solver=solver, **tolerances)
+            except cp.error.SolverError:
+                continue
         if problem.status == "optimal":
             break
     else:

@@ -3,6 +3,8 @@
 import pytest
 
 from graspforce.app.config import Settings
+from graspforce.schemas.requests import GraspRequest
+from graspforce.schemas.to_solver import to_grasp
 from tests.campaign import check
 
 
@@ -131,6 +133,32 @@ def test_a_reference_calling_a_feasible_statement_infeasible_is_told_apart(monke
     monkeypatch.setattr(campaign, "run_item", breaking)
     kind, problems = check(241390, Settings())
     assert kind == "compared" and problems
+
+
+def test_a_feasibility_check_of_tiny_margins_on_huge_forces_finishes():
+    """Seed 294541: a minimum friction margin of 0.077 N that only forces of 1.7e6 N reach (a load of 1.5 N). Both
+    statements call it infeasible; our certified forces meet every one of its constraints to 1e-11 of their size, but
+    their corner margins are 4e-8 of it, where the check's Clarabel solve ends inaccurate at any tolerance and proves
+    nothing. ECOS finishes it (tests.reference_socp.violation_at), so the disagreement is the reference's. The grasp
+    is feasible indeed: asked for a margin 1e-4 higher, the service holds every margin above the one asked here, at
+    forces that meet the statement's constraints to 1e-8 of their size."""
+    import copy
+
+    import numpy as np
+
+    from graspforce.app.services import run_item
+    from tests.campaign import draw
+    from tests.reference_socp import violation_at
+
+    assert check(294541, Settings()) == ("reference inaccurate", [])
+    doc, reference = draw(294541)
+    higher = copy.deepcopy(doc)
+    higher["options"]["min_friction_margin"] *= 1 + 1e-4
+    result = run_item("optimize", higher, Settings())["result"]
+    assert result["status"] == "optimal"
+    assert min(c["friction_margin"] for c in result["contacts"]) >= reference["min_margin"]
+    grasp = to_grasp(GraspRequest.model_validate(doc))
+    assert violation_at(grasp, np.array(doc["wrench"]), result["contact_forces"], **reference) <= 1e-8
 
 
 def test_pyramid_margins_are_compared_to_the_force_bound_they_grow_to(monkeypatch):
