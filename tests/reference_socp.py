@@ -87,12 +87,15 @@ def _metric_diagonal(n: int, compliance) -> np.ndarray:
     return C / np.max(C)
 
 
-def _fh2_held(grasp, C: np.ndarray, deviation) -> list:
+def _fh2_held(grasp, C: np.ndarray, deviation, multipliers: bool = False) -> list:
     """C (f - fh2_nom) in R(W^T) + R(J), written as Gamma^T C (f - fh2_nom) = 0 with Gamma an orthonormal basis of
     N([W; J^T]) (scipy.linalg.null_space, its own rank rule): the same set as free multipliers a, b with
-    C (f - fh2_nom) = W^T a + J b, but rows of unit scale. Those multipliers, beside forces of 0.01 N and a compliance
-    metric spanning 1e3, left cvxpy's Clarabel 5e-8 off the condition and 1.3e-5 below the optimum (campaign seed
-    279994)."""
+    C (f - fh2_nom) = W^T a + J b (``multipliers``), but rows of unit scale. Those multipliers, beside forces of
+    0.01 N and a compliance metric spanning 1e3, left cvxpy's Clarabel 5e-8 off the condition and 1.3e-5 below the
+    optimum (campaign seed 279994)."""
+    if multipliers:
+        span = grasp.W.T @ cp.Variable(6) + (grasp.J_act @ cp.Variable(grasp.z) if grasp.z else 0)
+        return [cp.multiply(C, deviation) == span]
     gamma = scipy.linalg.null_space(np.vstack((grasp.W, grasp.J_act.T)) if grasp.z else grasp.W)
     return [gamma.T @ cp.multiply(C, deviation) == 0] if gamma.shape[1] else []
 
@@ -103,7 +106,22 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     """(status, objective value, f) of the optimization for a geometric ``grasp``; ``compliance`` (n,) the
     diagonal of the metric C (default I); ``hold_fh2=False`` drops the fh2 condition (any balancing force);
     ``objective_scale`` divides the quadratic objectives (the caller's choice of units; the value returned is not
-    divided); ``strict`` keeps cvxpy's "optimal_inaccurate" (otherwise read as optimal)."""
+    divided); ``strict`` keeps cvxpy's "optimal_inaccurate" (otherwise read as optimal).
+
+    Where the solvers cannot finish the statement of unit rows (thin feasible sets: max_margin's least-squares stage),
+    the statement with free multipliers for the fh2 condition gives the verdict, where it finishes."""
+    verdict = _solved_statement(grasp, wrench, objective, min_normal, max_normal, torque_limits, fh2_nominal, solver,
+                                compliance, hold_fh2, min_margin, objective_scale, strict, multipliers=False)
+    if verdict[0] != "optimal_inaccurate" or not hold_fh2:
+        return verdict
+    second = _solved_statement(grasp, wrench, objective, min_normal, max_normal, torque_limits, fh2_nominal, solver,
+                               compliance, hold_fh2, min_margin, objective_scale, strict, multipliers=True)
+    return verdict if second[0] == "optimal_inaccurate" else second
+
+
+def _solved_statement(grasp, wrench, objective, min_normal, max_normal, torque_limits, fh2_nominal, solver, compliance,
+                      hold_fh2, min_margin, objective_scale, strict, multipliers):
+    """reference_solve's verdict on one statement of the fh2 condition (_fh2_held)."""
     n = grasp.n
     J = grasp.J_act  # the actuated Jacobian (J itself without couplings)
     C = _metric_diagonal(n, compliance)
@@ -111,7 +129,7 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
     nominal = np.zeros(n) if fh2_nominal is None else fh2_nominal
     cons = [grasp.W @ f + wrench == 0]
     if hold_fh2:
-        cons += _fh2_held(grasp, C, f - nominal)
+        cons += _fh2_held(grasp, C, f - nominal, multipliers)
     t = cp.Variable()
     friction, margins = friction_constraints(grasp, f)
     cons += friction
