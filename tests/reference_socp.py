@@ -4,7 +4,8 @@ It shares nothing with solver/optimize: friction sets are written from the conta
 world frame (line and plane contacts as sums of end-point / corner forces), and "fh2 held at its nominal value"
 is written as C (f - fh2_nom) in R(W^T) + R(J) (f - fh2_nom C-orthogonal to Gamma_h2 = N([W; J^T]), C the
 metric: I by default, the contact compliance otherwise), as Gamma^T C (f - fh2_nom) = 0 with Gamma scipy's orthonormal
-null space of [W; J^T], so no basis of the analysis is used.
+null space of [W; J^T] (and, where cvxpy's solvers cannot finish that, with free multipliers: C (f - fh2_nom) =
+W^T a + J b), so no basis of the analysis is used.
 """
 
 from __future__ import annotations
@@ -216,7 +217,7 @@ def violation_at(grasp, wrench, f, *, fh2_nominal=None, compliance=None, hold_fh
     problem = cp.Problem(cp.Maximize(t), cons + [m >= t for m in margins])
     # Clarabel tight, else at its default tolerances, else ECOS: margins of 4e-8 of the forces (campaign seed 294541:
     # forces of 1.7e6 N held at a minimum margin of 0.077 N) leave Clarabel inaccurate at both
-    attempts = (("CLARABEL", {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}), ("CLARABEL", {}),
+    attempts = (("CLARABEL", dict.fromkeys(("tol_gap_abs", "tol_gap_rel", "tol_feas"), TOLERANCE)), ("CLARABEL", {}),
                 ("ECOS", {}))
     for solver, tolerances in attempts:
         with warnings.catch_warnings():
