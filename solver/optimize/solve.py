@@ -65,12 +65,21 @@ def resolve_backend(name: str, cone: FrictionCone):
     raise SolverNotFoundError(name, available_solvers(cone))
 
 
+#: The second opinion on a pyramid QP that Clarabel direct could not answer in either formulation (solver "auto"):
+#: another algorithm, HiGHS's QP solver, where it is installed.
+PYRAMID_SECOND_OPINION = "highs"
+
+
 def _fallback(primary, result: BackendResult):
     """The second opinion after a failed answer, on the same problem: the other Clarabel formulation; for a QP
-    backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct."""
+    backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct. For Clarabel
+    direct on pyramids, which has tried both formulations already (qpsolvers_.certified_pyramid), HiGHS's QP solver
+    (PYRAMID_SECOND_OPINION) where it is installed: Clarabel again repeated the same two solves."""
     if isinstance(primary, ClarabelBackend):  # Clarabel's own answer, not the interior-point method's
         return ClarabelBackend(interior_point=False), other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.ClarabelPyramidBackend):
+        if PYRAMID_SECOND_OPINION in qpsolvers_.available():
+            return qpsolvers_.QpsolversBackend(PYRAMID_SECOND_OPINION), None
         return primary, other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.QpsolversBackend):
         return qpsolvers_.ClarabelPyramidBackend(), other_formulation(result.info.formulation)

@@ -524,6 +524,41 @@ def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
     assert seen == ["reduced", "full", "reduced", "full"]
 
 
+def test_pyramids_clarabel_cannot_answer_get_highs_second_opinion(monkeypatch):
+    """Campaign seed 310477: six contacts on pyramids (three planes), a load of 4.7 N under a 3,162 N cap. Clarabel
+    direct stops with NumericalError in the reduced form and InsufficientProgress in the full one, where HiGHS, SCS,
+    ECOS and qpsolvers' Clarabel all reach 109.754976. Solver "auto" then takes HiGHS's answer, verified, and its
+    forces meet the independent exact-cone statement (an inscribed pyramid lies inside its cone); without the second
+    opinion the answer was solver_error."""
+    import copy
+
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_item
+    from graspforce.solver.optimize import solve
+    from tests.campaign import draw
+    from tests.reference_socp import violation_at
+
+    doc, reference = draw(310477)
+    answers = {}
+    for solver in ("auto", "ecos", "scs"):
+        item = copy.deepcopy(doc)
+        item["options"]["solver"] = solver
+        answers[solver] = run_item("optimize", item, Settings())["result"]
+    auto = answers["auto"]
+    assert auto["status"] == "optimal"
+    first, last = auto["solver"]["attempts"][0], auto["solver"]["attempts"][-1]
+    assert first.startswith("clarabel/pyramid-") and "solver_error" in first
+    assert last == "highs/pyramid-full: optimal"
+    for solver in ("ecos", "scs"):
+        value = answers[solver]["objective_value"]
+        assert answers[solver]["status"] == "optimal" and abs(auto["objective_value"] - value) <= 1e-6 * value
+    grasp = grasp_of(doc)
+    assert violation_at(grasp, np.array(doc["wrench"]), auto["contact_forces"], **reference) <= 1e-8
+
+    monkeypatch.setattr(solve, "PYRAMID_SECOND_OPINION", "none")  # Clarabel again: both formulations fail twice
+    assert run_item("optimize", copy.deepcopy(doc), Settings())["result"]["status"] == "solver_error"
+
+
 def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
     """OSQP, SCS, HiGHS and Clarabel (through qpsolvers) get QP_TIME_SHARE of the request's time limit, so that the
     retry can still run and nothing runs unbounded (HiGHS, without a limit, ran for minutes on one random grasp)."""
