@@ -251,8 +251,9 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             second = _accept(problem, retry, retry_backend, deadline)
             attempts.append(_attempt(retry, second))
         if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
-            for fine in (False, True):  # the quick settings' form once more, refined and equilibrated; then with
-                # a finer static regularization (conic.clarabel_.FINE_REGULARIZATION)
+            # the reduced form's quick solve once more, refined and equilibrated; then (a full form's solve is
+            # equilibrated already: this alone) with a finer static regularization (conic.clarabel_.FINE_REGULARIZATION)
+            for fine in (False, True) if result.info.formulation == "reduced" else (True,):
                 remaining = _budgeted(problem, deadline)
                 if remaining is None:
                     break
@@ -275,11 +276,14 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
 
 
 def _refinable(problem: ForceProblem, backend, result: BackendResult) -> bool:
-    """The first answer came from Clarabel's quick settings (a well-scaled reduced form: no equilibration, no
-    iterative refinement), so the same form solved carefully is a third opinion, and finely regularized a fourth. On
-    lifted reduced forms with plane and rolling cones Clarabel can stop short there (AlmostSolved after a few
-    iterations, a duality gap of 1e-7 to 1e-5), and the full formulation too."""
-    if not isinstance(backend, ClarabelBackend) or result.info.formulation != "reduced":
+    """Both formulations failed, so the first one solved again is a third opinion: a reduced form's carefully (its
+    quick settings skip equilibration and iterative refinement), and either finely regularized a fourth. On lifted
+    reduced forms with plane and rolling cones Clarabel can stop short there (AlmostSolved after a few iterations, a
+    duality gap of 1e-7 to 1e-5), and the full formulation too; on the full forms of six contacts with planes (26 and
+    24 components, a compliance metric) it stopped with NumericalError or a certificate 2e-6 short in both, where the
+    fine regularization of the full form certifies the optimum (campaign seed 322129, at the independent statement's
+    to 2e-10) and an infeasibility (seed 321278, as the statement finds)."""
+    if not isinstance(backend, ClarabelBackend) or result.info.formulation not in ("reduced", "full"):
         return False
     if problem.options.friction_cone is not FrictionCone.EXACT:
         return False

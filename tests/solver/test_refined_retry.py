@@ -1,6 +1,7 @@
 """The careful attempts (solve.settled): a quick reduced solve and the full formulation that both stop short of the
 certificate get the reduced form once more with equilibration and iterative refinement, and then once more with a
-finer static regularization of the KKT system.
+finer static regularization of the KKT system; a full solve first (a wide grasp) and the reduced one get the full form
+once more, finely regularized (its first solve is equilibrated already).
 
 Since the polish takes up to POLISH_ROUNDS rounds (conic.polish), hardly a line reaches them: one in 116,640 of
 `make batch-check`'s generator at seed 12, none in as many at seeds 20 and 21 (before, 160 at seed 12).
@@ -124,3 +125,43 @@ def test_a_careful_attempt_certifies_what_the_attempts_before_it_did_not(finishi
     assert attempts[-1] == label + "optimal" and answer["status"] == "optimal"
     scale = np.abs(expected["contact_forces"]).max()
     np.testing.assert_allclose(answer["contact_forces"], expected["contact_forces"], rtol=0, atol=1e-9 * scale)
+
+
+FULL_FINE = "clarabel/full (refined, fine regularization): "
+
+
+def test_a_full_form_first_gets_its_fine_regularization_once(monkeypatch):
+    """A grasp wide enough for the full formulation first (eight fingertips: 24 components) whose full and reduced
+    solves both stop short gets the full form once more, finely regularized (its quick solve is equilibrated
+    already, so no refined attempt without it), and its answer is the quick attempt's optimum."""
+    doc = fingertip_grasp(8)
+    doc["options"] = {"objective": "min_force"}
+    expected = graspforce.optimize(doc)
+    assert expected["status"] == "optimal" and expected["solver"]["attempts"] == ["clarabel/full: optimal"]
+    solve = clarabel_module.solve_conic
+
+    def only_fine_finishes(form, time_limit, careful=False, fine=False):
+        if fine:
+            return solve(form, time_limit, careful, fine)
+        return ConicResult("error", None, None, None, 0, 0.0, "NumericalError")
+
+    monkeypatch.setattr(clarabel_module, "solve_conic", only_fine_finishes)
+    answer = graspforce.optimize(doc)
+    attempts = answer["solver"]["attempts"]
+    assert [a.split(": ")[0] for a in attempts] == ["clarabel/full", "clarabel/reduced",
+                                                    "clarabel/full (refined, fine regularization)"]
+    assert attempts[-1] == FULL_FINE + "optimal" and answer["status"] == "optimal"
+    scale = np.abs(expected["contact_forces"]).max()
+    np.testing.assert_allclose(answer["contact_forces"], expected["contact_forces"], rtol=0, atol=1e-9 * scale)
+
+
+@pytest.mark.parametrize("seed, verdict", [(322129, "optimal"), (321278, "infeasible")])
+def test_full_forms_clarabel_stops_short_on_are_answered_finely_regularized(seed, verdict):
+    """Campaign seeds 322129 and 321278: six contacts with planes (26 and 24 components, a compliance metric) whose
+    full and reduced solves stop with NumericalError or a certificate 2e-6 short. The fine regularization of the full
+    form answers them as the independent cvxpy statement does: the optimum to 2e-10, the infeasibility (before:
+    solver_error both)."""
+    from graspforce.app.config import Settings
+    from tests.campaign import check
+
+    assert check(seed, Settings()) == (f"compared ({verdict})", [])
