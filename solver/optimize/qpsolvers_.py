@@ -128,17 +128,24 @@ class ClarabelPyramidBackend:
 def certified_pyramid(problem: ForceProblem, formulation: str | None = None) -> BackendResult:
     """Clarabel on the pyramid QP in ``formulation`` (default: choose_formulation), with its KKT certificate (the
     reference a QP backend's optimum is checked against); the other formulation when the first one's certificate
-    fails, within the time limit (the two formulations are different interior-point problems, and one may stop short
-    of the certificate's gap where the other does not)."""
+    fails, and then the first once more with the fine regularization (conic.clarabel_.FINE_REGULARIZATION), within
+    the time limit: the two formulations are different interior-point problems, and one may stop short of the
+    certificate's gap where the other does not; where both stop short, a primal residual of 7e-7 left by the default
+    regularization (campaign seed 307057: forces of 9,000 N for a 0.17 N minimum normal force) is certified finely
+    regularized."""
     start = time.perf_counter()
     first = formulation or choose_formulation(problem)
-    result = _clarabel_pyramid(problem, first)
-    remaining = problem.options.time_limit - (time.perf_counter() - start)
-    if result.status in (Status.OPTIMAL, Status.INFEASIBLE) or remaining < MIN_SOLVE_BUDGET:
-        return result
-    retry = replace(problem, options=replace(problem.options, time_limit=remaining))
-    return _clarabel_pyramid(retry, other_formulation(first))
+    result = None
+    for attempt, fine in ((first, False), (other_formulation(first), False), (first, True)):
+        remaining = problem.options.time_limit - (time.perf_counter() - start)
+        if result is not None and (result.status in (Status.OPTIMAL, Status.INFEASIBLE)
+                                   or remaining < MIN_SOLVE_BUDGET):
+            return result
+        budgeted = problem if result is None else replace(problem, options=replace(problem.options,
+                                                                                    time_limit=remaining))
+        result = _clarabel_pyramid(budgeted, attempt, fine)
+    return result
 
 
-def _clarabel_pyramid(problem: ForceProblem, formulation: str) -> BackendResult:
-    return ClarabelBackend().solve(problem, formulation, pyramid_edges=problem.options.pyramid_edges)
+def _clarabel_pyramid(problem: ForceProblem, formulation: str, fine: bool = False) -> BackendResult:
+    return ClarabelBackend().solve(problem, formulation, pyramid_edges=problem.options.pyramid_edges, fine=fine)

@@ -509,11 +509,11 @@ def test_the_pyramid_reference_tries_the_other_formulation(monkeypatch):
     real = qpsolvers_._clarabel_pyramid
     seen = []
 
-    def reduced_fails(problem, formulation):
+    def reduced_fails(problem, formulation, fine=False):
         seen.append(formulation)
         if formulation == "reduced":
             return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name="clarabel", formulation="pyramid-reduced"))
-        return real(problem, formulation)
+        return real(problem, formulation, fine)
 
     doc = PAPER_GRASPS["fig2_dexterous"]()
     problem = ForceProblem.build(analyze(grasp_of(doc)), np.array(doc["wrench"]),
@@ -557,6 +557,50 @@ def test_pyramids_clarabel_cannot_answer_get_highs_second_opinion(monkeypatch):
 
     monkeypatch.setattr(solve, "PYRAMID_SECOND_OPINION", "none")  # Clarabel again: both formulations fail twice
     assert run_item("optimize", copy.deepcopy(doc), Settings())["result"]["status"] == "solver_error"
+
+
+def test_the_pyramid_reference_regularizes_finely_where_both_formulations_stop_short(monkeypatch):
+    """Where both formulations fail, the reference (and auto's first attempt) solves the first once more with the fine
+    regularization, and only then; campaign seed 307057 (no load, forces of 9,000 N for a 0.17 N minimum normal force,
+    a primal residual of 7e-7 in both formulations at the default regularization) is certified there, at HiGHS's
+    optimum to 1e-9."""
+    import copy
+
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_item
+    from graspforce.solver.optimize import qpsolvers_
+    from tests.campaign import draw
+
+    real = qpsolvers_._clarabel_pyramid
+    seen = []
+
+    def quick_fails(problem, formulation, fine=False):
+        seen.append((formulation, fine))
+        if not fine:
+            return BackendResult(Status.SOLVER_ERROR, None, SolverInfo(name="clarabel", formulation=formulation))
+        return real(problem, formulation, fine)
+
+    doc = PAPER_GRASPS["fig2_dexterous"]()
+    problem = ForceProblem.build(analyze(grasp_of(doc)), np.array(doc["wrench"]),
+                                 OptimizeOptions(friction_cone=FrictionCone.PYRAMID))
+    expected = qpsolvers_.certified_pyramid(problem)
+    monkeypatch.setattr(qpsolvers_, "_clarabel_pyramid", quick_fails)
+    fine = qpsolvers_.certified_pyramid(problem)
+    assert seen == [("reduced", False), ("full", False), ("reduced", True)]
+    assert fine.status is Status.OPTIMAL
+    np.testing.assert_allclose(fine.f, expected.f, rtol=0, atol=1e-9 * np.abs(expected.f).max())
+    monkeypatch.undo()
+
+    doc, _ = draw(307057)
+    answers = {}
+    for solver in ("auto", "highs"):
+        item = copy.deepcopy(doc)
+        item["options"]["solver"] = solver
+        answers[solver] = run_item("optimize", item, Settings())["result"]
+    auto, highs = answers["auto"], answers["highs"]
+    assert auto["status"] == highs["status"] == "optimal"
+    assert auto["solver"]["attempts"] == ["clarabel/pyramid-full (refined, fine regularization): optimal"]
+    assert abs(auto["objective_value"] - highs["objective_value"]) <= 1e-9 * highs["objective_value"]
 
 
 def test_a_time_limited_qp_backend_leaves_time_for_its_retry(monkeypatch):
