@@ -65,16 +65,17 @@ def resolve_backend(name: str, cone: FrictionCone):
     raise SolverNotFoundError(name, available_solvers(cone))
 
 
-#: The second opinion on a pyramid QP that Clarabel direct could not answer in either formulation (solver "auto"):
-#: another algorithm, HiGHS's QP solver, where it is installed.
+#: The second opinion on a pyramid QP that Clarabel direct could not answer in either formulation, nor finely
+#: regularized (solver "auto"): another algorithm, HiGHS's QP solver, where it is installed.
 PYRAMID_SECOND_OPINION = "highs"
 
 
 def _fallback(primary, result: BackendResult):
     """The second opinion after a failed answer, on the same problem: the other Clarabel formulation; for a QP
     backend, Clarabel direct on the same pyramids in the other formulation; for cvxpy, Clarabel direct. For Clarabel
-    direct on pyramids, which has tried both formulations already (qpsolvers_.certified_pyramid), HiGHS's QP solver
-    (PYRAMID_SECOND_OPINION) where it is installed: Clarabel again repeated the same two solves."""
+    direct on pyramids, which has tried both formulations and the fine regularization already
+    (qpsolvers_.certified_pyramid), HiGHS's QP solver (PYRAMID_SECOND_OPINION) where it is installed: Clarabel again
+    would repeat the same solves."""
     if isinstance(primary, ClarabelBackend):  # Clarabel's own answer, not the interior-point method's
         return ClarabelBackend(interior_point=False), other_formulation(result.info.formulation)
     if isinstance(primary, qpsolvers_.ClarabelPyramidBackend):
@@ -251,8 +252,8 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             second = _accept(problem, retry, retry_backend, deadline)
             attempts.append(_attempt(retry, second))
         if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
-            # the reduced form's quick solve once more, refined and equilibrated; then (a full form's solve is
-            # equilibrated already: this alone) with a finer static regularization (conic.clarabel_.FINE_REGULARIZATION)
+            # the reduced form's quick solve once more, refined and equilibrated; then (alone for a full form, whose
+            # solve is equilibrated already) with a finer static regularization (conic.clarabel_.FINE_REGULARIZATION)
             for fine in (False, True) if result.info.formulation == "reduced" else (True,):
                 remaining = _budgeted(problem, deadline)
                 if remaining is None:
