@@ -10,6 +10,7 @@ W^T a + J b), so no basis of the analysis is used.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 
@@ -111,12 +112,12 @@ def reference_solve(grasp, wrench, *, objective="min_torque", min_normal=0.0, ma
 
     Where the solvers cannot finish the statement of unit rows (thin feasible sets: max_margin's least-squares stage),
     the statement with free multipliers for the fh2 condition gives the verdict, where it finishes."""
-    verdict = _solved_statement(grasp, wrench, objective, min_normal, max_normal, torque_limits, fh2_nominal, solver,
-                                compliance, hold_fh2, min_margin, objective_scale, strict, multipliers=False)
+    statement = functools.partial(_solved_statement, grasp, wrench, objective, min_normal, max_normal, torque_limits,
+                                  fh2_nominal, solver, compliance, hold_fh2, min_margin, objective_scale, strict)
+    verdict = statement(multipliers=False)
     if verdict[0] != "optimal_inaccurate" or not hold_fh2:
         return verdict
-    second = _solved_statement(grasp, wrench, objective, min_normal, max_normal, torque_limits, fh2_nominal, solver,
-                               compliance, hold_fh2, min_margin, objective_scale, strict, multipliers=True)
+    second = statement(multipliers=True)
     return verdict if second[0] == "optimal_inaccurate" else second
 
 

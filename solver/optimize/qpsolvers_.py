@@ -135,15 +135,13 @@ def certified_pyramid(problem: ForceProblem, formulation: str | None = None) -> 
     regularized."""
     start = time.perf_counter()
     first = formulation or choose_formulation(problem)
-    result = None
-    for attempt, fine in ((first, False), (other_formulation(first), False), (first, True)):
+    result = _clarabel_pyramid(problem, first)
+    for attempt, fine in ((other_formulation(first), False), (first, True)):
         remaining = problem.options.time_limit - (time.perf_counter() - start)
-        if result is not None and (result.status in (Status.OPTIMAL, Status.INFEASIBLE)
-                                   or remaining < MIN_SOLVE_BUDGET):
+        if result.status in (Status.OPTIMAL, Status.INFEASIBLE) or remaining < MIN_SOLVE_BUDGET:
             return result
-        budgeted = problem if result is None else replace(problem, options=replace(problem.options,
-                                                                                    time_limit=remaining))
-        result = _clarabel_pyramid(budgeted, attempt, fine)
+        result = _clarabel_pyramid(replace(problem, options=replace(problem.options, time_limit=remaining)), attempt,
+                                   fine)
     return result
 
 

@@ -249,7 +249,10 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
         else:
             retry_backend, formulation = _fallback(backend, result)
             retry = _backend_result(retry_backend, remaining, formulation)
-            second = _accept(problem, retry, retry_backend, deadline)
+            # after Clarabel direct on pyramids, its failed first result is the certified optimum a second opinion
+            # would be compared with: solving it again would repeat the same solves
+            known = result if isinstance(backend, qpsolvers_.ClarabelPyramidBackend) else None
+            second = _accept(problem, retry, retry_backend, deadline, reference=known)
             attempts.append(_attempt(retry, second))
         if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
             # the reduced form's quick solve once more, refined and equilibrated; then (alone for a full form, whose
@@ -330,12 +333,13 @@ MARGIN_ATOL = 1e-9
 
 
 def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: float,
-            verification: tuple | None = None) -> ForceSolution | None:
+            verification: tuple | None = None, reference: BackendResult | None = None) -> ForceSolution | None:
     """Verify an OPTIMAL result (feasibility, then optimality); pass INFEASIBLE through; None for a backend error.
 
     Optimality: Clarabel answers carry a KKT certificate checked in clarabel_.certificate; any other backend's
-    objective is compared with Clarabel's certified optimum of the same problem (one more solve, within what is
-    left of the request's time budget ``deadline``; none left: solver_error rather than an uncertified answer)."""
+    objective is compared with Clarabel's certified optimum of the same problem (``reference`` when it was solved
+    already, else one more solve, within what is left of the request's time budget ``deadline``; none left:
+    solver_error rather than an uncertified answer)."""
     if result.status is Status.INFEASIBLE:
         return ForceSolution(Status.INFEASIBLE, problem, result.info,
                              message="no controllable internal force satisfies the friction cones and limits")
@@ -351,16 +355,17 @@ def _accept(problem: ForceProblem, result: BackendResult, backend, deadline: flo
     if remaining is None:
         return ForceSolution(Status.SOLVER_ERROR, problem, solution.info, residuals=solution.residuals,
                              margins=solution.margins, message="no time left to certify the answer's optimality")
-    return _cross_certified(remaining, solution)
+    return _cross_certified(remaining, solution, reference)
 
 
-def _cross_certified(problem: ForceProblem, solution: ForceSolution) -> ForceSolution:
+def _cross_certified(problem: ForceProblem, solution: ForceSolution,
+                     reference: BackendResult | None = None) -> ForceSolution:
     """Compare a non-Clarabel optimum with Clarabel's certified one on the same (exact or pyramid) problem: the
-    objective of the two forces, or for pyramid max_margin the pyramid margin each maximized."""
-    if problem.options.friction_cone is FrictionCone.PYRAMID:
-        reference = qpsolvers_.certified_pyramid(problem)
-    else:
-        reference = ClarabelBackend(interior_point=False).solve(problem, None)
+    objective of the two forces, or for pyramid max_margin the pyramid margin each maximized (``reference``: that
+    solve's result, when it was made already)."""
+    if reference is None:
+        reference = (qpsolvers_.certified_pyramid(problem) if problem.options.friction_cone is FrictionCone.PYRAMID
+                     else ClarabelBackend(interior_point=False).solve(problem, None))
     if reference.status is not Status.OPTIMAL or reference.f is None:
         solution.residuals["objective_gap"] = float("nan")
         return solution  # nothing certified to compare with: the verified answer stands
