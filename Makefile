@@ -13,7 +13,7 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 
-.PHONY: install install-serve serve test fuzz campaign batch-check bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets load-test container-check chaos screenshots worst-case clean
+.PHONY: install install-serve serve test fuzz campaign quality-campaign batch-check bench bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets load-test container-check chaos screenshots worst-case clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -62,6 +62,10 @@ fuzz: install
 # Fresh random seeds: optimize answers against the independent cvxpy statement (tests/campaign.py).
 campaign: install
 	$(BIN)/python -m tests.campaign --seeds $${SEEDS:-300} $${START:+--start $$START}
+
+# Fresh random seeds: quality answers against a plain scipy hull and cvxpy programs (tests/quality_campaign.py).
+quality-campaign: install
+	$(BIN)/python -m tests.quality_campaign --seeds $${SEEDS:-300} $${START:+--start $$START}
 
 bench: bench-analysis bench-optimize bench-http bench-models bench-quality bench-cli bench-targets bench-datasets
 

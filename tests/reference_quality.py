@@ -69,11 +69,16 @@ def reference_hull(points: np.ndarray) -> tuple[float, float]:
     hull = ConvexHull(points)
     epsilon = float(np.min(-hull.equations[:, -1]))
     if epsilon < 0:
-        weights = cp.Variable(points.shape[0])
-        problem = cp.Problem(cp.Minimize(cp.norm(points.T @ weights)), [weights >= 0, cp.sum(weights) == 1])
-        _solve(problem)
-        epsilon = -float(problem.value)
+        epsilon = -reference_distance(points)
     return epsilon, float(hull.volume)
+
+
+def reference_distance(points: np.ndarray) -> float:
+    """The distance from the origin to conv(points (N, 6)): a cvxpy QP over convex combinations, no hull needed."""
+    weights = cp.Variable(points.shape[0])
+    problem = cp.Problem(cp.Minimize(cp.norm(points.T @ weights)), [weights >= 0, cp.sum(weights) == 1])
+    _solve(problem)
+    return float(problem.value)
 
 
 def reference_primitives(grasp, rho: float, edges: int) -> np.ndarray:

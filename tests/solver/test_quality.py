@@ -11,11 +11,12 @@ from scipy.spatial import QhullError
 
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.solver.quality import QualityOptions, evaluate_quality
+from graspforce.solver.quality.hull import hull_measures
 from graspforce.solver.quality.primitives import primitive_wrenches
 from tests.helpers import analysis_of, random_rotation, transform_document
 from tests.random_grasps import random_document
 from tests.reference_quality import (
-    reference_closure_margin, reference_hull, reference_primitives, reference_task_resistance,
+    reference_closure_margin, reference_distance, reference_hull, reference_primitives, reference_task_resistance,
 )
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
@@ -50,8 +51,39 @@ def test_three_frictionless_contacts_never_are():
     doc = {"contacts": [{"model": "point_frictionless", "position": list(0.03 * u), "normal": list(-u)}
                         for u in np.eye(3)]}
     report = evaluate_quality(analysis_of(doc))
-    assert not report.force_closure and report.hull.epsilon == 0.0 and report.hull.volume == 0.0
+    assert not report.force_closure and report.hull.volume == 0.0
+    # the primitives are -e1, -e2, -e3 (no moments: each normal passes through the origin); their flat hull's nearest
+    # point to the origin is the centroid -(1, 1, 1) / 3, at 1 / sqrt(3)
+    assert report.hull.epsilon == pytest.approx(-1 / np.sqrt(3), abs=1e-8)
     assert report.closure_margin is None  # W f = 0 forces every fn to 0: no unit total normal force
+
+
+def test_one_plane_contact_is_a_flat_hull_at_unit_distance():
+    """Every primitive of one contact has unit normal force along its normal: the hull lies on that hyperplane, flat,
+    although its corners' moments make the primitives span all 6 dimensions from the origin. The point of the hull
+    nearest the origin is the even mix of every edge at every corner, (n, (p - o) x n / rho) = (n, 0) for a contact
+    centred on the line through the origin along n: epsilon is -1 and the volume 0."""
+    doc = {"contacts": [{"model": "plane", "position": [0, 0, 0.05], "normal": [0, 0, -1], "mu": 0.6,
+                         "half_extents": [0.01, 0.02], "direction": [1, 0, 0]}]}
+    a = analysis_of(doc)
+    G = primitive_wrenches(a.grasp, 0.05, 8)
+    assert np.linalg.matrix_rank(G) == 6  # from the origin the primitives span 6 dimensions; centred, 5
+    report = evaluate_quality(a, QualityOptions(cone_edges=8))
+    assert report.hull.volume == 0.0 and "flat" in report.hull.message
+    assert report.hull.epsilon == pytest.approx(-1.0, abs=1e-8)
+
+
+@pytest.mark.parametrize("thickness", [1e-3, 1e-6, 1e-8])
+def test_a_thin_hull_keeps_its_volume_and_epsilon(thickness):
+    """A 6-D box [-1/2, 1/2]^5 x [-t/2, t/2] turned by a random rotation: volume t and epsilon t / 2, however thin
+    (Qhull's joggle is relative to the widest coordinate: unscaled, it moved the facets of a 1e-6 box by 1e-5)."""
+    rng = np.random.default_rng(7)
+    corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * 6, indexing="ij")).reshape(6, -1)
+    corners[5] *= thickness
+    rotation, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    hull = hull_measures(rotation @ corners)
+    assert hull.volume == pytest.approx(thickness, rel=1e-7)  # the precision rule: the joggle leaves ~1e-8
+    assert hull.epsilon == pytest.approx(thickness / 2, rel=1e-7)
 
 
 def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
@@ -163,8 +195,10 @@ def test_singular_and_random_grasps_do_not_break_the_measures(seed):
     rng = np.random.default_rng(seed)
     a = analysis_of(random_document(rng))
     report = evaluate_quality(a, QualityOptions(task_wrenches=((0, 0, -1, 0, 0, 0),)))
-    if a.rank_W < 6:
-        assert report.hull.epsilon == 0.0 and report.hull.volume == 0.0 and not report.force_closure
+    if a.rank_W < 6:  # a flat hull: epsilon is minus the origin's distance to it (0 when the hull holds the origin)
+        assert report.hull.volume == 0.0 and not report.force_closure
+        distance = reference_distance(reference_primitives(a.grasp, report.torque_scale, 8)) if a.grasp.n else 0.0
+        assert -report.hull.epsilon == pytest.approx(distance if distance > 1e-7 else 0.0, rel=1e-6, abs=1e-7)
     ref = reference_closure_margin(a.grasp)
     assert (report.closure_margin is None) == (ref is None)
     if ref is not None:
