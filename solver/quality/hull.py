@@ -27,6 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..conic import plain_form, solve_conic
+from ..errors import SolverFailureError
+
 #: Centred primitive wrenches whose 6th singular value is below this fraction of the largest span a flat hull.
 FLAT_RTOL = 1e-9
 #: A flat hull's origin is in it when the distance QP finds it closer than this fraction of the largest primitive
@@ -92,9 +95,8 @@ def _flat(G: np.ndarray, time_left: Callable[[], float], message: str) -> HullMe
 
 
 def distance_to_hull(G: np.ndarray, time_limit: float = 1.0) -> float:
-    """dist(0, conv(columns of G)): min ||G l|| over the simplex, as the SOCP min r s.t. ||G l|| <= r."""
-    from ..conic import plain_form, solve_conic
-
+    """dist(0, conv(columns of G)): min ||G l|| over the simplex, as the SOCP min r s.t. ||G l|| <= r; raises
+    SolverFailureError when Clarabel cannot finish it, quick and careful."""
     k = G.shape[1]
     nx = k + 1  # x = [l, r]
     A_eq = np.zeros((1, nx))
@@ -107,6 +109,11 @@ def distance_to_hull(G: np.ndarray, time_limit: float = 1.0) -> float:
     b = np.concatenate(([1.0], np.zeros(k), np.zeros(7)))
     q = np.zeros(nx)
     q[k] = 1.0
-    answer = solve_conic(plain_form(q, A, b, [("zero", 1), ("nonneg", k), ("soc", 7)], formulation="hull distance"),
-                         time_limit)
-    return float(answer.x[k]) if answer.kind == "solved" else 0.0
+    form = plain_form(q, A, b, [("zero", 1), ("nonneg", k), ("soc", 7)], formulation="hull distance")
+    answer = solve_conic(form, time_limit)
+    if answer.kind != "solved":  # always feasible and bounded: a quick solve that stops short gets the careful one
+        answer = solve_conic(form, time_limit, careful=True)
+    if answer.kind != "solved":  # a distance of 0 would claim the origin is in the hull
+        raise SolverFailureError(f"the distance from the origin to the hull of the primitive wrenches was not found "
+                                 f"({answer.message})")
+    return float(answer.x[k])

@@ -86,6 +86,25 @@ def test_a_thin_hull_keeps_its_volume_and_epsilon(thickness):
     assert hull.epsilon == pytest.approx(thickness / 2, rel=1e-7)
 
 
+def test_a_distance_program_that_cannot_finish_is_a_solver_failure_not_a_zero(monkeypatch):
+    """epsilon 0 would say the origin is on the hull: a distance that was not found raises, after a careful retry."""
+    from graspforce.solver.conic import ConicResult
+    from graspforce.solver.errors import SolverFailureError
+    from graspforce.solver.quality import hull
+
+    calls = []
+
+    def stopped(form, time_limit, careful=False):
+        calls.append(careful)
+        return ConicResult("error", None, None, None, 0, 0.0, "MaxIterations")
+
+    monkeypatch.setattr(hull, "solve_conic", stopped)
+    G = np.vstack((-np.eye(3), np.zeros((3, 3))))  # three frictionless primitives: a flat hull away from the origin
+    with pytest.raises(SolverFailureError, match="distance"):
+        hull.hull_measures(G)
+    assert calls == [False, True]
+
+
 def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
     """Form closure needs at least seven frictionless contacts in 3-D; these seven on a cube's faces achieve it: the
     closure margin is positive and equals the independent cvxpy statement's, the hull contains the origin, and one
