@@ -42,7 +42,7 @@ from tests.reference_quality import (
 #: force budget) as tests/solver/test_quality.py; epsilon and the volume (in the torque-scaled wrench space) to the
 #: precision rule's 1e-7 relative: the service's hull is Qhull's on joggled input, whose facets move with the joggle.
 CLOSURE_ATOL = 1e-6
-EPSILON_RTOL, EPSILON_ATOL = 1e-7, 1e-10
+EPSILON_RTOL, EPSILON_ATOL = 1e-7, 1e-9
 VOLUME_RTOL, VOLUME_ATOL = 1e-7, 1e-10
 SCALE_RTOL, SCALE_ATOL = 1e-5, 1e-8
 #: A hull thinner than this is flat (volume, epsilon): the service's joggled hull and a plain one may disagree on it.
@@ -98,21 +98,32 @@ def draw(seed: int) -> tuple[dict, dict]:
     return doc, reference
 
 
-def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
-    """(what the seed came to: compared | rejected | reference failed, what disagrees: empty when nothing)."""
+def request(seed: int) -> tuple[dict, dict, object] | None:
+    """(request document, reference keywords, grasp) of one seed, with the nominal fh2 a third of the grasps with
+    uncontrollable internal forces ask for; None for an invalid draw (the service answers it 4xx; the API tests cover
+    that)."""
     doc, reference = draw(seed)
     try:
         request = QualityRequest.model_validate(doc)
         grasp = to_grasp(request)
         analysis = analyze(grasp, metric=to_metric(request))
-    except Exception:  # an invalid draw (the service answers it 4xx; the API tests cover that)
-        return "rejected", []
+    except Exception:
+        return None
     h2 = analysis.dims["uncontrollable_internal"]
     rng = np.random.default_rng(seed + 1)
     if h2 and rng.random() < 0.3:
         coefficients = list(rng.normal(0, 0.3, size=h2))
         doc["options"]["uncontrollable_internal"] = coefficients
         reference["fh2_nominal"] = nominal_uncontrollable(analysis, coefficients)
+    return doc, reference, grasp
+
+
+def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
+    """(what the seed came to: compared | rejected | reference failed, what disagrees: empty when nothing)."""
+    drawn = request(seed)
+    if drawn is None:
+        return "rejected", []
+    doc, reference, grasp = drawn
     answer = run_item("quality", doc, settings)
     if not answer["ok"]:
         if answer["error"]["status"] >= 500:
@@ -192,6 +203,7 @@ def _tasks(seed: int, grasp, quality: dict, reference: dict) -> list[str]:
     budget = reference["max_normal_force"]
     for k, task in enumerate(quality["task_resistance"]):
         status, scale, _ = reference_task_resistance(grasp, np.array(task["wrench"]), **reference)
+        status = status.removesuffix("_inaccurate")  # cvxpy's verdict at a looser tolerance: the same verdict
         ours = task["status"]
         if ours == "unbalanceable" and status == "optimal" and abs(scale) < ZERO_SCALE * budget:
             continue

@@ -11,7 +11,8 @@ For a task wrench d (6,) [N, N·m]:
                     s >= 0
 
 status: optimal | unbounded (nothing limits s) | unbalanceable (d has a part outside R(W): no s > 0 balances it;
-max_scale 0) | infeasible (not even s = 0 fits the limits; max_scale None).
+max_scale 0) | infeasible (not even s = 0 fits the limits; max_scale None: Clarabel's certificate, or where Clarabel
+stops short, the elastic program of the rows at s = 0, conic.elastic) | solver_error.
 """
 
 from __future__ import annotations
@@ -21,11 +22,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..optimize.margins import friction_margins
-from ..optimize.problem import UNBALANCED_RTOL
+from ..optimize.problem import MIN_SOLVE_BUDGET, UNBALANCED_RTOL
 from ..conic import ConeRows, add_friction_rows, plain_form, solve_conic
+from ..conic.elastic import elastic_violation
 
 #: The re-check of an optimal resistance force (equilibrium, cones, bounds) relative to the forces involved.
 CHECK_RTOL = 1e-6
+#: Where Clarabel stops short on the program, it is infeasible when its elastic program (conic.elastic) at s = 0
+#: needs a relaxation above this fraction of the largest right-hand side or the force budget.
+ELASTIC_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -88,13 +93,24 @@ def _unit_resistance(analysis, d, max_normal_force, fh2_nominal, torque_limits, 
         return Resistance(d, None, "infeasible", message="not even zero load fits the friction sets and limits "
                                                           "with fh2 at its nominal value")
     if kind != "solved":
-        return Resistance(d, None, "solver_error", message=f"the solver failed: {message}")
+        return _unsolved(d, A, b, cones, s_col, max_normal_force, time_limit - answer.solve_time, message)
     scale = max(float(x[s_col]), 0.0)
     f = F @ x + fh2_nominal
     problem = _recheck(grasp, f, scale * d, max_normal_force, torque_limits)
     if problem:
         return Resistance(d, None, "solver_error", message=f"the resistance force failed its check: {problem}")
     return Resistance(d, scale, "optimal", force=f)
+
+
+def _unsolved(d, A, b, cones, s_col: int, max_normal_force: float, time_left: float, message: str) -> Resistance:
+    """A resistance program Clarabel stopped short on: infeasible when its elastic program at s = 0 proves it (the
+    verdict a tolerance-bound certificate could not give), else solver_error."""
+    violation = elastic_violation(A, b, cones, max(time_left, MIN_SOLVE_BUDGET), fixed=(s_col,))
+    size = max(max_normal_force, float(np.max(np.abs(b))) if b.size else 0.0)
+    if violation is not None and violation > ELASTIC_RTOL * size:
+        return Resistance(d, None, "infeasible", message="not even zero load fits the friction sets and limits with "
+                                                          f"fh2 at its nominal value (by {violation:.3g} at least)")
+    return Resistance(d, None, "solver_error", message=f"the solver failed: {message}")
 
 
 def _recheck(grasp, f: np.ndarray, load: np.ndarray, max_normal_force: float, torque_limits) -> str:

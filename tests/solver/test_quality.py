@@ -105,6 +105,27 @@ def test_a_distance_program_that_cannot_finish_is_a_solver_failure_not_a_zero(mo
     assert calls == [False, True]
 
 
+def test_a_resistance_program_clarabel_cannot_finish_gets_the_elastic_verdict(monkeypatch):
+    """Campaign seed 3356: six mixed contacts with stiffness and a nominal fh2 that no force within the 0.146 N
+    budget carries. Clarabel ends the resistance program with NumericalError at every setting (its infeasibility
+    tolerance is 1e-12); the elastic program at s = 0 needs a relaxation of 9.7, so the task is infeasible, as the
+    independent cvxpy statement finds. Without the elastic program the answer was solver_error."""
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_item
+    from graspforce.solver.quality import resistance
+    from tests.quality_campaign import request
+
+    doc, reference, grasp = request(3356)
+    task = doc["options"]["quality"]["task_wrenches"][0]
+    status, _, _ = reference_task_resistance(grasp, np.array(task), **reference)
+    assert status == "infeasible"
+    answer = run_item("quality", doc, Settings())
+    assert answer["result"]["quality"]["task_resistance"][0]["status"] == "infeasible"
+    monkeypatch.setattr(resistance, "elastic_violation", lambda *args, **kwargs: None)
+    answer = run_item("quality", doc, Settings())
+    assert answer["result"]["quality"]["task_resistance"][0]["status"] == "solver_error"
+
+
 def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
     """Form closure needs at least seven frictionless contacts in 3-D; these seven on a cube's faces achieve it: the
     closure margin is positive and equals the independent cvxpy statement's, the hull contains the origin, and one
