@@ -7,7 +7,8 @@
                                                    needs; e_c its unit normal component; line/plane through the
                                                    lifting, exactly as in /v1/optimize)
 
-None when no internal force has sum fn = 1. The grasp is force closure when rank W = 6 and closure_margin > 0:
+None when no internal force has sum fn = 1 (Clarabel's infeasibility certificate; a solve that stops short, quick and
+careful, raises SolverFailureError). The grasp is force closure when rank W = 6 and closure_margin > 0:
 an internal force strictly inside every friction set exists, so every wrench can be resisted by adding a multiple
 of it to a particular force (the classical test, here on the exact cones rather than pyramids).
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..conic import ConeRows, add_friction_rows, plain_form, solve_conic
+from ..errors import SolverFailureError
 
 
 def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.ndarray | None]:
@@ -42,8 +44,12 @@ def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.
     A, b, cones, _, _ = rows.assemble()
     q = np.zeros(nx)
     q[t] = -1.0
-    answer = solve_conic(plain_form(q, A, b, cones, formulation="closure"), time_limit)
-    kind, x = answer.kind, answer.x
-    if kind != "solved":
+    form = plain_form(q, A, b, cones, formulation="closure")
+    answer = solve_conic(form, time_limit)
+    if answer.kind not in ("solved", "infeasible"):  # t <= fn <= 1: never unbounded; stopped short, careful once more
+        answer = solve_conic(form, time_limit, careful=True)
+    if answer.kind == "infeasible":
         return None, None
-    return float(x[t]), x[:n]
+    if answer.kind != "solved":  # None would say that no internal force has a unit total normal force
+        raise SolverFailureError(f"the closure margin's program did not finish ({answer.message})")
+    return float(answer.x[t]), answer.x[:n]

@@ -126,6 +126,30 @@ def test_a_resistance_program_clarabel_cannot_finish_gets_the_elastic_verdict(mo
     assert answer["result"]["quality"]["task_resistance"][0]["status"] == "solver_error"
 
 
+def test_a_closure_program_that_cannot_finish_is_a_solver_failure_not_a_null(monkeypatch):
+    """closure_margin null says no internal force has a unit total normal force: a program that stopped short (quick
+    and careful) raises instead; an infeasibility certificate is still null."""
+    from graspforce.solver.conic import ConicResult
+    from graspforce.solver.errors import SolverFailureError
+    from graspforce.solver.quality import closure
+
+    a = analysis_of(_antipodal("soft_finger", 0.5))
+    calls = []
+
+    def answered(kind):
+        def solve(form, time_limit, careful=False):
+            calls.append(careful)
+            return ConicResult(kind, None, None, None, 0, 0.0, kind)
+        return solve
+
+    monkeypatch.setattr(closure, "solve_conic", answered("error"))
+    with pytest.raises(SolverFailureError, match="closure"):
+        closure.closure_margin(a)
+    assert calls == [False, True]
+    monkeypatch.setattr(closure, "solve_conic", answered("infeasible"))
+    assert closure.closure_margin(a) == (None, None)
+
+
 def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
     """Form closure needs at least seven frictionless contacts in 3-D; these seven on a cube's faces achieve it: the
     closure margin is positive and equals the independent cvxpy statement's, the hull contains the origin, and one
