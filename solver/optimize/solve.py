@@ -66,7 +66,8 @@ def resolve_backend(name: str, cone: FrictionCone):
 
 
 #: The second opinion on a pyramid QP that Clarabel direct could not answer in either formulation, nor finely
-#: regularized (solver "auto"): another algorithm, HiGHS's QP solver, where it is installed.
+#: regularized (solver "auto", and after a named QP backend whose retry, Clarabel direct, failed too): another
+#: algorithm, HiGHS's QP solver, where it is installed.
 PYRAMID_SECOND_OPINION = "highs"
 
 
@@ -85,6 +86,14 @@ def _fallback(primary, result: BackendResult):
     if isinstance(primary, qpsolvers_.QpsolversBackend):
         return qpsolvers_.ClarabelPyramidBackend(), other_formulation(result.info.formulation)
     return ClarabelBackend(interior_point=False), None
+
+
+def _second_opinion_after(primary, retry_backend) -> bool:
+    """After a QP backend other than PYRAMID_SECOND_OPINION, and Clarabel direct on the same pyramids after it,
+    PYRAMID_SECOND_OPINION is asked (where installed), as auto's retry asks it after Clarabel direct."""
+    return (isinstance(primary, qpsolvers_.QpsolversBackend) and primary.name != PYRAMID_SECOND_OPINION
+            and isinstance(retry_backend, qpsolvers_.ClarabelPyramidBackend)
+            and PYRAMID_SECOND_OPINION in qpsolvers_.available())
 
 
 def objective_value(objective: Objective, f: np.ndarray, tau: np.ndarray, margins: np.ndarray) -> float:
@@ -254,6 +263,18 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             known = result if isinstance(backend, qpsolvers_.ClarabelPyramidBackend) else None
             second = _accept(problem, retry, retry_backend, deadline, reference=known)
             attempts.append(_attempt(retry, second))
+            if (second is None or second.status is Status.SOLVER_ERROR) and _second_opinion_after(backend,
+                                                                                                  retry_backend):
+                # a QP backend and Clarabel direct after it both failed: the second opinion auto gets there, compared
+                # with the certified solve that just failed rather than that solve repeated
+                remaining = _budgeted(problem, deadline)
+                if remaining is not None:
+                    opinion_backend = qpsolvers_.QpsolversBackend(PYRAMID_SECOND_OPINION)
+                    opinion = _backend_result(opinion_backend, remaining, None)
+                    third = _accept(problem, opinion, opinion_backend, deadline, reference=retry)
+                    attempts.append(_attempt(opinion, third))
+                    if third is not None and third.status is not Status.SOLVER_ERROR:
+                        second = third
         if (second is None or second.status is Status.SOLVER_ERROR) and _refinable(problem, backend, result):
             # the reduced form's quick solve once more, refined and equilibrated; then (alone for a full form, whose
             # solve is equilibrated already) with a finer static regularization (conic.clarabel_.FINE_REGULARIZATION)

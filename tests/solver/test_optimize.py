@@ -559,6 +559,38 @@ def test_pyramids_clarabel_cannot_answer_get_highs_second_opinion(monkeypatch):
     assert run_item("optimize", copy.deepcopy(doc), Settings())["result"]["status"] == "solver_error"
 
 
+def test_a_named_qp_backend_whose_clarabel_retry_fails_gets_the_highs_second_opinion(monkeypatch):
+    """Campaign seed 362773: six contacts on pyramids (two lines, two planes), min_force under a 239,993 N cap, held by
+    forces of about 2e5 N. ECOS and qpsolvers' Clarabel find no solution, and Clarabel direct, their retry, stops
+    with InsufficientProgress; HiGHS answers, as it does for auto. Named backends get that second opinion too, and
+    every backend then answers auto's optimum; without it they were solver_error."""
+    import copy
+
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_item
+    from graspforce.solver.optimize import solve
+    from tests.campaign import draw
+
+    doc, _ = draw(362773)
+
+    def answer(solver):
+        item = copy.deepcopy(doc)
+        item["options"]["solver"] = solver
+        return run_item("optimize", item, Settings())["result"]
+
+    auto = answer("auto")
+    assert auto["status"] == "optimal" and "highs/pyramid-full: optimal" in auto["solver"]["attempts"]
+    for solver in ("ecos", "clarabel"):
+        result = answer(solver)
+        attempts = result["solver"]["attempts"]
+        assert result["status"] == "optimal" and attempts[0].startswith(f"{solver}/pyramid-")
+        assert "solver_error" in attempts[0] and "solver_error" in attempts[1]
+        assert attempts[2] == "highs/pyramid-full: optimal"
+        assert result["objective_value"] == auto["objective_value"]  # the same HiGHS solve of the same QP
+    monkeypatch.setattr(solve, "PYRAMID_SECOND_OPINION", "none")
+    assert answer("ecos")["status"] == "solver_error"
+
+
 def test_the_pyramid_reference_regularizes_finely_where_both_formulations_stop_short(monkeypatch):
     """Where both formulations fail, the reference (and auto's first attempt) solves the first once more with the fine
     regularization, and only then; campaign seed 307057 (no load, forces of 9,000 N for a 0.17 N minimum normal force,
