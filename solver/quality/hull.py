@@ -37,8 +37,8 @@ FLAT_RTOL = 1e-9
 INSIDE_RTOL = 1e-8
 #: Joggled input ("QJ": the points are perturbed by ~1e-11 of the widest coordinate so that no facet is degenerate)
 #: is 2x faster than Qhull's 6-D default (exact pre-merging, "Qx") on these symmetric point sets; its seed is fixed,
-#: so answers are identical from run to run. In the scaled principal axes, epsilon agrees with a plain Qhull hull of
-#: the primitives to 1e-7 relative and the volume to 1e-7 relative (tests/quality_campaign.py). Plain "Q0" (no
+#: so answers are identical from run to run. In the scaled principal axes, epsilon and the volume agree with a plain
+#: Qhull hull of the primitives to 1e-7 relative, or 1e-9 absolute near zero (tests/quality_campaign.py). Plain "Q0" (no
 #: merging) is faster but does not merge the coplanar facets of these symmetric sets, which makes its volume
 #: unreliable. On a precision error the default options are tried.
 QHULL_OPTIONS = "QJ"
