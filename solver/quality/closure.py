@@ -15,16 +15,29 @@ of it to a particular force (the classical test, here on the exact cones rather 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..conic import ConeRows, add_friction_rows, plain_form, solve_conic
 from ..errors import SolverFailureError
+
+#: The internal forces reach a unit total normal force unless sum fn vanishes on all of N(W): |e^T B| at most this
+#: (B an orthonormal basis of N(W), e the normal components' indicator, relative to |e|). Then the program's
+#: equalities W f = 0 and sum fn = 1 have no common solution, which Clarabel, at its 1e-12 infeasibility tolerance,
+#: can take 200 iterations not to certify (two frictionless contacts).
+NORMAL_SUM_RTOL = 1e-9
 
 
 def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.ndarray | None]:
     """(closure margin [N] or None, the internal force f (n,) that attains it)."""
     grasp = analysis.grasp
     n = grasp.n
+    normals = grasp.friction.normal_rows
+    internal = np.hstack((analysis.bases["controllable_internal"], analysis.bases["uncontrollable_internal"]))
+    reach = internal[normals].sum(axis=0) if internal.size else np.zeros(0)
+    if not reach.size or float(np.max(np.abs(reach))) <= NORMAL_SUM_RTOL * math.sqrt(len(normals)):
+        return None, None  # every internal force has sum fn = 0: W f = 0 and sum fn = 1 have no common solution
     lifted_dim = sum(grasp.contact_slices[i].friction.lifted_dim for i in grasp.friction.lifted)
     nx = n + lifted_dim + 1
     t = nx - 1

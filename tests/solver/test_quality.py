@@ -150,6 +150,27 @@ def test_a_closure_program_that_cannot_finish_is_a_solver_failure_not_a_null(mon
     assert closure.closure_margin(a) == (None, None)
 
 
+def test_internal_forces_without_normal_force_have_no_closure_margin_and_need_no_solve(monkeypatch):
+    """Two frictionless contacts pushing along x and along y: W f = 0 forces both normal forces to 0, so no internal
+    force has a unit total normal force (null), decided from N(W) without a conic solve. Campaign seed 7720 (two
+    frictionless contacts) took Clarabel 200 iterations not to certify it at its 1e-12 infeasibility tolerance."""
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_item
+    from graspforce.solver.quality import closure
+    from tests.quality_campaign import request
+
+    doc = {"contacts": [{"model": "point_frictionless", "position": [0.03, 0, 0], "normal": [-1, 0, 0]},
+                        {"model": "point_frictionless", "position": [0, 0.03, 0], "normal": [0, -1, 0]}]}
+    a = analysis_of(doc)
+    monkeypatch.setattr(closure, "solve_conic", lambda *args, **kwargs: pytest.fail("a conic solve"))
+    assert closure.closure_margin(a) == (None, None)
+    monkeypatch.undo()
+    campaign_doc, _, grasp = request(7720)
+    assert reference_closure_margin(grasp) is None
+    answer = run_item("quality", campaign_doc, Settings())
+    assert answer["ok"] and answer["result"]["quality"]["closure_margin"] is None
+
+
 def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
     """Form closure needs at least seven frictionless contacts in 3-D; these seven on a cube's faces achieve it: the
     closure margin is positive and equals the independent cvxpy statement's, the hull contains the origin, and one
