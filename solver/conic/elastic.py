@@ -50,6 +50,6 @@ def elastic_violation(A: np.ndarray, b: np.ndarray, cones: list[tuple[str, int]]
     q[nx] = 1.0
     form = plain_form(q, rows, rhs, elastic_cones, formulation="elastic")
     answer = solve_conic(form, time_limit)
-    if answer.kind != "solved":  # feasible and bounded: a quick solve that stops short gets the careful one
-        answer = solve_conic(form, time_limit, careful=True)
+    if answer.kind != "solved":  # feasible and bounded: a solve that stops short, once more finely regularized
+        answer = solve_conic(form, time_limit, fine=True)
     return max(float(answer.x[nx]), 0.0) if answer.kind == "solved" else None

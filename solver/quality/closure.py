@@ -7,8 +7,8 @@
                                                    needs; e_c its unit normal component; line/plane through the
                                                    lifting, exactly as in /v1/optimize)
 
-None when no internal force has sum fn = 1 (Clarabel's infeasibility certificate; a solve that stops short, quick and
-careful, raises SolverFailureError). The grasp is force closure when rank W = 6 and closure_margin > 0:
+None when no internal force has sum fn = 1 (decided on the internal bases: with t free the program is otherwise always
+feasible); a solve that stops short, at the default and the fine regularization, raises SolverFailureError. The grasp is force closure when rank W = 6 and closure_margin > 0:
 an internal force strictly inside every friction set exists, so every wrench can be resisted by adding a multiple
 of it to a particular force (the classical test, here on the exact cones rather than pyramids).
 """
@@ -59,8 +59,8 @@ def closure_margin(analysis, time_limit: float = 1.0) -> tuple[float | None, np.
     q[t] = -1.0
     form = plain_form(q, A, b, cones, formulation="closure")
     answer = solve_conic(form, time_limit)
-    if answer.kind not in ("solved", "infeasible"):  # t <= fn <= 1: never unbounded; stopped short, careful once more
-        answer = solve_conic(form, time_limit, careful=True)
+    if answer.kind not in ("solved", "infeasible"):  # t <= fn <= 1: never unbounded; stopped short: finely regularized
+        answer = solve_conic(form, time_limit, fine=True)
     if answer.kind == "infeasible":
         return None, None
     if answer.kind != "solved":  # None would say that no internal force has a unit total normal force

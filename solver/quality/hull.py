@@ -96,7 +96,7 @@ def _flat(G: np.ndarray, time_left: Callable[[], float], message: str) -> HullMe
 
 def distance_to_hull(G: np.ndarray, time_limit: float = 1.0) -> float:
     """dist(0, conv(columns of G)): min ||G l|| over the simplex, as the SOCP min r s.t. ||G l|| <= r; raises
-    SolverFailureError when Clarabel cannot finish it, quick and careful."""
+    SolverFailureError when Clarabel cannot finish it, at the default and the fine regularization."""
     k = G.shape[1]
     nx = k + 1  # x = [l, r]
     A_eq = np.zeros((1, nx))
@@ -111,8 +111,8 @@ def distance_to_hull(G: np.ndarray, time_limit: float = 1.0) -> float:
     q[k] = 1.0
     form = plain_form(q, A, b, [("zero", 1), ("nonneg", k), ("soc", 7)], formulation="hull distance")
     answer = solve_conic(form, time_limit)
-    if answer.kind != "solved":  # always feasible and bounded: a quick solve that stops short gets the careful one
-        answer = solve_conic(form, time_limit, careful=True)
+    if answer.kind != "solved":  # always feasible and bounded: a solve that stops short, once more finely regularized
+        answer = solve_conic(form, time_limit, fine=True)
     if answer.kind != "solved":  # a distance of 0 would claim the origin is in the hull
         raise SolverFailureError(f"the distance from the origin to the hull of the primitive wrenches was not found "
                                  f"({answer.message})")

@@ -17,6 +17,7 @@ stops short, the elastic program of the rows at s = 0, conic.elastic) | solver_e
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,10 @@ CHECK_RTOL = 1e-6
 #: Where Clarabel stops short on the program, it is infeasible when its elastic program (conic.elastic) at s = 0
 #: needs a relaxation above this fraction of the largest right-hand side or the force budget.
 ELASTIC_RTOL = 1e-6
+#: The attempts at the program, (careful, fine) each (conic.solve_conic), until one is answered infeasible or
+#: unbounded, or solved with a force that passes the re-check: the first solve (equilibrated and refined already: the
+#: program is not well scaled by construction, so a careful solve would repeat it), then finely regularized.
+RETRIES = ((False, False), (True, True))
 
 
 @dataclass(frozen=True)
@@ -62,7 +67,10 @@ def _unit_resistance(analysis, d, max_normal_force, fh2_nominal, torque_limits, 
     if relative > UNBALANCED_RTOL:
         return Resistance(d, 0.0, "unbalanceable", message=f"the task wrench has a part outside R(W) (relative "
                                                            f"{relative:.2e}): no contact force balances it")
-    B = analysis.controllable_basis
+    # any basis of the controllable internal forces spans the same program: the one orthonormal in f keeps its
+    # columns of one size, where the metric's (contact stiffness over three decades, lifted contacts) made Clarabel
+    # stop short of forces the check accepts (campaign seed 8297)
+    B = analysis.bases["controllable_internal"]
     n, h1 = grasp.n, B.shape[1]
     lifted_dim = sum(grasp.contact_slices[i].friction.lifted_dim for i in grasp.friction.lifted)
     s_col = h1
@@ -85,32 +93,39 @@ def _unit_resistance(analysis, d, max_normal_force, fh2_nominal, torque_limits, 
     A, b, cones, _, _ = rows.assemble()
     q = np.zeros(nx)
     q[s_col] = -1.0
-    answer = solve_conic(plain_form(q, A, b, cones, formulation="resistance"), time_limit)
-    kind, x, message = answer.kind, answer.x, answer.message
-    if kind == "unbounded":
-        return Resistance(d, None, "unbounded", message="nothing limits the load along this direction")
-    if kind == "infeasible":
-        return Resistance(d, None, "infeasible", message="not even zero load fits the friction sets and limits "
-                                                          "with fh2 at its nominal value")
-    if kind != "solved":
-        return _unsolved(d, A, b, cones, s_col, max_normal_force, time_limit - answer.solve_time, message)
-    scale = max(float(x[s_col]), 0.0)
-    f = F @ x + fh2_nominal
-    problem = _recheck(grasp, f, scale * d, max_normal_force, torque_limits)
-    if problem:
-        return Resistance(d, None, "solver_error", message=f"the resistance force failed its check: {problem}")
-    return Resistance(d, scale, "optimal", force=f)
+    form = plain_form(q, A, b, cones, formulation="resistance")
+    deadline = time.perf_counter() + time_limit
+    failure = ""
+    for careful, fine in RETRIES:
+        answer = solve_conic(form, max(deadline - time.perf_counter(), MIN_SOLVE_BUDGET), careful=careful, fine=fine)
+        if answer.kind == "unbounded":
+            return Resistance(d, None, "unbounded", message="nothing limits the load along this direction")
+        if answer.kind == "infeasible":
+            return Resistance(d, None, "infeasible", message="not even zero load fits the friction sets and limits "
+                                                              "with fh2 at its nominal value")
+        if answer.kind == "solved":
+            scale = max(float(answer.x[s_col]), 0.0)
+            f = F @ answer.x + fh2_nominal
+            problem = _recheck(grasp, f, scale * d, max_normal_force, torque_limits)
+            if not problem:
+                return Resistance(d, scale, "optimal", force=f)
+            failure = f"the resistance force failed its check: {problem}"
+        else:
+            failure = f"the solver failed: {answer.message}"
+        if time.perf_counter() >= deadline:
+            break
+    return _unsolved(d, A, b, cones, s_col, max_normal_force, deadline - time.perf_counter(), failure)
 
 
-def _unsolved(d, A, b, cones, s_col: int, max_normal_force: float, time_left: float, message: str) -> Resistance:
-    """A resistance program Clarabel stopped short on: infeasible when its elastic program at s = 0 proves it (the
-    verdict a tolerance-bound certificate could not give), else solver_error."""
+def _unsolved(d, A, b, cones, s_col: int, max_normal_force: float, time_left: float, failure: str) -> Resistance:
+    """A resistance program no attempt answered (``failure``: the last one's): infeasible when its elastic program at
+    s = 0 proves it (the verdict a tolerance-bound certificate could not give), else solver_error."""
     violation = elastic_violation(A, b, cones, max(time_left, MIN_SOLVE_BUDGET), fixed=(s_col,))
     size = max(max_normal_force, float(np.max(np.abs(b))) if b.size else 0.0)
     if violation is not None and violation > ELASTIC_RTOL * size:
         return Resistance(d, None, "infeasible", message="not even zero load fits the friction sets and limits with "
                                                           f"fh2 at its nominal value (by {violation:.3g} at least)")
-    return Resistance(d, None, "solver_error", message=f"the solver failed: {message}")
+    return Resistance(d, None, "solver_error", message=failure)
 
 
 def _recheck(grasp, f: np.ndarray, load: np.ndarray, max_normal_force: float, torque_limits) -> str:

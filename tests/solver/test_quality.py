@@ -87,15 +87,16 @@ def test_a_thin_hull_keeps_its_volume_and_epsilon(thickness):
 
 
 def test_a_distance_program_that_cannot_finish_is_a_solver_failure_not_a_zero(monkeypatch):
-    """epsilon 0 would say the origin is on the hull: a distance that was not found raises, after a careful retry."""
+    """epsilon 0 would say the origin is on the hull: a distance that was not found raises, after a finely regularized
+    retry."""
     from graspforce.solver.conic import ConicResult
     from graspforce.solver.errors import SolverFailureError
     from graspforce.solver.quality import hull
 
     calls = []
 
-    def stopped(form, time_limit, careful=False):
-        calls.append(careful)
+    def stopped(form, time_limit, fine=False):
+        calls.append(fine)
         return ConicResult("error", None, None, None, 0, 0.0, "MaxIterations")
 
     monkeypatch.setattr(hull, "solve_conic", stopped)
@@ -106,29 +107,28 @@ def test_a_distance_program_that_cannot_finish_is_a_solver_failure_not_a_zero(mo
 
 
 def test_a_resistance_program_clarabel_cannot_finish_gets_the_elastic_verdict(monkeypatch):
-    """Campaign seed 3356: six mixed contacts with stiffness and a nominal fh2 that no force within the 0.146 N
-    budget carries. Clarabel ends the resistance program with NumericalError at every setting (its infeasibility
-    tolerance is 1e-12); the elastic program at s = 0 needs a relaxation of 9.7, so the task is infeasible, as the
-    independent cvxpy statement finds. Without the elastic program the answer was solver_error."""
+    """Campaign seed 3646: a nominal fh2 that no force within the normal-force budget carries. Clarabel ends two of
+    the resistance programs with InsufficientProgress at both regularizations (its infeasibility tolerance is 1e-12);
+    the elastic program at s = 0 needs a relaxation of 0.05, so those tasks are infeasible, as the independent cvxpy
+    statement finds. Without the elastic program they were solver_error."""
     from graspforce.app.config import Settings
     from graspforce.app.services import run_item
     from graspforce.solver.quality import resistance
     from tests.quality_campaign import request
 
-    doc, reference, grasp = request(3356)
-    task = doc["options"]["quality"]["task_wrenches"][0]
-    status, _, _ = reference_task_resistance(grasp, np.array(task), **reference)
-    assert status == "infeasible"
-    answer = run_item("quality", doc, Settings())
-    assert answer["result"]["quality"]["task_resistance"][0]["status"] == "infeasible"
+    doc, reference, grasp = request(3646)
+    tasks = run_item("quality", doc, Settings())["result"]["quality"]["task_resistance"]
+    for task in tasks:
+        status, _, _ = reference_task_resistance(grasp, np.array(task["wrench"]), **reference)
+        assert task["status"] == status.removesuffix("_inaccurate") == "infeasible"
     monkeypatch.setattr(resistance, "elastic_violation", lambda *args, **kwargs: None)
-    answer = run_item("quality", doc, Settings())
-    assert answer["result"]["quality"]["task_resistance"][0]["status"] == "solver_error"
+    tasks = run_item("quality", doc, Settings())["result"]["quality"]["task_resistance"]
+    assert "solver_error" in [task["status"] for task in tasks]
 
 
 def test_a_closure_program_that_cannot_finish_is_a_solver_failure_not_a_null(monkeypatch):
     """closure_margin null says no internal force has a unit total normal force: a program that stopped short (quick
-    and careful) raises instead; an infeasibility certificate is still null."""
+    and finely regularized) raises instead; an infeasibility certificate is still null."""
     from graspforce.solver.conic import ConicResult
     from graspforce.solver.errors import SolverFailureError
     from graspforce.solver.quality import closure
@@ -137,8 +137,8 @@ def test_a_closure_program_that_cannot_finish_is_a_solver_failure_not_a_null(mon
     calls = []
 
     def answered(kind):
-        def solve(form, time_limit, careful=False):
-            calls.append(careful)
+        def solve(form, time_limit, fine=False):
+            calls.append(fine)
             return ConicResult(kind, None, None, None, 0, 0.0, kind)
         return solve
 
@@ -169,6 +169,24 @@ def test_internal_forces_without_normal_force_have_no_closure_margin_and_need_no
     assert reference_closure_margin(grasp) is None
     answer = run_item("quality", campaign_doc, Settings())
     assert answer["ok"] and answer["result"]["quality"]["closure_margin"] is None
+
+
+def test_resistance_on_an_orthonormal_basis_where_the_metric_one_stopped_short():
+    """Campaign seed 8297: six contacts (two lines, two soft fingers) with stiffness over three decades. On the
+    metric's basis of the controllable internal forces Clarabel stopped short on two of the three tasks (AlmostSolved
+    with a force 7.5e-7 N outside a cone, then NumericalError; InsufficientProgress); on the basis orthonormal in f,
+    which spans the same program, every task meets the independent cvxpy statement to 1e-9."""
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_item
+    from tests.quality_campaign import request
+
+    doc, reference, grasp = request(8297)
+    tasks = run_item("quality", doc, Settings())["result"]["quality"]["task_resistance"]
+    assert len(tasks) == 3
+    for task in tasks:
+        status, scale, _ = reference_task_resistance(grasp, np.array(task["wrench"]), **reference)
+        assert task["status"] == status == "optimal"
+        assert task["max_scale"] == pytest.approx(scale, rel=1e-9)
 
 
 def test_seven_frictionless_contacts_on_a_cube_are_form_closure():
