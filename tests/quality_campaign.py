@@ -104,9 +104,9 @@ def request(seed: int) -> tuple[dict, dict, object] | None:
     that)."""
     doc, reference = draw(seed)
     try:
-        request = QualityRequest.model_validate(doc)
-        grasp = to_grasp(request)
-        analysis = analyze(grasp, metric=to_metric(request))
+        model = QualityRequest.model_validate(doc)
+        grasp = to_grasp(model)
+        analysis = analyze(grasp, metric=to_metric(model))
     except Exception:
         return None
     h2 = analysis.dims["uncontrollable_internal"]

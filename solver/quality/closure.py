@@ -8,9 +8,10 @@
                                                    lifting, exactly as in /v1/optimize)
 
 None when no internal force has sum fn = 1 (decided on the internal bases: with t free the program is otherwise always
-feasible); a solve that stops short, at the default and the fine regularization, raises SolverFailureError. The grasp is force closure when rank W = 6 and closure_margin > 0:
-an internal force strictly inside every friction set exists, so every wrench can be resisted by adding a multiple
-of it to a particular force (the classical test, here on the exact cones rather than pyramids).
+feasible); a solve that stops short, at the default and the fine regularization, raises SolverFailureError. The
+grasp is force closure when rank W = 6 and closure_margin > 0: an internal force strictly inside every friction set
+exists, so every wrench can be resisted by adding a multiple of it to a particular force (the classical test, here
+on the exact cones rather than pyramids).
 """
 
 from __future__ import annotations
