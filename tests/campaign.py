@@ -80,21 +80,32 @@ def draw(seed: int) -> tuple[dict, dict]:
     return doc, reference
 
 
-def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
-    """(what the seed came to: compared | unbalanceable | rejected, what disagrees: empty when nothing)."""
+def request(seed: int) -> tuple[dict, dict, object] | None:
+    """(request document, reference keywords, grasp) of one seed, with the nominal fh2 a third of the grasps with
+    uncontrollable internal forces ask for; None for an invalid draw (the service answers it 4xx; the API tests cover
+    that)."""
     doc, reference = draw(seed)
     try:
-        request = GraspRequest.model_validate(doc)
-        grasp = to_grasp(request)
-        analysis = analyze(grasp, metric=to_metric(request))
-    except Exception:  # an invalid draw (the service answers it 4xx; the API tests cover that)
-        return "rejected", []
+        model = GraspRequest.model_validate(doc)
+        grasp = to_grasp(model)
+        analysis = analyze(grasp, metric=to_metric(model))
+    except Exception:
+        return None
     h2 = analysis.dims["uncontrollable_internal"]
     rng = np.random.default_rng(seed + 1)
     if h2 and rng.random() < 0.3:
         coefficients = list(rng.normal(0, 0.3, size=h2))
         doc["options"]["uncontrollable_internal"] = coefficients
         reference["fh2_nominal"] = nominal_uncontrollable(analysis, coefficients)
+    return doc, reference, grasp
+
+
+def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
+    """(what the seed came to: compared | unbalanceable | rejected, what disagrees: empty when nothing)."""
+    drawn = request(seed)
+    if drawn is None:
+        return "rejected", []
+    doc, reference, grasp = drawn
     pyramid = doc["options"].get("friction_cone") == "pyramid"
     solvers = PYRAMID_SOLVERS if pyramid else ("auto",)
     answers = {}

@@ -295,9 +295,32 @@ def settled(problem: ForceProblem, backend, result: BackendResult, start: float,
             reason = "" if second is None else second.message
             solution = ForceSolution(Status.SOLVER_ERROR, problem, result.info,
                                      message=f"no backend produced a verified answer ({'; '.join(attempts)}) {reason}".strip())
+    if solution.status is Status.SOLVER_ERROR:
+        solution = _elastic_verdict(problem, solution, deadline, attempts)
     solution.info.attempts = attempts
     solution.info.solve_time = solution.info.solve_time or (time.perf_counter() - start)
     return solution
+
+
+def _elastic_verdict(problem: ForceProblem, solution: ForceSolution, deadline: float,
+                     attempts: list[str]) -> ForceSolution:
+    """A problem every solve stopped short on is infeasible where its elastic program (diagnose.py) must relax some
+    constraint by more than BLOCKING_RTOL of F_ref: that program is feasible and bounded, so it ends in an optimum
+    rather than a certificate held to Clarabel's 1e-12 infeasibility tolerance (campaign seed 381403: both
+    formulations stopped 9e-7 short of an optimality certificate, where the friction set of contacts[3] must give
+    0.50 N). Nothing to relax leaves the solver_error: a problem on the feasibility boundary, or a feasible one that
+    no solve answered."""
+    budgeted = _budgeted(problem, deadline)
+    if budgeted is None:
+        return solution
+    blocking = blocking_constraints(budgeted)
+    if not blocking:
+        return solution
+    attempts.append("elastic: infeasible")
+    return ForceSolution(Status.INFEASIBLE, problem, solution.info, blocking=blocking,
+                         message="no controllable internal force satisfies the friction cones and limits (every solve "
+                                 "stopped short; the elastic program's least violation is positive)"
+                                 + describe_blocking(blocking))
 
 
 def _refinable(problem: ForceProblem, backend, result: BackendResult) -> bool:
@@ -326,7 +349,7 @@ def _budgeted(problem: ForceProblem, deadline: float) -> ForceProblem | None:
 def _explained(solution: ForceSolution, deadline: float | None = None) -> ForceSolution:
     """An infeasible answer names the constraints that make it so (one elastic solve, see diagnose.py), when the
     request's time budget still allows it."""
-    if solution.status is Status.INFEASIBLE:
+    if solution.status is Status.INFEASIBLE and not solution.blocking:  # not named already (_elastic_verdict)
         problem = solution.problem if deadline is None else _budgeted(solution.problem, deadline)
         if problem is None:
             solution.message += "; the time limit left no time to find the blocking constraints"

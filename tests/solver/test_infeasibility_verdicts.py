@@ -109,3 +109,24 @@ def test_an_infeasible_program_stays_infeasible_with_a_certificate_that_reaches_
         start += size
     radius = -(form.b @ z) / np.linalg.norm(form.A.to_scipy().T @ z)
     assert radius >= 1e9
+
+
+def test_a_program_every_solve_stops_short_on_is_infeasible_where_its_elastic_program_says_so(monkeypatch):
+    """Campaign seed 381403: both formulations stop 9e-7 and 2e-6 short of an optimality certificate and the fine
+    regularization reaches MaxIterations, without an infeasibility certificate at 1e-12; the elastic program (every
+    friction set, bound and limit relaxed, diagnose.py) is feasible and bounded and ends in an optimum where the
+    friction set of contacts[3] gives 0.50 N. The answer is infeasible, naming it, as the independent cvxpy statement
+    finds; without the elastic verdict it was solver_error. A problem on the feasibility boundary (seed 378082:
+    nothing to relax) stays solver_error."""
+    from tests.campaign import check, request
+    from graspforce.solver.optimize import solve
+
+    assert check(381403, Settings()) == ("compared (infeasible)", [])
+    doc, _, _ = request(381403)
+    answer = run_item("optimize", copy.deepcopy(doc), Settings())["result"]
+    assert answer["status"] == "infeasible" and answer["solver"]["attempts"][-1] == "elastic: infeasible"
+    assert [b["field"] for b in answer["blocking"]] == ["contacts[3]"]
+    assert answer["blocking"][0]["violation"] == pytest.approx(0.496, abs=0.01)
+    assert run_item("optimize", request(378082)[0], Settings())["result"]["status"] == "solver_error"
+    monkeypatch.setattr(solve, "_elastic_verdict", lambda problem, solution, deadline, attempts: solution)
+    assert run_item("optimize", copy.deepcopy(doc), Settings())["result"]["status"] == "solver_error"
