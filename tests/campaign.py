@@ -39,20 +39,19 @@ PYRAMID_SOLVERS = ("auto", "clarabel", "highs", "scs", "ecos")
 VALUE_RTOL, VALUE_ATOL = 1e-6, 1e-9
 
 
-def draw(seed: int) -> tuple[dict, dict]:
-    """(request document, reference keywords) of one seed."""
-    rng = np.random.default_rng(seed)
+def random_grasp(seed: int, rng: np.random.Generator) -> dict:
+    """A seed's grasp: a random hand (every third seed) or two to six mixed-model fingertips moved rigidly."""
     if seed % 3 == 0:
-        doc = random_document(rng)
-    else:
-        k = int(rng.integers(2, 7))
-        models = [MODELS[i] for i in rng.integers(0, 5, size=k)]
-        doc = fingertip_grasp(k, mu=float(rng.uniform(0.2, 1.2)), models=models)
-        doc = transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
-    loaded = rng.random() < 0.85
-    doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3))) * loaded)
-    objective = OBJECTIVES[seed % 3]
-    options, reference = {"objective": objective}, {"objective": objective}
+        return random_document(rng)
+    k = int(rng.integers(2, 7))
+    models = [MODELS[i] for i in rng.integers(0, len(MODELS), size=k)]
+    doc = fingertip_grasp(k, mu=float(rng.uniform(0.2, 1.2)), models=models)
+    return transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
+
+
+def draw_couplings_and_limits(rng: np.random.Generator, doc: dict, options: dict, reference: dict) -> None:
+    """Couplings S for a third of the hands with two joints or more, then torque limits for a third of the grasps
+    with actuators, into ``doc``, ``options`` and ``reference``."""
     m = sum(len(f["joints"]) for f in doc["hand"]["fingers"])
     actuators = m
     if m >= 2 and rng.random() < 0.3:
@@ -61,6 +60,27 @@ def draw(seed: int) -> tuple[dict, dict]:
         doc["hand"]["couplings"] = {"actuators": [f"a{i}" for i in range(actuators)], "S": S.tolist()}
     if actuators and rng.random() < 0.3:
         options["torque_limits"] = reference["torque_limits"] = list(rng.uniform(0.05, 3.0, size=actuators))
+
+
+def draw_stiffness(rng: np.random.Generator, doc: dict, reference: dict) -> None:
+    """Contact stiffness over three decades for a third of the grasps, and the metric's diagonal for the reference."""
+    if rng.random() < 0.3:
+        stiffness = []
+        for contact in doc["contacts"]:
+            contact["stiffness"] = list(10 ** rng.uniform(2, 5, size=ContactModel(contact["model"]).size))
+            stiffness += contact["stiffness"]
+        reference["compliance"] = 1.0 / np.array(stiffness)
+
+
+def draw(seed: int) -> tuple[dict, dict]:
+    """(request document, reference keywords) of one seed."""
+    rng = np.random.default_rng(seed)
+    doc = random_grasp(seed, rng)
+    loaded = rng.random() < 0.85
+    doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3))) * loaded)
+    objective = OBJECTIVES[seed % 3]
+    options, reference = {"objective": objective}, {"objective": objective}
+    draw_couplings_and_limits(rng, doc, options, reference)
     if rng.random() < 0.3:
         options["min_normal_force"] = reference["min_normal"] = float(rng.uniform(0, 0.5))
     if rng.random() < 0.2:
@@ -68,27 +88,21 @@ def draw(seed: int) -> tuple[dict, dict]:
     if objective == "max_margin" or rng.random() < 0.3:  # loose caps too, up to 1e6 N, except for max_margin
         exponent = rng.uniform(0.3, 1.5 if objective == "max_margin" else 6.0)
         options["max_normal_force"] = reference["max_normal"] = float(10 ** exponent)
-    if rng.random() < 0.3:
-        stiffness = []
-        for contact in doc["contacts"]:
-            contact["stiffness"] = list(10 ** rng.uniform(2, 5, size=ContactModel(contact["model"]).size))
-            stiffness += contact["stiffness"]
-        reference["compliance"] = 1.0 / np.array(stiffness)
+    draw_stiffness(rng, doc, reference)
     if rng.random() < 0.1:
         options["friction_cone"] = "pyramid"
     doc["options"] = options
     return doc, reference
 
 
-def request(seed: int) -> tuple[dict, dict, object] | None:
-    """(request document, reference keywords, grasp) of one seed, with the nominal fh2 a third of the grasps with
-    uncontrollable internal forces ask for; None for an invalid draw (the service answers it 4xx; the API tests cover
-    that)."""
-    doc, reference = draw(seed)
+def validated(seed: int, doc: dict, reference: dict, model=GraspRequest) -> tuple[dict, dict, object] | None:
+    """(request document, reference keywords, grasp) of a seed's draw read by the request ``model``, with the nominal
+    fh2 a third of the grasps with uncontrollable internal forces ask for; None for an invalid draw (the service
+    answers it 4xx; the API tests cover that)."""
     try:
-        model = GraspRequest.model_validate(doc)
-        grasp = to_grasp(model)
-        analysis = analyze(grasp, metric=to_metric(model))
+        request_model = model.model_validate(doc)
+        grasp = to_grasp(request_model)
+        analysis = analyze(grasp, metric=to_metric(request_model))
     except Exception:
         return None
     h2 = analysis.dims["uncontrollable_internal"]
@@ -98,6 +112,11 @@ def request(seed: int) -> tuple[dict, dict, object] | None:
         doc["options"]["uncontrollable_internal"] = coefficients
         reference["fh2_nominal"] = nominal_uncontrollable(analysis, coefficients)
     return doc, reference, grasp
+
+
+def request(seed: int) -> tuple[dict, dict, object] | None:
+    """validated() of the seed's draw."""
+    return validated(seed, *draw(seed))
 
 
 def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
@@ -235,7 +254,9 @@ def _close(value: float, reference: float, rtol: float, atol: float = VALUE_ATOL
     return abs(value - reference) <= rtol * abs(reference) + atol
 
 
-def main() -> int:
+def run(check, name: str) -> int:
+    """The command line of a campaign: ``check(seed, settings)`` -> (kind, disagreements) over --seeds seeds from
+    --start, each disagreement printed as found, then the counts; exit status 1 when anything disagrees."""
     parser = argparse.ArgumentParser()
     parser.add_argument("--start", type=int, default=None, help="first seed (default: from the clock)")
     parser.add_argument("--seeds", type=int, default=300)
@@ -252,8 +273,12 @@ def main() -> int:
             print(line, flush=True)
         problems += found
     counts = ", ".join(f"{count} {kind}" for kind, count in sorted(statuses.items()))
-    print(f"campaign: seeds {start}..{start + args.seeds - 1}: {counts}; {time.perf_counter() - began:.0f} s")
+    print(f"{name}: seeds {start}..{start + args.seeds - 1}: {counts}; {time.perf_counter() - began:.0f} s")
     return 1 if problems else 0
+
+
+def main() -> int:
+    return run(check, "campaign")
 
 
 if __name__ == "__main__":

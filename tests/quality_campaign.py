@@ -14,10 +14,7 @@ Run: make quality-campaign [SEEDS=300 START=...]
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
-from collections import Counter
 
 import cvxpy as cp
 import numpy as np
@@ -25,15 +22,9 @@ from scipy.spatial import QhullError
 
 from graspforce.app.config import Settings
 from graspforce.app.services import run_item
-from graspforce.schemas.examples import fingertip_grasp
 from graspforce.schemas.requests import QualityRequest
-from graspforce.schemas.to_solver import to_grasp, to_metric
-from graspforce.solver import analyze
-from graspforce.solver.contacts import ContactModel
-from graspforce.solver.optimize.problem import nominal_uncontrollable
 from graspforce.solver.quality import CLOSURE_MARGIN_TOL
-from tests.helpers import random_rotation, transform_document
-from tests.random_grasps import MODELS, random_document
+from tests.campaign import draw_couplings_and_limits, draw_stiffness, random_grasp, run, validated
 from tests.reference_quality import (
     reference_closure_margin, reference_distance, reference_hull, reference_primitives, reference_task_resistance,
 )
@@ -62,13 +53,7 @@ OUTSIDE_RANGE = 1e-6
 def draw(seed: int) -> tuple[dict, dict]:
     """(request document, what the reference needs beyond the grasp) of one seed."""
     rng = np.random.default_rng(seed)
-    if seed % 3 == 0:
-        doc = random_document(rng)
-    else:
-        k = int(rng.integers(2, 7))
-        models = [MODELS[i] for i in rng.integers(0, len(MODELS), size=k)]
-        doc = fingertip_grasp(k, mu=float(rng.uniform(0.2, 1.2)), models=models)
-        doc = transform_document(doc, random_rotation(rng), rng.normal(0, 0.1, 3))
+    doc = random_grasp(seed, rng)
     budget = float(10 ** rng.uniform(-1, 2))
     tasks = []
     for _ in range(int(rng.integers(1, 4))):
@@ -80,42 +65,15 @@ def draw(seed: int) -> tuple[dict, dict]:
         spec["torque_scale"] = float(10 ** rng.uniform(-2, 0))
     options: dict = {"quality": spec}
     reference: dict = {"max_normal_force": budget}
-    m = sum(len(f["joints"]) for f in doc["hand"]["fingers"])
-    actuators = m
-    if m >= 2 and rng.random() < 0.3:
-        actuators = int(rng.integers(1, m + 1))
-        S = rng.normal(size=(m, actuators)) * (rng.random((m, actuators)) < 0.6)
-        doc["hand"]["couplings"] = {"actuators": [f"a{i}" for i in range(actuators)], "S": S.tolist()}
-    if actuators and rng.random() < 0.3:
-        options["torque_limits"] = reference["torque_limits"] = list(rng.uniform(0.05, 3.0, size=actuators))
-    if rng.random() < 0.3:
-        stiffness = []
-        for contact in doc["contacts"]:
-            contact["stiffness"] = list(10 ** rng.uniform(2, 5, size=ContactModel(contact["model"]).size))
-            stiffness += contact["stiffness"]
-        reference["compliance"] = 1.0 / np.array(stiffness)
+    draw_couplings_and_limits(rng, doc, options, reference)
+    draw_stiffness(rng, doc, reference)
     doc["options"] = options
     return doc, reference
 
 
 def request(seed: int) -> tuple[dict, dict, object] | None:
-    """(request document, reference keywords, grasp) of one seed, with the nominal fh2 a third of the grasps with
-    uncontrollable internal forces ask for; None for an invalid draw (the service answers it 4xx; the API tests cover
-    that)."""
-    doc, reference = draw(seed)
-    try:
-        model = QualityRequest.model_validate(doc)
-        grasp = to_grasp(model)
-        analysis = analyze(grasp, metric=to_metric(model))
-    except Exception:
-        return None
-    h2 = analysis.dims["uncontrollable_internal"]
-    rng = np.random.default_rng(seed + 1)
-    if h2 and rng.random() < 0.3:
-        coefficients = list(rng.normal(0, 0.3, size=h2))
-        doc["options"]["uncontrollable_internal"] = coefficients
-        reference["fh2_nominal"] = nominal_uncontrollable(analysis, coefficients)
-    return doc, reference, grasp
+    """campaign.validated() of the seed's draw, read as a quality request."""
+    return validated(seed, *draw(seed), QualityRequest)
 
 
 def check(seed: int, settings: Settings) -> tuple[str, list[str]]:
@@ -218,24 +176,7 @@ def _tasks(seed: int, grasp, quality: dict, reference: dict) -> list[str]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--start", type=int, default=None, help="first seed (default: from the clock)")
-    parser.add_argument("--seeds", type=int, default=300)
-    args = parser.parse_args()
-    start = args.start if args.start is not None else int(time.time()) % 1_000_000 * 1000
-    settings = Settings()
-    problems: list[str] = []
-    statuses: Counter = Counter()
-    began = time.perf_counter()
-    for seed in range(start, start + args.seeds):
-        kind, found = check(seed, settings)
-        statuses["disagree" if found else kind] += 1
-        for line in found:
-            print(line, flush=True)
-        problems += found
-    counts = ", ".join(f"{count} {kind}" for kind, count in sorted(statuses.items()))
-    print(f"quality campaign: seeds {start}..{start + args.seeds - 1}: {counts}; {time.perf_counter() - began:.0f} s")
-    return 1 if problems else 0
+    return run(check, "quality campaign")
 
 
 if __name__ == "__main__":
