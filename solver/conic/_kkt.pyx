@@ -1,7 +1,8 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 """The KKT kernels of conic.polish and conic.certificate, compiled: Newton steps on the KKT equations of a stack of
-dense conic forms (newton_steps; newton_systems and final_slacks for a caller that solves the systems with LAPACK),
-and the residuals of their certificates (certificate_terms).
+dense conic forms (newton_steps; newton_steps_by_blocks for wide systems that are block diagonal but for a border;
+newton_systems and final_slacks for a caller that solves the systems with LAPACK), and the residuals of their
+certificates (certificate_terms).
 
 A Fig. 2 form is 3 variables and 9 rows: its Newton system is 12 wide, a few hundred floating-point operations. In
 numpy each of the forty array operations of a step costs 1-3 us of call overhead, whatever the size, so a form alone
@@ -344,3 +345,143 @@ def certificate_terms(const double[:, :, ::1] A, const double[:, :, ::1] P, cons
             o[i, 3] = fabs(p - d) / _above(_above(gap_floor, fabs(p)), fabs(d))
             o[i, 4] = cone
     return out
+
+
+
+# --- Newton steps by blocks: wide forms whose system is block diagonal but for a border ---------------------------
+cdef inline bint _block_lu(Py_ssize_t size, double* D, Py_ssize_t* pivots, double floor) noexcept nogil:
+    """_lu_factor, and 1 when a pivot is below ``floor`` in magnitude (a block too close to singular to be
+    eliminated alone: the step is then solved whole)."""
+    cdef Py_ssize_t k
+    if _lu_factor(size, D, pivots):
+        return 1
+    for k in range(size):
+        if not fabs(D[k * size + k]) >= floor:
+            return 1
+    return 0
+
+
+cdef int _block_step(Py_ssize_t size, double* K, double* r, Py_ssize_t block_count, const int* block_ptr,
+                     const int* block_index, Py_ssize_t border, const int* border_index, double* D, double* Y,
+                     double* S, double* rs, double* d, Py_ssize_t* pivots, double pivot_rtol) noexcept nogil:
+    """d = K^-1 r (K row-major, size x size, left unchanged; d: size entries) by blocks: every block's D_b = K[b, b]
+    eliminated, the border's Schur complement S = K[e, e] - sum_b K[e, b] D_b^-1 K[b, e] solved, and each block
+    back-substituted. 1 when a block's pivot is below pivot_rtol x its largest entry (then nothing is written)."""
+    cdef Py_ssize_t blk, w, i, j, k, a, c, at
+    cdef double acc, peak
+    cdef const int* idx
+    for i in range(border):
+        for j in range(border):
+            S[i * border + j] = K[border_index[i] * size + border_index[j]]
+        rs[i] = r[border_index[i]]
+    at = 0  # each block's Y = D_b^-1 [K[b, e] | r_b] (w x (border + 1)), kept for the back substitution
+    for blk in range(block_count):
+        idx = block_index + block_ptr[blk]
+        w = block_ptr[blk + 1] - block_ptr[blk]
+        peak = 0.0
+        for i in range(w):
+            for j in range(w):
+                D[i * w + j] = K[idx[i] * size + idx[j]]
+                if fabs(D[i * w + j]) > peak:
+                    peak = fabs(D[i * w + j])
+        if _block_lu(w, D, pivots, pivot_rtol * peak):
+            return 1
+        for c in range(border + 1):
+            for i in range(w):
+                d[i] = K[idx[i] * size + border_index[c]] if c < border else r[idx[i]]
+            _lu_apply(w, D, pivots, d)
+            for i in range(w):
+                Y[at + i * (border + 1) + c] = d[i]
+        for a in range(border):  # S -= K[e, b] Y[:, :border]; rs -= K[e, b] Y[:, border]
+            for c in range(border + 1):
+                acc = 0.0
+                for k in range(w):
+                    acc += K[border_index[a] * size + idx[k]] * Y[at + k * (border + 1) + c]
+                if c < border:
+                    S[a * border + c] -= acc
+                else:
+                    rs[a] -= acc
+        at += w * (border + 1)
+    if _lu_factor(border, S, pivots):
+        return 1
+    _lu_apply(border, S, pivots, rs)
+    for i in range(border):
+        d[border_index[i]] = rs[i]
+    at = 0
+    for blk in range(block_count):
+        idx = block_index + block_ptr[blk]
+        w = block_ptr[blk + 1] - block_ptr[blk]
+        for i in range(w):
+            acc = Y[at + i * (border + 1) + border]
+            for c in range(border):
+                acc -= Y[at + i * (border + 1) + c] * rs[c]
+            d[idx[i]] = acc
+        at += w * (border + 1)
+    return 0
+
+
+def newton_steps_by_blocks(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
+                           const double[:, ::1] b, const double[:, ::1] X, const double[:, ::1] Z,
+                           const int[::1] kinds, const int[::1] starts, const int[::1] dims, int steps,
+                           double free_damping, double dual_damping, const int[::1] block_ptr,
+                           const int[::1] block_index, const int[::1] border_index, double pivot_rtol):
+    """newton_steps with each step's system solved by blocks: ``block_index[block_ptr[k]:block_ptr[k + 1]]`` are
+    the places (0..n-1 a variable, n + i row i's dual) of block k, which the system couples to nothing but itself and
+    the places ``border_index`` (conic.polish.block_plan). A step whose blocks are not all well conditioned (a pivot
+    below ``pivot_rtol`` x the block's largest entry) is solved whole, as newton_steps solves it."""
+    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], size = n + m, i, k, step
+    cdef Py_ssize_t blocks = block_ptr.shape[0] - 1, border = border_index.shape[0], wmax = 1, one = 1
+    for k in range(blocks):
+        if block_ptr[k + 1] - block_ptr[k] > wmax:
+            wmax = block_ptr[k + 1] - block_ptr[k]
+    out_x = np.empty((count, n))
+    out_s = np.empty((count, m))
+    out_z = np.empty((count, m))
+    cdef double[:, ::1] vx = out_x, vs = out_s, vz = out_z
+    cdef double* K = <double*> malloc(max(size * size, one) * sizeof(double))
+    cdef double* r = <double*> malloc(max(size, one) * sizeof(double))
+    cdef double* v = <double*> malloc(max(size, one) * sizeof(double))
+    cdef double* d = <double*> malloc(max(size, one) * sizeof(double))
+    cdef double* D = <double*> malloc(wmax * wmax * sizeof(double))
+    cdef double* Y = <double*> malloc(max(size * (border + 1), one) * sizeof(double))
+    cdef double* S = <double*> malloc(max(border * border, one) * sizeof(double))
+    cdef double* rs = <double*> malloc(max(border, one) * sizeof(double))
+    cdef Py_ssize_t* pivots = <Py_ssize_t*> malloc(max(size, one) * sizeof(Py_ssize_t))
+    cdef double* s
+    try:
+        if (K == NULL or r == NULL or v == NULL or d == NULL or D == NULL or Y == NULL or S == NULL or rs == NULL or
+                pivots == NULL):
+            raise MemoryError()
+        with nogil:
+            for i in range(count):
+                for k in range(n):
+                    v[k] = X[i, k]
+                for k in range(m):
+                    v[n + k] = Z[i, k]
+                s = &vs[i, 0]
+                for step in range(steps):
+                    _system(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, s, K, r, kinds.shape[0],
+                            &kinds[0], &starts[0], &dims[0], free_damping, dual_damping)
+                    if _block_step(size, K, r, blocks, &block_ptr[0], &block_index[0], border,
+                                   &border_index[0] if border else NULL, D, Y, S, rs, d, pivots, pivot_rtol):
+                        if _lu_solve(size, K, r, pivots):  # solved whole
+                            for k in range(size):
+                                v[k] = NAN
+                            break
+                        for k in range(size):
+                            d[k] = r[k]
+                    for k in range(size):
+                        v[k] -= d[k]
+                if v[0] != v[0] and size:
+                    for k in range(m):
+                        s[k] = NAN
+                else:
+                    _final_slack(m, n, &A[i, 0, 0], &b[i, 0], v, s, kinds.shape[0], &kinds[0], &starts[0],
+                                 &dims[0])
+                for k in range(n):
+                    vx[i, k] = v[k]
+                for k in range(m):
+                    vz[i, k] = v[n + k]
+    finally:
+        free(K); free(r); free(v); free(d); free(D); free(Y); free(S); free(rs); free(pivots)
+    return out_x, out_s, out_z

@@ -37,12 +37,18 @@ is one step (FULL_FORM_POLISH_STEPS): its system is the width of all its forces 
 
 The steps' systems are assembled by the compiled kernel (conic._kkt: from the cones' arrow structure, form after
 form). A system up to COMPILED_MAX_WIDTH wide (Fig. 2's is 12, Fig. 3's 24) is solved there too, by Gaussian
-elimination with partial pivoting (newton_steps); a wider one (20 fingertips' full form: 126) by LAPACK's blocked LU,
-numpy's gesv over the stack (newton_systems), which is the faster there. Either way a form alone is a stack of one
-that runs the same operations as in a batch, so the batch path and a single request get the same bits.
+elimination with partial pivoting (newton_steps). A wider one is solved by blocks where its pattern has them
+(newton_steps_by_blocks, :func:`block_plan`): in a full form each finger's forces and cone rows are coupled to
+nothing but themselves and the equalities, so 20 fingertips' system, 126 wide, is 20 blocks of 6 eliminated one by
+one and a Schur complement of 6, about a sixth of the work of LAPACK's blocked LU of the whole (numpy's gesv over
+the stack, newton_systems), which solves the wide systems without such blocks. A block whose LU meets a pivot below
+BLOCK_PIVOT_RTOL of its entries has its step solved whole. Either way a form alone is a stack of one that runs the
+same operations as in a batch, so the batch path and a single request get the same bits.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import numpy as np
 
@@ -75,9 +81,19 @@ FREE_DIRECTION_DAMPING = 1e-9
 #: Added to Arw(s)'s diagonal in every step: where more constraints are active than the variables they hold (a
 #: pyramid's apex, whose facets all meet there) the multipliers z are not unique and the undamped system singular.
 DUAL_DAMPING = 1e-9
-#: The widest Newton system (variables plus rows) the compiled kernel's own LU solves (LAPACK's solves the wider): the
-#: unblocked LU takes 3 us at 24 wide against LAPACK's 6 through numpy, and 250 us at 126 against 110.
+#: The widest Newton system (variables plus rows) solved whole by the compiled kernel's LU: the unblocked LU takes 3 us
+#: at 24 wide against LAPACK's 6 through numpy. A wider system is solved by blocks where its pattern has them
+#: (block_plan: 20 fingertips' full form, 126 wide, is 20 blocks of 6 and a border of 6: 20-30 us a step, against
+#: 190-240 us for LAPACK's blocked LU of the whole system and 250 us for the unblocked one), else by LAPACK.
 COMPILED_MAX_WIDTH = 64
+#: Places of the Newton system that stay out of the blocks: variables that the rows of more than this many cones read.
+BORDER_SPREAD = 2
+#: A block or a border wider than this leaves the system to be solved whole (block_plan returns None).
+BLOCK_MAX_WIDTH = 24
+#: A block is eliminated alone when each pivot of its LU is at least this fraction of its largest entry; else its
+#: step is solved whole (by the same LU as a narrow form's), so that a block near singularity, which a pivot from
+#: outside it would have avoided, never decides the step.
+BLOCK_PIVOT_RTOL = 1e-6
 
 
 def polishable(form: ConicForm, result: ConicResult) -> bool:
@@ -138,11 +154,19 @@ def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = P
     stack, cones = contiguous_stack, cone_plan(tuple(first.cones))
     A, P = stack([f.A_dense for f in forms]), stack([f.P_dense for f in forms])
     q, b = stack([f.q for f in forms]), stack([f.b for f in forms])
+    X0, Z0 = stack([r.x for r in results]), stack([r.z for r in results])
     if n + m <= COMPILED_MAX_WIDTH:
-        X, S, Z = _kkt.newton_steps(A, P, q, b, stack([r.x for r in results]), stack([r.z for r in results]), *cones,
-                                    steps, free_damping, DUAL_DAMPING)
+        X, S, Z = _kkt.newton_steps(A, P, q, b, X0, Z0, *cones, steps, free_damping, DUAL_DAMPING)
         return _answers(results, X, S, Z)
-    V = np.array([np.concatenate((r.x, r.z)) for r in results], dtype=float)
+    # by blocks only where P holds every variable (a block's own system is then as well posed as the whole one):
+    # with free directions, or max_margin's P = 0, a block's variables are held by the damping alone
+    plan = (block_plan(np.any(A != 0.0, axis=0), np.any(P != 0.0, axis=0), tuple(first.cones))
+            if first.quadratic and not first.free_directions else None)
+    if plan is not None:
+        X, S, Z = _kkt.newton_steps_by_blocks(A, P, q, b, X0, Z0, *cones, steps, free_damping, DUAL_DAMPING, *plan,
+                                              BLOCK_PIVOT_RTOL)
+        return _answers(results, X, S, Z)
+    V = np.concatenate((X0, Z0), axis=1)
     # a diverging step (NaN where a system is singular) fails its certificate
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
         for _ in range(steps):
@@ -150,6 +174,75 @@ def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = P
             V = V - solve_squares_unguarded(K, residual)[:, :, 0]
     X, Z = np.ascontiguousarray(V[:, :n]), np.ascontiguousarray(V[:, n:])
     return _answers(results, X, _kkt.final_slacks(A, b, X, *cones), Z)
+
+
+def block_plan(A_pattern: np.ndarray, P_pattern: np.ndarray, cones: tuple) -> tuple | None:
+    """(block_ptr, block_index, border_index) of _kkt.newton_steps_by_blocks for forms whose A and P are non-zero
+    only where ``A_pattern`` (m, n) and ``P_pattern`` (n, n) are, or None where a block or the border is wider than
+    BLOCK_MAX_WIDTH (the step is then solved whole: a reduced form's rows read every variable). Cached by pattern:
+    forms of one structure share it."""
+    plan = _block_plan(np.packbits(A_pattern).tobytes(), A_pattern.shape, np.packbits(P_pattern).tobytes(), cones)
+    block_ptr, _, border = plan
+    if len(block_ptr) < 2 or np.diff(block_ptr).max() > BLOCK_MAX_WIDTH or border.size > BLOCK_MAX_WIDTH:
+        return None
+    return plan
+
+
+@lru_cache(maxsize=64)
+def _block_plan(A_bits: bytes, shape: tuple[int, int], P_bits: bytes, cones: tuple) -> tuple:
+    """block_plan's blocks: the places of the Newton system (0..n-1 the variables, n + i row i's dual) that it
+    couples, as connected components, once the border is set aside: the zero-cone rows (the equalities, whose rows
+    read every force) and the variables that rows of more than BORDER_SPREAD cones read (max_margin's margin t).
+    A cone couples its rows to each other (Arw(s), Arw(z)) and to every variable any of its rows reads (the lower
+    rows are Arw(z) A); P couples variables; an orthant's rows are each a cone of one row."""
+    m, n = shape
+    A_pattern = np.unpackbits(np.frombuffer(A_bits, dtype=np.uint8), count=m * n).reshape(m, n).astype(bool)
+    P_pattern = np.unpackbits(np.frombuffer(P_bits, dtype=np.uint8), count=n * n).reshape(n, n).astype(bool)
+    units, border = [], []  # units: (rows, the variables they read), one per cone (each orthant row its own)
+    start = 0
+    for kind, dim in cones:
+        rows = list(range(start, start + dim))
+        if kind == "zero":
+            border += [n + row for row in rows]
+        elif kind == "nonneg" or dim == 1:
+            units += [([row], np.flatnonzero(A_pattern[row])) for row in rows]
+        else:
+            units.append((rows, np.flatnonzero(A_pattern[start:start + dim].any(axis=0))))
+        start += dim
+    spread = np.zeros(n, dtype=int)
+    for _, columns in units:
+        spread[columns] += 1
+    spread_out = set(np.flatnonzero(spread > BORDER_SPREAD).tolist())
+    border += sorted(spread_out)
+    parent = list(range(n + m))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def join(i: int, j: int) -> None:
+        a, c = root(i), root(j)
+        if a != c:
+            parent[max(a, c)] = min(a, c)
+
+    for i, j in zip(*np.nonzero(P_pattern)):
+        if i != j and i not in spread_out and j not in spread_out:
+            join(int(i), int(j))
+    for rows, columns in units:
+        places = [n + row for row in rows] + [int(c) for c in columns if int(c) not in spread_out]
+        for place in places[1:]:
+            join(places[0], place)
+    in_border = set(border)
+    blocks: dict[int, list[int]] = {}
+    for place in range(n + m):
+        if place not in in_border:
+            blocks.setdefault(root(place), []).append(place)
+    widths = [len(block) for block in blocks.values()]
+    block_ptr = np.concatenate(([0], np.cumsum(widths))).astype(np.intc)
+    block_index = np.array([place for block in blocks.values() for place in block], dtype=np.intc)
+    return block_ptr, block_index, np.array(border, dtype=np.intc)
 
 
 def _answers(results: list[ConicResult], X: np.ndarray, S: np.ndarray, Z: np.ndarray) -> list[ConicResult]:

@@ -146,14 +146,17 @@ def _plain_residuals(form, x, s, z) -> dict[str, float]:
     return {"primal_residual": primal, "dual_residual": dual, "duality_gap": gap, "cone_residual": cone}
 
 
-#: The compiled kernel's LU (forms up to polish.COMPILED_MAX_WIDTH wide), and the wide forms' path: the kernel's
-#: systems solved by LAPACK (every form, with the width set to 0).
-PATHS = {"compiled_lu": None, "systems_and_lapack": 0}
+#: The compiled kernel's LU (forms up to polish.COMPILED_MAX_WIDTH wide), and the wide forms' paths (every form,
+#: with the width set to 0): the system by blocks where its pattern has them (polish.block_plan), and the kernel's
+#: systems solved whole by LAPACK (blocks switched off).
+PATHS = {"compiled_lu": None, "blocks": 0, "systems_and_lapack": 0}
 
 
 def _with_path(monkeypatch, path: str) -> None:
     if PATHS[path] is not None:
         monkeypatch.setattr(polish, "COMPILED_MAX_WIDTH", PATHS[path])
+    if path == "systems_and_lapack":
+        monkeypatch.setattr(polish, "BLOCK_MAX_WIDTH", 0)
 
 
 def _fingertips_full(objective: str = "min_torque"):
@@ -296,3 +299,38 @@ def test_an_empty_stack_and_a_singular_system():
     x, s, z = _kkt.newton_steps(np.zeros((1, 3, 2)), np.zeros((1, 2, 2)), q[None], b[None], np.zeros((1, 2)),
                                 np.zeros((1, 3)), *cones, 1, 0.0, 0.0)
     assert np.isnan(x).all() and np.isnan(s).all() and np.isnan(z).all()
+
+
+def test_the_block_plan_of_fingertips_is_a_block_per_contact_and_the_equalities():
+    """20 fingertips' full form (min_torque): each contact's three forces and three cone rows are a block (J is block
+    diagonal by finger, a cone reads its own contact's forces), and the six equilibrium rows the border; every place
+    of the Newton system is in exactly one of them."""
+    forms, _ = _fingertips_full()
+    A = np.array([f.A_dense for f in forms])
+    P = np.array([f.P_dense for f in forms])
+    m, n = A.shape[1:]
+    block_ptr, block_index, border = polish.block_plan(np.any(A != 0, axis=0), np.any(P != 0, axis=0),
+                                                       tuple(forms[0].cones))
+    assert np.diff(block_ptr).tolist() == [6] * 20 and border.tolist() == [n + row for row in range(6)]
+    assert sorted(block_index.tolist() + border.tolist()) == list(range(n + m))
+    for k in range(20):  # forces 3k..3k+2 and the rows of cone k (after the 6 equalities)
+        assert sorted(block_index[block_ptr[k]:block_ptr[k + 1]].tolist()) == \
+            [3 * k, 3 * k + 1, 3 * k + 2] + [n + 6 + 3 * k + i for i in range(3)]
+
+
+def test_a_step_whose_blocks_do_not_all_pass_is_solved_whole():
+    """With every block refused (a pivot floor above any pivot), each step is the whole system's, solved by the
+    compiled LU: newton_steps' answer to the last bit."""
+    forms, results = _fingertips_full()
+    A, P = contiguous_stack([f.A_dense for f in forms]), contiguous_stack([f.P_dense for f in forms])
+    q, b = contiguous_stack([f.q for f in forms]), contiguous_stack([f.b for f in forms])
+    X, Z = contiguous_stack([r.x for r in results]), contiguous_stack([r.z for r in results])
+    cones = polish.cone_plan(tuple(forms[0].cones))
+    plan = polish.block_plan(np.any(A != 0, axis=0), np.any(P != 0, axis=0), tuple(forms[0].cones))
+    whole = _kkt.newton_steps(A, P, q, b, X, Z, *cones, 2, 0.0, polish.DUAL_DAMPING)
+    refused = _kkt.newton_steps_by_blocks(A, P, q, b, X, Z, *cones, 2, 0.0, polish.DUAL_DAMPING, *plan, 2.0)
+    blocks = _kkt.newton_steps_by_blocks(A, P, q, b, X, Z, *cones, 2, 0.0, polish.DUAL_DAMPING, *plan,
+                                         polish.BLOCK_PIVOT_RTOL)
+    for mine, theirs, by_blocks in zip(refused, whole, blocks):
+        assert np.array_equal(mine, theirs)
+        np.testing.assert_allclose(by_blocks, theirs, rtol=0, atol=1e-12 * max(1.0, np.abs(theirs).max()))
