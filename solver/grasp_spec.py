@@ -216,11 +216,12 @@ def _chain_structure(spec: GraspSpec) -> tuple:
     """What the checks and the structure of a joint-chain grasp read, all but its numbers: the fingers' names and
     joints (names, kinds, whether a point is given), each contact's name, model, parameters, finger and link, which
     vectors it gives, and which model-hand fields are given."""
+    # lists into tuple(): a generator expression costs about twice as much an item (20 fingertips: 54 us a spec)
     return (spec.joint_positions is None, spec.base_pose is None, spec.origin is None,
-            tuple((f.name, tuple((j.name, j.type, j.point is None) for j in f.joints)) for f in spec.hand.fingers),
-            tuple((c.name, c.model, c.position is None, c.normal is None, c.direction is None, c.mu, c.torsion,
-                   c.length, c.rolling, None if c.half_extents is None else tuple(c.half_extents), c.finger,
-                   type(c.link), c.link) for c in spec.contacts))
+            tuple([(f.name, tuple([(j.name, j.type, j.point is None) for j in f.joints])) for f in spec.hand.fingers]),
+            tuple([(c.name, c.model, c.position is None, c.normal is None, c.direction is None, c.mu, c.torsion,
+                    c.length, c.rolling, None if c.half_extents is None else tuple(c.half_extents), c.finger,
+                    type(c.link), c.link) for c in spec.contacts]))
 
 
 def _assembled_structure(specs: Sequence[GraspSpec]) -> list[Grasp | Exception | None]:
