@@ -334,3 +334,57 @@ def test_a_step_whose_blocks_do_not_all_pass_is_solved_whole():
     for mine, theirs, by_blocks in zip(refused, whole, blocks):
         assert np.array_equal(mine, theirs)
         np.testing.assert_allclose(by_blocks, theirs, rtol=0, atol=1e-12 * max(1.0, np.abs(theirs).max()))
+
+
+def _wide_requests(count: int = 24) -> list[dict]:
+    """Wide full forms of every kind the polish takes by blocks: 8-20 fingertips of point, soft and frictionless
+    contacts, each objective, normal-force bounds, torque limits and pyramids."""
+    rng = np.random.default_rng(17)
+    docs = []
+    for trial in range(count):
+        k = int(rng.integers(8, 21))
+        models = [str(rng.choice(["point_friction", "soft_finger", "point_frictionless"])) for _ in range(k)]
+        doc = fingertip_grasp(k, models=models)
+        doc["wrench"] = list(np.concatenate((rng.normal(0, 2, 3), rng.normal(0, 0.02, 3))))
+        options = {"objective": ("min_torque", "min_force", "max_margin")[trial % 3]}
+        if options["objective"] == "max_margin" or trial % 4 == 1:
+            options["max_normal_force"] = float(rng.uniform(5, 50))
+        if trial % 5 == 2:
+            options["min_normal_force"] = 0.5
+        if trial % 4 == 3:
+            options["torque_limits"] = [1.0] * (3 * k)
+        if trial % 6 == 5:
+            options["friction_cone"] = "pyramid"
+        doc["options"] = options
+        docs.append(doc)
+    return docs
+
+
+def test_wide_answers_by_blocks_are_the_whole_systems(monkeypatch):
+    """Answers of wide forms through the service, by blocks and with the blocks switched off: the same statuses and
+    certificates, forces to rounding (the polish converges to the same KKT point either way)."""
+    from graspforce.app.config import Settings
+    from graspforce.app.services import run_items
+
+    docs = _wide_requests()
+    honest, calls = _kkt.newton_steps_by_blocks, []
+
+    def counted(A, *args):
+        calls.append(A.shape[0])
+        return honest(A, *args)
+
+    monkeypatch.setattr(polish._kkt, "newton_steps_by_blocks", counted)
+    by_blocks = run_items("optimize", docs, Settings())
+    assert sum(calls) >= len(docs) // 2  # most of them went by blocks
+    monkeypatch.setattr(polish, "BLOCK_MAX_WIDTH", 0)
+    whole = run_items("optimize", docs, Settings())
+    optimal = 0
+    for mine, theirs in zip(by_blocks, whole):
+        assert mine["ok"] and theirs["ok"]
+        a, b = mine["result"], theirs["result"]
+        assert a["status"] == b["status"] and a["solver"]["attempts"] == b["solver"]["attempts"]
+        if a["contact_forces"] is not None:
+            optimal += 1
+            f, g = np.asarray(a["contact_forces"]), np.asarray(b["contact_forces"])
+            np.testing.assert_allclose(f, g, rtol=0, atol=1e-12 * np.abs(g).max())
+    assert optimal >= len(docs) - 2
