@@ -146,8 +146,8 @@ def certified_answers(forms: list[ConicForm], results: list[ConicResult]) -> lis
 
 def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = POLISH_STEPS) -> list[ConicResult]:
     """The answers after ``steps`` Newton steps (forms of one structure; NaN where a step's system is singular, which
-    fails the certificate): the compiled kernel's steps up to COMPILED_MAX_WIDTH, beyond it the kernel's systems
-    solved by LAPACK's gesv (one call for the stack, each matrix as alone)."""
+    fails the certificate): the compiled kernel's steps up to COMPILED_MAX_WIDTH; beyond it, by blocks where a
+    form's pattern has them (block_plan), else the kernel's systems solved by LAPACK (_steps_whole)."""
     first = forms[0]
     m, n = first.A_dense.shape
     free_damping = FREE_DIRECTION_DAMPING if first.free_directions or not first.quadratic else 0.0
@@ -159,13 +159,27 @@ def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = P
         X, S, Z = _kkt.newton_steps(A, P, q, b, X0, Z0, *cones, steps, free_damping, DUAL_DAMPING)
         return _answers(results, X, S, Z)
     # by blocks only where P holds every variable (a block's own system is then as well posed as the whole one):
-    # with free directions, or max_margin's P = 0, a block's variables are held by the damping alone
-    plan = (block_plan(np.any(A != 0.0, axis=0), np.any(P != 0.0, axis=0), tuple(first.cones))
-            if first.quadratic and not first.free_directions else None)
-    if plan is not None:
-        X, S, Z = _kkt.newton_steps_by_blocks(A, P, q, b, X0, Z0, *cones, steps, free_damping, DUAL_DAMPING, *plan,
-                                              BLOCK_PIVOT_RTOL)
-        return _answers(results, X, S, Z)
+    # with free directions, or max_margin's P = 0, a block's variables are held by the damping alone. Each form by
+    # the plan of its own pattern (an exact zero can split a block), so that it gets the bits it gets alone.
+    plans = ([block_plan(form.A_dense != 0.0, form.P_dense != 0.0, tuple(first.cones)) for form in forms]
+             if first.quadratic and not first.free_directions else [None] * len(forms))
+    groups: dict[int, list[int]] = {}
+    for index, plan in enumerate(plans):
+        groups.setdefault(id(plan), []).append(index)
+    X, S, Z = np.empty_like(X0), np.empty((len(forms), m)), np.empty_like(Z0)
+    for members in groups.values():
+        plan, rows = plans[members[0]], members if len(members) < len(forms) else slice(None)
+        X[rows], S[rows], Z[rows] = _steps_whole(A[rows], P[rows], q[rows], b[rows], X0[rows], Z0[rows], cones,
+                                                 steps, free_damping) if plan is None else \
+            _kkt.newton_steps_by_blocks(A[rows], P[rows], q[rows], b[rows], X0[rows], Z0[rows], *cones, steps,
+                                        free_damping, DUAL_DAMPING, *plan, BLOCK_PIVOT_RTOL)
+    return _answers(results, X, S, Z)
+
+
+def _steps_whole(A, P, q, b, X0, Z0, cones, steps: int, free_damping: float) -> tuple:
+    """(X, S, Z) after ``steps`` Newton steps of wide forms without blocks: the kernel's systems solved by LAPACK's
+    gesv (one call for the stack, each matrix as alone)."""
+    n = X0.shape[1]
     V = np.concatenate((X0, Z0), axis=1)
     # a diverging step (NaN where a system is singular) fails its certificate
     with np.errstate(invalid="ignore", over="ignore", divide="ignore", under="ignore"):
@@ -173,14 +187,14 @@ def _polished(forms: list[ConicForm], results: list[ConicResult], steps: int = P
             K, residual = _kkt.newton_systems(A, P, q, b, V, *cones, free_damping, DUAL_DAMPING)
             V = V - solve_squares_unguarded(K, residual)[:, :, 0]
     X, Z = np.ascontiguousarray(V[:, :n]), np.ascontiguousarray(V[:, n:])
-    return _answers(results, X, _kkt.final_slacks(A, b, X, *cones), Z)
+    return X, _kkt.final_slacks(A, b, X, *cones), Z
 
 
 def block_plan(A_pattern: np.ndarray, P_pattern: np.ndarray, cones: tuple) -> tuple | None:
-    """(block_ptr, block_index, border_index) of _kkt.newton_steps_by_blocks for forms whose A and P are non-zero
-    only where ``A_pattern`` (m, n) and ``P_pattern`` (n, n) are, or None where a block or the border is wider than
-    BLOCK_MAX_WIDTH (the step is then solved whole: a reduced form's rows read every variable). Cached by pattern:
-    forms of one structure share it."""
+    """(block_ptr, block_index, border_index) of _kkt.newton_steps_by_blocks for a form whose A and P are non-zero
+    where ``A_pattern`` (m, n) and ``P_pattern`` (n, n) are, or None where a block or the border is wider than
+    BLOCK_MAX_WIDTH (the step is then solved whole: a reduced form's rows read every variable). Cached by pattern
+    (the same object for every form of one pattern): forms of one structure share it."""
     plan = _block_plan(np.packbits(A_pattern).tobytes(), A_pattern.shape, np.packbits(P_pattern).tobytes(), cones)
     block_ptr, _, border = plan
     if len(block_ptr) < 2 or np.diff(block_ptr).max() > BLOCK_MAX_WIDTH or border.size > BLOCK_MAX_WIDTH:

@@ -388,3 +388,25 @@ def test_wide_answers_by_blocks_are_the_whole_systems(monkeypatch):
             f, g = np.asarray(a["contact_forces"]), np.asarray(b["contact_forces"])
             np.testing.assert_allclose(f, g, rtol=0, atol=1e-12 * np.abs(g).max())
     assert optimal >= len(docs) - 2
+
+
+def test_a_wide_form_is_polished_by_its_own_blocks_in_a_stack_as_alone():
+    """A form whose exact zeros split one of its blocks (a variable no cone row reads and P does not couple), in a
+    stack of forms without them: its plan is its own pattern's, and every form's step has the bits it has alone
+    (identical requests give identical answers, single or batch)."""
+    import dataclasses
+
+    forms, results = _fingertips_full()
+    A, P = forms[2].A_dense.copy(), forms[2].P_dense.copy()
+    cone_rows = [6, 7, 8]  # contact 0's cone, after the six equilibrium rows
+    A[cone_rows, 0] = 0.0
+    P[0, 1:], P[1:, 0] = 0.0, 0.0
+    forms[2] = dataclasses.replace(forms[2], A_dense=A, P_dense=P)
+    plans = [polish.block_plan(f.A_dense != 0, f.P_dense != 0, tuple(f.cones)) for f in forms[1:3]]
+    assert np.diff(plans[0][0]).tolist() == [6] * 20 and len(np.diff(plans[1][0])) == 21  # split
+    assert polish.block_plan(forms[2].A_dense != 0, forms[2].P_dense != 0, tuple(forms[2].cones)) is plans[1]
+    together = polish._polished(forms, results, 1)
+    for i in range(len(forms)):
+        alone, = polish._polished([forms[i]], [results[i]], 1)
+        for mine, theirs in ((alone.x, together[i].x), (alone.s, together[i].s), (alone.z, together[i].z)):
+            assert np.array_equal(mine, theirs), i
