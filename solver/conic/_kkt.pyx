@@ -347,7 +347,6 @@ def certificate_terms(const double[:, :, ::1] A, const double[:, :, ::1] P, cons
     return out
 
 
-
 # --- Newton steps by blocks: wide forms whose system is block diagonal but for a border ---------------------------
 cdef inline bint _block_lu(Py_ssize_t size, double* D, Py_ssize_t* pivots, double floor) noexcept nogil:
     """_lu_factor, and 1 when a pivot is below ``floor`` in magnitude (a block too close to singular to be
@@ -366,7 +365,8 @@ cdef int _block_step(Py_ssize_t size, double* K, double* r, Py_ssize_t block_cou
                      double* S, double* rs, double* d, Py_ssize_t* pivots, double pivot_rtol) noexcept nogil:
     """d = K^-1 r (K row-major, size x size, left unchanged; d: size entries) by blocks: every block's D_b = K[b, b]
     eliminated, the border's Schur complement S = K[e, e] - sum_b K[e, b] D_b^-1 K[b, e] solved, and each block
-    back-substituted. 1 when a block's pivot is below pivot_rtol x its largest entry (then nothing is written)."""
+    back-substituted. 1 when a block's pivot is below pivot_rtol x its largest entry, or the border's complement is
+    singular (d is then not the solution)."""
     cdef Py_ssize_t blk, w, i, j, k, a, c, at
     cdef double acc, peak
     cdef const int* idx
@@ -448,6 +448,7 @@ def newton_steps_by_blocks(const double[:, :, ::1] A, const double[:, :, ::1] P,
     cdef double* rs = <double*> malloc(max(border, one) * sizeof(double))
     cdef Py_ssize_t* pivots = <Py_ssize_t*> malloc(max(size, one) * sizeof(Py_ssize_t))
     cdef double* s
+    cdef bint failed
     try:
         if (K == NULL or r == NULL or v == NULL or d == NULL or D == NULL or Y == NULL or S == NULL or rs == NULL or
                 pivots == NULL):
@@ -458,21 +459,22 @@ def newton_steps_by_blocks(const double[:, :, ::1] A, const double[:, :, ::1] P,
                     v[k] = X[i, k]
                 for k in range(m):
                     v[n + k] = Z[i, k]
-                s = &vs[i, 0]
+                s, failed = &vs[i, 0], 0
                 for step in range(steps):
                     _system(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, s, K, r, kinds.shape[0],
                             &kinds[0], &starts[0], &dims[0], free_damping, dual_damping)
                     if _block_step(size, K, r, blocks, &block_ptr[0], &block_index[0], border,
                                    &border_index[0] if border else NULL, D, Y, S, rs, d, pivots, pivot_rtol):
-                        if _lu_solve(size, K, r, pivots):  # solved whole
-                            for k in range(size):
-                                v[k] = NAN
+                        if _lu_solve(size, K, r, pivots):  # solved whole, as newton_steps: NaN where singular
+                            failed = 1
                             break
                         for k in range(size):
                             d[k] = r[k]
                     for k in range(size):
                         v[k] -= d[k]
-                if v[0] != v[0] and size:
+                if failed:
+                    for k in range(size):
+                        v[k] = NAN
                     for k in range(m):
                         s[k] = NAN
                 else:
