@@ -16,6 +16,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .components import component_labels
+
 
 #: Block layouts kept, keyed by J's non-zero pattern (a hand's topology: requests of one hand share it).
 BLOCK_CACHE_SIZE = 256
@@ -57,7 +59,7 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     n, m = shape
     bits = np.unpackbits(np.frombuffer(packed, dtype=np.uint8), count=n * m).reshape(n, m)
     rows, cols = np.nonzero(bits)
-    labels = _component_labels(n + m, rows, n + cols)
+    labels = component_labels(n + m, rows, n + cols)
     row_labels, col_labels = labels[:n], labels[n:]
     used = np.zeros(n, dtype=bool)
     used[rows] = True
@@ -83,27 +85,6 @@ def _blocks_of_pattern(shape: tuple[int, int], packed: bytes) -> BlockLayout:
     free_rows = np.flatnonzero(~used)
     free_rows.flags.writeable = False
     return BlockLayout(groups=tuple(groups), free_rows=free_rows)
-
-
-def _component_labels(count: int, heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
-    """The connected components of the undirected graph on nodes 0..count-1 with edges (heads[k], tails[k]): each
-    node's component number (count,), components numbered in the order of their lowest node (the numbering of
-    scipy.sparse.csgraph.connected_components, whose import would cost a worker 0.2 s for a search it does once per
-    pattern). A union-find over the edges, each root the lowest node of its set."""
-    parent = list(range(count))
-
-    def root(node: int) -> int:
-        while parent[node] != node:
-            parent[node] = parent[parent[node]]
-            node = parent[node]
-        return node
-
-    for a, b in zip(heads.tolist(), tails.tolist()):
-        ra, rb = root(a), root(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    numbers: dict[int, int] = {}
-    return np.array([numbers.setdefault(root(node), len(numbers)) for node in range(count)], dtype=np.intp)
 
 
 def gram(J: np.ndarray, layout: BlockLayout) -> np.ndarray:

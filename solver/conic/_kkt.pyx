@@ -132,24 +132,50 @@ cdef void _final_slack(Py_ssize_t m, Py_ssize_t n, const double* A, const double
                 s[row] = 0.0
 
 
+# a plan of newton_steps_by_blocks (count 0: every step solved whole) and its work arrays
+cdef struct Blocks:
+    Py_ssize_t count
+    const int* ptr
+    const int* index
+    Py_ssize_t border
+    const int* border_index
+    double pivot_rtol
+    double* D
+    double* Y
+    double* S
+    double* rs
+    double* d
+
+
 cdef void _newton(Py_ssize_t m, Py_ssize_t n, const double* A, const double* P, const double* q, const double* b,
                   double* v, double* s, double* K, double* r, Py_ssize_t* pivots, Py_ssize_t cone_count,
                   const int* kinds, const int* starts, const int* dims, int steps, double free_damping,
-                  double dual_damping) noexcept nogil:
-    """``steps`` Newton steps from v = (x, z) (n + m), in place, each system solved by _lu_solve; s = b - A x
-    after them (0 on zero-cone rows). NaN throughout v and s once a step's system is singular."""
+                  double dual_damping, Blocks* blocks) noexcept nogil:
+    """``steps`` Newton steps from v = (x, z) (n + m), in place, each system solved by blocks where ``blocks`` has
+    them and they are well conditioned (_block_step), else whole by _lu_solve; s = b - A x after them (0 on
+    zero-cone rows). NaN throughout v and s once a step's system is singular."""
     cdef Py_ssize_t size = n + m, i, step
+    cdef double* d
     for step in range(steps):
         _system(m, n, A, P, q, b, v, s, K, r, cone_count, kinds, starts, dims, free_damping, dual_damping)
-        if _lu_solve(size, K, r, pivots):
+        d = r
+        if blocks.count and not _block_step(size, K, r, blocks.count, blocks.ptr, blocks.index, blocks.border,
+                                            blocks.border_index, blocks.D, blocks.Y, blocks.S, blocks.rs,
+                                            blocks.d, pivots, blocks.pivot_rtol):
+            d = blocks.d
+        elif _lu_solve(size, K, r, pivots):
             for i in range(size):
                 v[i] = NAN
             for i in range(m):
                 s[i] = NAN
             return
         for i in range(size):
-            v[i] -= r[i]
+            v[i] -= d[i]
     _final_slack(m, n, A, b, v, s, cone_count, kinds, starts, dims)
+
+
+#: The plan of no blocks (newton_steps: every step solved whole).
+_NO_BLOCKS, _NO_PLACES = np.zeros(1, dtype=np.intc), np.zeros(0, dtype=np.intc)
 
 
 def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
@@ -158,41 +184,8 @@ def newton_steps(const double[:, :, ::1] A, const double[:, :, ::1] P, const dou
     """(X, S, Z) (count, n), (count, m), (count, m) after ``steps`` Newton steps from (X, Z) on each form's KKT
     equations, the lower right block damped by ``dual_damping`` and P's diagonal by ``free_damping`` (see
     conic.polish); NaN for a form whose step met a singular system."""
-    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], size = n + m, i, k
-    out_x = np.empty((count, n))
-    out_s = np.empty((count, m))
-    out_z = np.empty((count, m))
-    cdef double[:, ::1] vx = out_x, vs = out_s, vz = out_z
-    # at least one entry each: malloc(0) may return NULL, which is not out of memory
-    cdef double* K = <double*> malloc((size * size if size else 1) * sizeof(double))
-    cdef double* r = <double*> malloc((size if size else 1) * sizeof(double))
-    cdef double* v = <double*> malloc((size if size else 1) * sizeof(double))
-    cdef Py_ssize_t* pivots = <Py_ssize_t*> malloc((size if size else 1) * sizeof(Py_ssize_t))
-    if K == NULL or r == NULL or v == NULL or pivots == NULL:
-        free(K)
-        free(r)
-        free(v)
-        free(pivots)
-        raise MemoryError()
-    try:
-        with nogil:
-            for i in range(count):
-                for k in range(n):
-                    v[k] = X[i, k]
-                for k in range(m):
-                    v[n + k] = Z[i, k]
-                _newton(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, &vs[i, 0], K, r, pivots,
-                        kinds.shape[0], &kinds[0], &starts[0], &dims[0], steps, free_damping, dual_damping)
-                for k in range(n):
-                    vx[i, k] = v[k]
-                for k in range(m):
-                    vz[i, k] = v[n + k]
-    finally:
-        free(K)
-        free(r)
-        free(v)
-        free(pivots)
-    return out_x, out_s, out_z
+    return newton_steps_by_blocks(A, P, q, b, X, Z, kinds, starts, dims, steps, free_damping, dual_damping,
+                                  _NO_BLOCKS, _NO_PLACES, _NO_PLACES, 0.0)
 
 
 def newton_systems(const double[:, :, ::1] A, const double[:, :, ::1] P, const double[:, ::1] q,
@@ -429,29 +422,32 @@ def newton_steps_by_blocks(const double[:, :, ::1] A, const double[:, :, ::1] P,
     the places (0..n-1 a variable, n + i row i's dual) of block k, which the system couples to nothing but itself and
     the places ``border_index`` (conic.polish.block_plan). A step whose blocks are not all well conditioned (a pivot
     below ``pivot_rtol`` x the block's largest entry) is solved whole, as newton_steps solves it."""
-    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], size = n + m, i, k, step
-    cdef Py_ssize_t blocks = block_ptr.shape[0] - 1, border = border_index.shape[0], wmax = 1, one = 1
-    for k in range(blocks):
+    cdef Py_ssize_t count = A.shape[0], m = A.shape[1], n = A.shape[2], size = n + m, i, k, wmax = 1, one = 1
+    cdef Blocks blocks
+    blocks.count, blocks.border, blocks.pivot_rtol = block_ptr.shape[0] - 1, border_index.shape[0], pivot_rtol
+    blocks.ptr = &block_ptr[0]
+    blocks.index = &block_index[0] if block_index.shape[0] else NULL
+    blocks.border_index = &border_index[0] if blocks.border else NULL
+    for k in range(blocks.count):
         if block_ptr[k + 1] - block_ptr[k] > wmax:
             wmax = block_ptr[k + 1] - block_ptr[k]
     out_x = np.empty((count, n))
     out_s = np.empty((count, m))
     out_z = np.empty((count, m))
     cdef double[:, ::1] vx = out_x, vs = out_s, vz = out_z
+    # at least one entry each: malloc(0) may return NULL, which is not out of memory
     cdef double* K = <double*> malloc(max(size * size, one) * sizeof(double))
     cdef double* r = <double*> malloc(max(size, one) * sizeof(double))
     cdef double* v = <double*> malloc(max(size, one) * sizeof(double))
-    cdef double* d = <double*> malloc(max(size, one) * sizeof(double))
-    cdef double* D = <double*> malloc(wmax * wmax * sizeof(double))
-    cdef double* Y = <double*> malloc(max(size * (border + 1), one) * sizeof(double))
-    cdef double* S = <double*> malloc(max(border * border, one) * sizeof(double))
-    cdef double* rs = <double*> malloc(max(border, one) * sizeof(double))
     cdef Py_ssize_t* pivots = <Py_ssize_t*> malloc(max(size, one) * sizeof(Py_ssize_t))
-    cdef double* s
-    cdef bint failed
+    blocks.d = <double*> malloc(max(size, one) * sizeof(double))
+    blocks.D = <double*> malloc(wmax * wmax * sizeof(double))
+    blocks.Y = <double*> malloc(max(size * (blocks.border + 1), one) * sizeof(double))
+    blocks.S = <double*> malloc(max(blocks.border * blocks.border, one) * sizeof(double))
+    blocks.rs = <double*> malloc(max(blocks.border, one) * sizeof(double))
     try:
-        if (K == NULL or r == NULL or v == NULL or d == NULL or D == NULL or Y == NULL or S == NULL or rs == NULL or
-                pivots == NULL):
+        if (K == NULL or r == NULL or v == NULL or pivots == NULL or blocks.d == NULL or blocks.D == NULL or
+                blocks.Y == NULL or blocks.S == NULL or blocks.rs == NULL):
             raise MemoryError()
         with nogil:
             for i in range(count):
@@ -459,31 +455,13 @@ def newton_steps_by_blocks(const double[:, :, ::1] A, const double[:, :, ::1] P,
                     v[k] = X[i, k]
                 for k in range(m):
                     v[n + k] = Z[i, k]
-                s, failed = &vs[i, 0], 0
-                for step in range(steps):
-                    _system(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, s, K, r, kinds.shape[0],
-                            &kinds[0], &starts[0], &dims[0], free_damping, dual_damping)
-                    if _block_step(size, K, r, blocks, &block_ptr[0], &block_index[0], border,
-                                   &border_index[0] if border else NULL, D, Y, S, rs, d, pivots, pivot_rtol):
-                        if _lu_solve(size, K, r, pivots):  # solved whole, as newton_steps: NaN where singular
-                            failed = 1
-                            break
-                        for k in range(size):
-                            d[k] = r[k]
-                    for k in range(size):
-                        v[k] -= d[k]
-                if failed:
-                    for k in range(size):
-                        v[k] = NAN
-                    for k in range(m):
-                        s[k] = NAN
-                else:
-                    _final_slack(m, n, &A[i, 0, 0], &b[i, 0], v, s, kinds.shape[0], &kinds[0], &starts[0],
-                                 &dims[0])
+                _newton(m, n, &A[i, 0, 0], &P[i, 0, 0], &q[i, 0], &b[i, 0], v, &vs[i, 0], K, r, pivots,
+                        kinds.shape[0], &kinds[0], &starts[0], &dims[0], steps, free_damping, dual_damping, &blocks)
                 for k in range(n):
                     vx[i, k] = v[k]
                 for k in range(m):
                     vz[i, k] = v[n + k]
     finally:
-        free(K); free(r); free(v); free(d); free(D); free(Y); free(S); free(rs); free(pivots)
+        free(K); free(r); free(v); free(pivots)
+        free(blocks.d); free(blocks.D); free(blocks.Y); free(blocks.S); free(blocks.rs)
     return out_x, out_s, out_z

@@ -52,6 +52,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..components import component_labels
 from ..linalg import contiguous_stack, solve_squares_unguarded
 from . import _kkt
 from .certificate import certificate_many, cone_plan
@@ -226,37 +227,24 @@ def _block_plan(A_bits: bytes, shape: tuple[int, int], P_bits: bytes, cones: tup
     spread = np.zeros(n, dtype=int)
     for _, columns in units:
         spread[columns] += 1
-    spread_out = set(np.flatnonzero(spread > BORDER_SPREAD).tolist())
-    border += sorted(spread_out)
-    parent = list(range(n + m))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    def join(i: int, j: int) -> None:
-        a, c = root(i), root(j)
-        if a != c:
-            parent[max(a, c)] = min(a, c)
-
-    for i, j in zip(*np.nonzero(P_pattern)):
-        if i != j and i not in spread_out and j not in spread_out:
-            join(int(i), int(j))
-    for rows, columns in units:
-        places = [n + row for row in rows] + [int(c) for c in columns if int(c) not in spread_out]
-        for place in places[1:]:
-            join(places[0], place)
-    in_border = set(border)
-    blocks: dict[int, list[int]] = {}
-    for place in range(n + m):
-        if place not in in_border:
-            blocks.setdefault(root(place), []).append(place)
-    widths = [len(block) for block in blocks.values()]
-    block_ptr = np.concatenate(([0], np.cumsum(widths))).astype(np.intc)
-    block_index = np.array([place for block in blocks.values() for place in block], dtype=np.intc)
-    return block_ptr, block_index, np.array(border, dtype=np.intc)
+    spread_out = np.flatnonzero(spread > BORDER_SPREAD)
+    border += spread_out.tolist()
+    kept = np.ones(n, dtype=bool)
+    kept[spread_out] = False
+    heads, tails = np.nonzero(P_pattern & kept[:, None] & kept[None, :])  # P's couplings (the diagonal joins nothing)
+    heads, tails = [heads], [tails]
+    for rows, columns in units:  # a cone's rows to its first row, and the variables they read to it
+        places = np.concatenate((n + np.asarray(rows), columns[kept[columns]]))
+        heads.append(np.full(places.size - 1, places[0]))
+        tails.append(places[1:])
+    labels = component_labels(n + m, np.concatenate(heads), np.concatenate(tails))
+    in_border = np.zeros(n + m, dtype=bool)
+    in_border[border] = True
+    places = np.flatnonzero(~in_border)
+    order = places[np.argsort(labels[places], kind="stable")]  # by component, each in the order of its places
+    bounds = np.flatnonzero(np.diff(labels[order])) + 1
+    block_ptr = np.concatenate(([0], bounds, [order.size]) if order.size else ([0],)).astype(np.intc)
+    return block_ptr, order.astype(np.intc), np.array(border, dtype=np.intc)
 
 
 def _answers(results: list[ConicResult], X: np.ndarray, S: np.ndarray, Z: np.ndarray) -> list[ConicResult]:

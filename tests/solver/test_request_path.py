@@ -19,6 +19,7 @@ import pytest
 from graspforce.schemas.documents import solution_document
 from graspforce.schemas.examples import PAPER_GRASPS, fingertip_grasp
 from graspforce.solver import analyze
+from graspforce.solver.components import component_labels
 from graspforce.solver import finger_blocks as blocks_module
 from graspforce.solver.contacts import MIN_VECTOR_NORM, ContactModel, contact_frames
 from graspforce.solver.errors import InvalidGraspError
@@ -198,7 +199,7 @@ def test_component_labels_number_components_as_scipy_does():
         rows, cols = np.nonzero(rng.random((n, m)) < rng.uniform(0.0, 0.3))
         graph = sparse.coo_matrix((np.ones(rows.size), (rows, n + cols)), shape=(n + m, n + m))
         count, expected = connected_components(graph, directed=False)
-        got = blocks_module._component_labels(n + m, rows, n + cols)
+        got = component_labels(n + m, rows, n + cols)
         assert got.tolist() == expected.tolist() and int(got.max()) + 1 == count
 
 
